@@ -1,0 +1,82 @@
+// vdbslab command: what every subcommand shares (exit codes, progress, errors, signals).
+#pragma once
+
+#include <vdbslab/util/Interrupt.h>
+
+#include <CLI/CLI.hpp>
+
+#include <atomic>
+#include <chrono>
+#include <functional>
+#include <ostream>
+#include <string>
+
+namespace vdbslab::cli {
+
+/// Exit codes (documented in docs/cli.md).
+enum ExitCode : int {
+    kOk = 0,
+    kInternalError = 1,
+    kUsage = 2,
+    kBadInput = 3,
+    kCannotWrite = 4,
+    kOverBudget = 5,
+    kEmptyResult = 6,
+    kInterrupted = 130,
+};
+
+struct Context
+{
+    bool quiet = false;
+    int exitCode = kOk;
+};
+
+/// A subcommand adds itself to the app and, when chosen, runs and sets ctx.exitCode.
+using CommandFactory = void (*)(CLI::App& app, Context& ctx);
+void addConvertCommand(CLI::App& app, Context& ctx);
+void addInfoCommand(CLI::App& app, Context& ctx);
+void addPhantomCommand(CLI::App& app, Context& ctx);
+void addCenterlineCommand(CLI::App& app, Context& ctx);
+void addSlabsCommand(CLI::App& app, Context& ctx);
+void addRenderCommand(CLI::App& app, Context& ctx);
+void addFlythroughCommand(CLI::App& app, Context& ctx);
+
+/// Progress on stderr (only when stderr is a terminal and not --quiet); stops on Ctrl-C.
+class Progress : public Interrupter
+{
+public:
+    explicit Progress(const Context& ctx);
+    void start(const char* name = nullptr) override;
+    void end() override;
+    bool wasInterrupted(int percent = -1) override;
+
+private:
+    bool mShow = false;
+    std::string mName;
+    int mLastPercent = -1;
+};
+
+/// Installs SIGINT/SIGTERM handlers that set a flag the Progress interrupter reports; a second
+/// signal removes pending temporary files and exits at once.
+void installSignalHandlers();
+bool interruptRequested();
+
+/// Our own messages go to the process's original stderr. Third-party libraries (ITK's MetaIO,
+/// GDCM, OpenJPEG) print diagnostics straight to file descriptor 2, which would break the
+/// one-line error contract, so fd 2 is pointed at /dev/null unless `verbose`.
+void routeLibraryDiagnostics(bool verbose);
+/// The original stderr (use instead of std::cerr in commands).
+std::ostream& err();
+/// True when the original stderr is a terminal.
+bool errIsTerminal();
+
+/// Informational output on stderr unless --quiet.
+void note(const Context& ctx, const std::string& line);
+
+/// Parses "x,y,z" into three numbers (CLI11 validator-friendly).
+bool parseTriple(const std::string& text, double out[3]);
+
+/// Wall clock in seconds since `start`.
+double secondsSince(std::chrono::steady_clock::time_point start);
+
+} // namespace vdbslab::cli

@@ -1,0 +1,48 @@
+// vdbslab command: what `render` and `flythrough` share (camera options, default view, timing).
+#pragma once
+
+#include "CliCommon.h"
+
+#include <vdbslab/asset/Asset.h>
+#include <vdbslab/render/Camera.h>
+#include <vdbslab/render/ReferenceRenderer.h>
+
+#include <memory>
+#include <string>
+
+namespace vdbslab::cli {
+
+/// Options shared by the rendering subcommands (names follow OpenVDB's vdb_render where they mean
+/// the same: -lookat, -up, -fov, -res, -near, -frame, -step, -cpus).
+struct RenderArgs
+{
+    std::string asset;
+    std::string res = "512x512";
+    double fov = 60.0;
+    double nearMm = 0.0;
+    bool ortho = false;
+    double frameMm = 0.0; ///< ortho frame width (mm); 0 = 80 mm
+    double step = 0.5;
+    std::string preset = "ctc";
+    bool exhaustive = false;
+    int cpus = 0; ///< 0 = all
+    int tile = 32;
+    std::string up; ///< "x,y,z"; empty = default
+};
+
+void addRenderOptions(CLI::App* sub, RenderArgs& a);
+/// Parses WxH; throws CLI::ValidationError-like InputError on bad text.
+void parseResolution(const std::string& text, int& w, int& h);
+openvdb::Vec3d parseVec(const std::string& text, const char* what);
+/// Camera from the common options and a position/direction.
+Camera makeCamera(const RenderArgs& a, const openvdb::Vec3d& eye, const openvdb::Vec3d& dir,
+                  const openvdb::Vec3d& up);
+/// A sensible view when none is given: the middle of the first centerline path if the asset has
+/// one, else inside the largest lumen segment (the lumen voxel nearest its centroid) looking
+/// along the principal axis of the nearby lumen.
+void defaultView(const Asset& asset, openvdb::Vec3d& eye, openvdb::Vec3d& dir, openvdb::Vec3d& up);
+/// Limits TBB to `cpus` threads for the lifetime of the returned object (0 = no limit).
+std::shared_ptr<void> limitThreads(int cpus);
+ReferenceRenderOptions renderOptions(const RenderArgs& a, Interrupter* interrupter);
+
+} // namespace vdbslab::cli

@@ -1,0 +1,130 @@
+// vdbslab flythrough: frames along the colon centerline (stored by `vdbslab centerline --store`)
+// or, with --from/--to, along a straight path; prints ms/frame of the reference ray caster.
+#include "RenderCli.h"
+
+#include <vdbslab/render/Image.h>
+#include <vdbslab/render/TransferFunction.h>
+#include <vdbslab/segment/Centerline.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iomanip>
+#include <iostream>
+#include <sstream>
+
+namespace vdbslab::cli {
+
+namespace {
+
+struct FlyArgs : RenderArgs
+{
+    std::string outDir;
+    int frames = 30;
+    std::string from, to;
+    int path = 0;
+    std::string format = "png";
+};
+
+struct Pose
+{
+    openvdb::Vec3d eye, dir, up;
+};
+
+/// `frames` poses evenly spaced in arc length along a centerline path.
+std::vector<Pose> posesAlongPath(const std::vector<CameraPathPoint>& path, int frames)
+{
+    std::vector<Pose> poses;
+    const double length = path.back().arcLengthMm;
+    std::size_t j = 0;
+    for (int f = 0; f < frames; ++f) {
+        const double s = frames == 1 ? 0.5 * length : length * f / (frames - 1);
+        while (j + 1 < path.size() && path[j + 1].arcLengthMm < s) ++j;
+        const CameraPathPoint& a = path[j];
+        const CameraPathPoint& b = path[std::min(j + 1, path.size() - 1)];
+        const double span = b.arcLengthMm - a.arcLengthMm;
+        const double w = span > 0.0 ? std::clamp((s - a.arcLengthMm) / span, 0.0, 1.0) : 0.0;
+        Pose p;
+        p.eye = a.position + w * (b.position - a.position);
+        p.dir = (a.direction + w * (b.direction - a.direction)).unitSafe();
+        p.up = (a.up + w * (b.up - a.up)).unitSafe();
+        poses.push_back(p);
+    }
+    return poses;
+}
+
+int runFly(const FlyArgs& a, const Context& ctx)
+{
+    const auto threads = limitThreads(a.cpus);
+    const Asset asset = readAsset(a.asset);
+    std::error_code ec;
+    std::filesystem::create_directories(a.outDir, ec);
+    if (!std::filesystem::is_directory(a.outDir)) throw OutputError(a.outDir, "cannot create the folder");
+
+    std::vector<Pose> poses;
+    if (!a.from.empty() || !a.to.empty()) {
+        if (a.from.empty() || a.to.empty()) throw CLI::ValidationError("--from/--to", "give both");
+        const openvdb::Vec3d p0 = parseVec(a.from, "--from"), p1 = parseVec(a.to, "--to");
+        const openvdb::Vec3d dir = (p1 - p0).unitSafe();
+        const openvdb::Vec3d up = !a.up.empty()             ? parseVec(a.up, "--up")
+                                  : std::abs(dir.z()) < 0.9 ? openvdb::Vec3d(0, 0, 1)
+                                                            : openvdb::Vec3d(0, 1, 0);
+        for (int f = 0; f < a.frames; ++f) {
+            const double w = a.frames == 1 ? 0.0 : double(f) / (a.frames - 1);
+            poses.push_back({p0 + w * (p1 - p0), dir, up});
+        }
+    } else {
+        const std::optional<Centerline> cl = loadCenterline(asset);
+        if (!cl || cl->paths.empty())
+            throw InputError(a.asset, "no centerline stored (run `vdbslab centerline ASSET --store`) "
+                                      "and no --from/--to given");
+        if (a.path < 0 || std::size_t(a.path) >= cl->paths.size() ||
+            cl->paths[std::size_t(a.path)].size() < 2)
+            throw InputError(a.asset, "centerline path " + std::to_string(a.path) + " does not exist");
+        poses = posesAlongPath(cl->paths[std::size_t(a.path)], a.frames);
+    }
+
+    Progress progress(ctx);
+    const ReferenceRenderer renderer(asset.density, TransferFunction::preset(a.preset));
+    const ReferenceRenderOptions opt = renderOptions(a, &progress);
+    if (!opt.exhaustive) renderer.skipStructure(); // built once, not charged to the frames
+    double total = 0.0, worst = 0.0;
+    for (std::size_t f = 0; f < poses.size(); ++f) {
+        const Camera cam = makeCamera(a, poses[f].eye, poses[f].dir, poses[f].up);
+        const auto t0 = std::chrono::steady_clock::now();
+        const Image img = renderer.render(cam, opt);
+        const double ms = 1e3 * secondsSince(t0);
+        total += ms, worst = std::max(worst, ms);
+        char name[64];
+        std::snprintf(name, sizeof(name), "frame_%04zu.%s", f, a.format.c_str());
+        writeImage(img, (std::filesystem::path(a.outDir) / name).string());
+    }
+    std::ostringstream s;
+    s << std::fixed << std::setprecision(1) << "flythrough " << poses.size() << " frames " << a.res
+      << " step " << a.step << " vox preset " << a.preset << (a.exhaustive ? " exhaustive" : " skipping")
+      << ": " << total / double(poses.size()) << " ms/frame (worst " << worst << ")";
+    std::cout << s.str() << "\n";
+    return kOk;
+}
+
+} // namespace
+
+void addFlythroughCommand(CLI::App& app, Context& ctx)
+{
+    auto a = std::make_shared<FlyArgs>();
+    CLI::App* sub = app.add_subcommand("flythrough", "Render frames along the centerline (or --from/--to)");
+    addRenderOptions(sub, *a);
+    sub->add_option("-o,--output", a->outDir, "Output folder (frame_0000.png, ...)")->required();
+    sub->add_option("--frames", a->frames, "Number of frames")
+        ->check(CLI::Range(1, 100000))
+        ->capture_default_str();
+    sub->add_option("--from", a->from, "Straight path start x,y,z (world mm)");
+    sub->add_option("--to", a->to, "Straight path end x,y,z (world mm)");
+    sub->add_option("--path", a->path, "Centerline path index (0 = largest component)");
+    sub->add_option("--format", a->format, "Frame file type")->check(CLI::IsMember({"png", "exr"}));
+    sub->callback([a, &ctx] { ctx.exitCode = runFly(*a, ctx); });
+}
+
+} // namespace vdbslab::cli

@@ -1,0 +1,224 @@
+// vdbslab render: one frame of the exact reference ray caster (issue 4), RGBA + first-hit depth.
+#include "RenderCli.h"
+
+#include <vdbslab/render/Image.h>
+#include <vdbslab/render/TransferFunction.h>
+#include <vdbslab/segment/Centerline.h>
+#include <vdbslab/util/AtomicFile.h>
+
+#include <tbb/global_control.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <iomanip>
+#include <iostream>
+#include <sstream>
+
+namespace vdbslab::cli {
+
+void addRenderOptions(CLI::App* sub, RenderArgs& a)
+{
+    sub->add_option("asset", a.asset, "Asset (.vdb) with a density grid (HU)")->required();
+    sub->add_option("--res", a.res, "Image size WxH")->capture_default_str();
+    sub->add_option("--fov", a.fov, "Vertical field of view, degrees")
+        ->check(CLI::Range(1.0, 170.0))
+        ->capture_default_str();
+    sub->add_option("--near", a.nearMm, "Near plane, mm from the eye")->check(CLI::Range(0.0, 1e6));
+    sub->add_flag("--ortho", a.ortho, "Orthographic camera");
+    sub->add_option("--frame", a.frameMm, "Orthographic frame width, mm (default 80)")
+        ->check(CLI::Range(0.0, 1e6));
+    sub->add_option("--step", a.step, "Sample distance, voxels (of the smallest spacing)")
+        ->check(CLI::Range(0.01, 100.0))
+        ->capture_default_str();
+    sub->add_option("--preset", a.preset, "Transfer function: ctc | soft-tissue")
+        ->check(CLI::IsMember({"ctc", "soft-tissue"}))
+        ->capture_default_str();
+    sub->add_flag("--exhaustive", a.exhaustive, "No empty-space skipping (proves skipping exact)");
+    sub->add_option("--cpus", a.cpus, "Threads (0 = all)")->check(CLI::Range(0, 1024));
+    sub->add_option("--tile", a.tile, "Tile size, pixels")->check(CLI::Range(1, 4096))->capture_default_str();
+    sub->add_option("--up", a.up, "Up vector x,y,z (default: asset superior +z, or the path's frame)");
+}
+
+void parseResolution(const std::string& text, int& w, int& h)
+{
+    char x = 0;
+    std::istringstream s(text);
+    if (!(s >> w >> x >> h) || (x != 'x' && x != 'X') || !s.eof() || w < 1 || h < 1 || w > 16384 || h > 16384)
+        throw CLI::ValidationError("--res", "expected WxH (1..16384), got '" + text + "'");
+}
+
+openvdb::Vec3d parseVec(const std::string& text, const char* what)
+{
+    double v[3];
+    if (!parseTriple(text, v)) throw CLI::ValidationError(what, "expected x,y,z, got '" + text + "'");
+    return openvdb::Vec3d(v[0], v[1], v[2]);
+}
+
+Camera makeCamera(const RenderArgs& a, const openvdb::Vec3d& eye, const openvdb::Vec3d& dir,
+                  const openvdb::Vec3d& up)
+{
+    Camera c;
+    parseResolution(a.res, c.width, c.height);
+    c.eye = eye;
+    c.direction = dir;
+    c.up = up;
+    if (std::abs(dir.unitSafe().dot(up.unitSafe())) > 0.999) {
+        // Looking along up: pick the most perpendicular world axis instead of failing.
+        const openvdb::Vec3d d = dir.unitSafe();
+        const int axis = std::abs(d.x()) < std::abs(d.y()) ? (std::abs(d.x()) < std::abs(d.z()) ? 0 : 2)
+                                                           : (std::abs(d.y()) < std::abs(d.z()) ? 1 : 2);
+        c.up = openvdb::Vec3d(axis == 0, axis == 1, axis == 2);
+    }
+    c.fovYDegrees = a.fov;
+    c.nearMm = a.nearMm;
+    c.orthographic = a.ortho;
+    const double frame = a.frameMm > 0.0 ? a.frameMm : 80.0;
+    c.orthoHeightMm = frame * c.height / c.width;
+    c.validate();
+    return c;
+}
+
+void defaultView(const Asset& asset, openvdb::Vec3d& eye, openvdb::Vec3d& dir, openvdb::Vec3d& up)
+{
+    if (const std::optional<Centerline> cl = loadCenterline(asset);
+        cl && !cl->paths.empty() && !cl->paths[0].empty()) {
+        const CameraPathPoint& p = cl->paths[0][cl->paths[0].size() / 2];
+        eye = p.position, dir = p.direction, up = p.up;
+        return;
+    }
+    if (!asset.lumen || asset.lumen->activeVoxelCount() == 0)
+        throw EmptyResultError("asset has no lumen: give --eye and --lookat");
+    const openvdb::math::Transform& xf = asset.lumen->transform();
+    openvdb::CoordBBox box =
+        asset.segments.empty() ? asset.lumen->evalActiveVoxelBoundingBox() : asset.segments[0].bbox;
+    // Centroid of the segment's lumen, then the lumen voxel nearest to it (a curved colon's
+    // centroid is usually outside the lumen).
+    openvdb::Vec3d sum(0.0);
+    double n = 0.0;
+    for (auto it = asset.lumen->cbeginValueOn(); it; ++it)
+        if (box.isInside(it.getCoord())) sum += it.getCoord().asVec3d(), n += 1.0;
+    if (n == 0.0) throw EmptyResultError("asset's largest segment has no lumen voxels: give --eye");
+    const openvdb::Vec3d centroid = sum / n;
+    openvdb::Coord best;
+    double bestD = INFINITY;
+    for (auto it = asset.lumen->cbeginValueOn(); it; ++it) {
+        if (!box.isInside(it.getCoord())) continue;
+        const double d = (xf.indexToWorld(it.getCoord()) - xf.indexToWorld(centroid)).lengthSqr();
+        if (d < bestD) bestD = d, best = it.getCoord();
+    }
+    eye = xf.indexToWorld(best);
+    // Principal axis (power iteration on the covariance) of the lumen within 25 mm.
+    openvdb::math::Mat3d cov(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for (auto it = asset.lumen->cbeginValueOn(); it; ++it) {
+        const openvdb::Vec3d w = xf.indexToWorld(it.getCoord()) - eye;
+        if (w.lengthSqr() > 25.0 * 25.0) continue;
+        for (int r = 0; r < 3; ++r)
+            for (int c = 0; c < 3; ++c) cov(r, c) += w[r] * w[c];
+    }
+    dir = openvdb::Vec3d(0.3, 0.2, 1.0);
+    for (int i = 0; i < 50; ++i) {
+        const openvdb::Vec3d next = cov * dir;
+        if (next.length() < 1e-12) break;
+        dir = next.unitSafe();
+    }
+    up = std::abs(dir.z()) < 0.9 ? openvdb::Vec3d(0, 0, 1) : openvdb::Vec3d(0, 1, 0);
+}
+
+std::shared_ptr<void> limitThreads(int cpus)
+{
+    if (cpus <= 0) return nullptr;
+    return std::make_shared<tbb::global_control>(tbb::global_control::max_allowed_parallelism,
+                                                 std::size_t(cpus));
+}
+
+ReferenceRenderOptions renderOptions(const RenderArgs& a, Interrupter* interrupter)
+{
+    ReferenceRenderOptions o;
+    o.stepVoxels = a.step;
+    o.exhaustive = a.exhaustive;
+    o.tileSize = a.tile;
+    o.interrupter = interrupter;
+    return o;
+}
+
+namespace {
+
+struct RenderCommandArgs : RenderArgs
+{
+    std::string output;
+    std::string depth;
+    std::string eye, lookat;
+    int repeat = 1;
+};
+
+int runRender(const RenderCommandArgs& a, const Context& ctx)
+{
+    const auto threads = limitThreads(a.cpus);
+    const Asset asset = readAsset(a.asset);
+    checkWritable(a.output);
+    if (!a.depth.empty()) checkWritable(a.depth);
+    openvdb::Vec3d eye, dir, up;
+    if (a.eye.empty()) {
+        defaultView(asset, eye, dir, up);
+        if (!a.lookat.empty()) dir = parseVec(a.lookat, "--lookat") - eye;
+    } else {
+        eye = parseVec(a.eye, "--eye");
+        if (a.lookat.empty()) throw CLI::ValidationError("--lookat", "required with --eye");
+        dir = parseVec(a.lookat, "--lookat") - eye;
+        up = openvdb::Vec3d(0, 0, 1); // superior
+    }
+    if (!a.up.empty()) up = parseVec(a.up, "--up");
+    const Camera cam = makeCamera(a, eye, dir, up);
+
+    Progress progress(ctx);
+    const ReferenceRenderer renderer(asset.density, TransferFunction::preset(a.preset));
+    const ReferenceRenderOptions opt = renderOptions(a, &progress);
+    const auto t0 = std::chrono::steady_clock::now();
+    if (!opt.exhaustive) renderer.skipStructure(); // built once per renderer; reported apart
+    const double buildMs = 1e3 * secondsSince(t0);
+    Image img;
+    ReferenceRenderStats stats;
+    double best = INFINITY, total = 0.0;
+    for (int i = 0; i < a.repeat; ++i) {
+        const auto t1 = std::chrono::steady_clock::now();
+        img = renderer.render(cam, opt, &stats);
+        const double ms = 1e3 * secondsSince(t1);
+        best = std::min(best, ms), total += ms;
+    }
+    writeImage(img, a.output);
+    if (!a.depth.empty()) writeDepth(img, a.depth);
+    std::ostringstream s;
+    s << std::fixed << std::setprecision(1) << "render " << cam.width << "x" << cam.height << " step "
+      << a.step << " vox (" << a.step * renderer.voxelSizeMm() << " mm) preset " << a.preset
+      << (a.exhaustive ? " exhaustive" : " skipping") << ": " << total / a.repeat << " ms/frame (best "
+      << best << ", " << a.repeat << " frames)";
+    if (!a.exhaustive) s << ", skip structure " << buildMs << " ms";
+    std::cout << s.str() << "\n";
+    note(ctx,
+         "eye " + std::to_string(eye.x()) + "," + std::to_string(eye.y()) + "," + std::to_string(eye.z()) +
+             "  samples/ray " +
+             std::to_string(double(stats.samples) / double(std::max<std::uint64_t>(1, stats.rays))) +
+             "  shaded/ray " +
+             std::to_string(double(stats.shadedSamples) / double(std::max<std::uint64_t>(1, stats.rays))) +
+             "  terminated " + std::to_string(stats.terminatedRays));
+    return kOk;
+}
+
+} // namespace
+
+void addRenderCommand(CLI::App& app, Context& ctx)
+{
+    auto a = std::make_shared<RenderCommandArgs>();
+    CLI::App* sub = app.add_subcommand("render", "Render one frame with the exact reference ray caster");
+    addRenderOptions(sub, *a);
+    sub->add_option("-o,--output", a->output, "Image (.png, .exr: RGBA + Z)")->required();
+    sub->add_option("--depth", a->depth, "First-hit depth image (.exr float mm, or .png 16-bit)");
+    sub->add_option("--eye", a->eye, "Camera position x,y,z (world mm); default: inside the largest lumen");
+    sub->add_option("--lookat", a->lookat, "Point to look at x,y,z (world mm)");
+    sub->add_option("--repeat", a->repeat, "Render N times and report the mean ms/frame")
+        ->check(CLI::Range(1, 10000));
+    sub->callback([a, &ctx] { ctx.exitCode = runRender(*a, ctx); });
+}
+
+} // namespace vdbslab::cli

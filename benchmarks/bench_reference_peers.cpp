@@ -1,0 +1,224 @@
+// Peer benchmark of the exact reference ray caster (issue 4): the same phantom, camera, image
+// size and sample distance rendered by (a) vdbslab's ReferenceRenderer (skipping and exhaustive),
+// (b) OpenVDB's vdb_render on the same .vdb, (c) VTK's vtkFixedPointVolumeRayCastMapper
+// (benchmarks/vtk_peer.py under xvfb-run). One run; prints ms/frame and ratios, saves the images
+// and a side-by-side strip. Never pass/fail on time.
+//
+//   bench_reference_peers ASSET [--res 512x512] [--step 0.5] [--frames 5] [--out DIR]
+//                         [--eye x,y,z --lookat x,y,z] [--vtk-script benchmarks/vtk_peer.py]
+#include <vdbslab/asset/Asset.h>
+#include <vdbslab/render/ReferenceRenderer.h>
+#include <vdbslab/segment/Centerline.h>
+
+#include <openvdb/tools/Dense.h>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+#include <string>
+
+using namespace vdbslab;
+using openvdb::Vec3d;
+
+namespace {
+
+double nowMs()
+{
+    return 1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+Vec3d parseVec(const std::string& s)
+{
+    Vec3d v;
+    if (std::sscanf(s.c_str(), "%lf,%lf,%lf", &v[0], &v[1], &v[2]) != 3)
+        throw Error("bad vector '" + s + "'");
+    return v;
+}
+
+std::string vecText(const Vec3d& v)
+{
+    std::ostringstream s;
+    s.precision(10);
+    s << v[0] << "," << v[1] << "," << v[2];
+    return s.str();
+}
+
+std::string runCapture(const std::string& cmd)
+{
+    std::string out;
+    FILE* p = popen((cmd + " 2>&1").c_str(), "r");
+    if (!p) return out;
+    std::array<char, 4096> buf;
+    while (std::fgets(buf.data(), int(buf.size()), p)) out += buf.data();
+    pclose(p);
+    return out;
+}
+
+} // namespace
+
+int main(int argc, char** argv)
+try {
+    openvdb::initialize();
+    if (argc < 2) {
+        std::cerr << "usage: bench_reference_peers ASSET [--res WxH] [--step S] [--frames N] [--out DIR] "
+                     "[--eye x,y,z --lookat x,y,z] [--vtk-script PATH]\n";
+        return 2;
+    }
+    const std::string assetPath = argv[1];
+    int width = 512, height = 512, frames = 5;
+    double step = 0.5, fov = 60.0;
+    std::string outDir = "bench-reference-out", eyeText, lookText, vtkScript = "benchmarks/vtk_peer.py";
+    for (int i = 2; i + 1 < argc; i += 2) {
+        const std::string k = argv[i], v = argv[i + 1];
+        if (k == "--res")
+            std::sscanf(v.c_str(), "%dx%d", &width, &height);
+        else if (k == "--step")
+            step = std::stod(v);
+        else if (k == "--frames")
+            frames = std::stoi(v);
+        else if (k == "--out")
+            outDir = v;
+        else if (k == "--eye")
+            eyeText = v;
+        else if (k == "--lookat")
+            lookText = v;
+        else if (k == "--vtk-script")
+            vtkScript = v;
+        else if (k == "--fov")
+            fov = std::stod(v);
+        else
+            throw Error("unknown option " + k);
+    }
+    std::filesystem::create_directories(outDir);
+    const Asset asset = readAsset(assetPath);
+
+    // Camera: given, or a quarter of the way along the stored centerline (inside the colon).
+    Vec3d eye, look, up(0, 0, 1);
+    if (!eyeText.empty()) {
+        eye = parseVec(eyeText), look = parseVec(lookText);
+    } else {
+        const auto cl = loadCenterline(asset);
+        if (!cl || cl->paths.empty()) throw Error("no centerline in the asset: give --eye and --lookat");
+        const auto& p = cl->paths[0][cl->paths[0].size() / 4];
+        eye = p.position, look = p.position + 20.0 * p.direction, up = p.up;
+    }
+    Camera cam = Camera::lookAt(eye, look, up, fov, width, height);
+    cam.validate();
+    const ShadingParameters shading;
+    const TransferFunction tf = TransferFunction::preset("ctc");
+    const ReferenceRenderer renderer(asset.density, tf, shading);
+
+    // (a) ours, skipping (structure built once, timed apart) and exhaustive.
+    double t0 = nowMs();
+    renderer.skipStructure();
+    const double buildMs = nowMs() - t0;
+    ReferenceRenderOptions opt;
+    opt.stepVoxels = step;
+    Image ours = renderer.render(cam, opt); // warm-up
+    t0 = nowMs();
+    for (int f = 0; f < frames; ++f) ours = renderer.render(cam, opt);
+    const double oursMs = (nowMs() - t0) / frames;
+    ReferenceRenderOptions exOpt = opt;
+    exOpt.exhaustive = true;
+    t0 = nowMs();
+    Image exhaustive;
+    for (int f = 0; f < frames; ++f) exhaustive = renderer.render(cam, exOpt);
+    const double exMs = (nowMs() - t0) / frames;
+    const float diff = maxRgbaDifference(ours, exhaustive);
+    writeImage(ours, outDir + "/ours.png");
+    writeImage(ours, outDir + "/ours.exr");
+
+    // (b) vdb_render on the same .vdb (its own emission/scattering model; timing peer only).
+    std::ostringstream vr;
+    vr << "vdb_render " << assetPath << " " << outDir << "/vdb_render.png -res " << width << "x" << height
+       << " -camera persp -translate " << vecText(eye) << " -lookat " << vecText(look) << " -up "
+       << vecText(up) << " -fov " << fov << " -step " << step << " -name density -cpus 0 -v";
+    t0 = nowMs();
+    const std::string vrOut = runCapture(vr.str());
+    const double vrWall = nowMs() - t0;
+    double vrMs = -1.0;
+    {
+        // "...completed in X sec" appears after reading and after ray-tracing: take the last one.
+        const auto pos = vrOut.rfind("completed in ");
+        if (pos != std::string::npos && vrOut.find("ray-tracing") != std::string::npos)
+            vrMs = 1e3 * std::stod(vrOut.substr(pos + 13));
+    }
+
+    // (c) VTK: dense raw float32 + scene JSON, rendered by vtk_peer.py under xvfb-run.
+    double vtkMs = -1.0;
+    const openvdb::math::Mat4d m = asset.density->transform().baseMap()->getAffineMap()->getMat4();
+    const bool axisAligned = std::abs(m(0, 1)) + std::abs(m(0, 2)) + std::abs(m(1, 0)) + std::abs(m(1, 2)) +
+                                     std::abs(m(2, 0)) + std::abs(m(2, 1)) <
+                                 1e-9 &&
+                             m(0, 0) > 0 && m(1, 1) > 0 && m(2, 2) > 0;
+    if (axisAligned && asset.dims.x() > 0) {
+        const openvdb::CoordBBox box(openvdb::Coord(0), asset.dims - openvdb::Coord(1));
+        openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(box); // x fastest, as VTK
+        openvdb::tools::copyToDense(*asset.density, dense);
+        const std::string raw = outDir + "/volume.f32";
+        std::ofstream(raw, std::ios::binary)
+            .write(reinterpret_cast<const char*>(dense.data()),
+                   std::streamsize(dense.valueCount() * sizeof(float)));
+        std::ofstream js(outDir + "/scene.json");
+        js.precision(10);
+        js << "{\"raw\": \"" << raw << "\", \"dims\": [" << asset.dims.x() << "," << asset.dims.y() << ","
+           << asset.dims.z() << "], \"spacing\": [" << m(0, 0) << "," << m(1, 1) << "," << m(2, 2)
+           << "], \"origin\": [" << m(3, 0) << "," << m(3, 1) << "," << m(3, 2) << "], \"eye\": ["
+           << vecText(eye) << "], \"lookat\": [" << vecText(look) << "], \"up\": [" << vecText(up)
+           << "], \"fov\": " << fov << ", \"width\": " << width << ", \"height\": " << height
+           << ", \"step_mm\": " << step * renderer.voxelSizeMm()
+           << ", \"opacity_unit_mm\": " << tf.referenceStepVoxels() * renderer.voxelSizeMm()
+           << ", \"ambient\": " << shading.ambient << ", \"diffuse\": " << shading.diffuse
+           << ", \"specular\": " << shading.specular << ", \"shininess\": " << shading.shininess
+           << ", \"frames\": " << frames << ", \"threads\": 2, \"tf\": [";
+        for (std::size_t i = 0; i < tf.points().size(); ++i) {
+            const TransferPoint& p = tf.points()[i];
+            js << (i ? "," : "") << "[" << p.hu << "," << p.r << "," << p.g << "," << p.b << "," << p.a
+               << "]";
+        }
+        js << "]}\n";
+        js.close();
+        const std::string vtkOut = runCapture("xvfb-run -a /usr/bin/python3 " + vtkScript + " " + outDir +
+                                              "/scene.json " + outDir + "/vtk.png");
+        const auto pos = vtkOut.find("\"ms_per_frame\": ");
+        if (pos != std::string::npos)
+            vtkMs = std::stod(vtkOut.substr(pos + 16));
+        else
+            std::cerr << "VTK peer failed:\n" << vtkOut << "\n";
+        std::filesystem::remove(raw);
+    } else {
+        std::cerr << "VTK peer skipped: the asset's transform is not axis-aligned with positive spacing\n";
+    }
+
+    // Side-by-side strip: ours | vdb_render | VTK (whichever exist).
+    std::vector<Image> strip{ours};
+    for (const char* name : {"/vdb_render.png", "/vtk.png"})
+        if (std::filesystem::exists(outDir + name)) strip.push_back(readImage(outDir + name));
+    writeImage(sideBySide(strip), outDir + "/side_by_side.png");
+
+    std::printf("reference renderer peers: %s, %dx%d, step %.3g voxel (%.3g mm), ctc, %d frames each\n",
+                assetPath.c_str(), width, height, step, step * renderer.voxelSizeMm(), frames);
+    std::printf("  camera eye %s lookat %s up %s fov %g\n", vecText(eye).c_str(), vecText(look).c_str(),
+                vecText(up).c_str(), fov);
+    std::printf("  %-44s %10.1f ms/frame  (skip structure %.1f ms, once)\n",
+                "vdbslab reference (exact skipping)", oursMs, buildMs);
+    std::printf("  %-44s %10.1f ms/frame  (max |skip - exhaustive| = %g)\n", "vdbslab reference --exhaustive",
+                exMs, diff);
+    std::printf("  %-44s %10.1f ms/frame  (wall incl. load + write %.1f ms)\n", "vdb_render (OpenVDB 10)",
+                vrMs, vrWall);
+    std::printf("  %-44s %10.1f ms/frame\n", "VTK vtkFixedPointVolumeRayCastMapper", vtkMs);
+    if (vrMs > 0) std::printf("  speed-up vs vdb_render: %.2fx\n", vrMs / oursMs);
+    if (vtkMs > 0) std::printf("  speed-up vs VTK:        %.2fx\n", vtkMs / oursMs);
+    std::printf("  speed-up of skipping vs exhaustive: %.2fx\n", exMs / oursMs);
+    std::printf("  images: %s/{ours,vdb_render,vtk,side_by_side}.png\n", outDir.c_str());
+    if (vrMs < 0) std::printf("  vdb_render output:\n%s\n", vrOut.c_str());
+    return 0;
+} catch (const std::exception& e) {
+    std::cerr << "bench_reference_peers: " << e.what() << "\n";
+    return 1;
+}

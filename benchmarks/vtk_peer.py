@@ -1,0 +1,99 @@
+#!/usr/bin/python3
+"""VTK peer of the reference-renderer benchmark (issue 4).
+
+Renders a raw float32 volume written by bench_reference_peers with VTK's CPU ray caster
+(vtkFixedPointVolumeRayCastMapper), the same camera, image size, sample distance, transfer
+function and Phong headlight, and prints one JSON line with the time per frame.
+Needs an X display for the render window: run under `xvfb-run -a`.
+
+    xvfb-run -a /usr/bin/python3 benchmarks/vtk_peer.py scene.json out.png
+"""
+import json
+import sys
+import time
+
+import numpy as np
+import vtk
+from vtk.util import numpy_support
+
+
+def main():
+    scene = json.load(open(sys.argv[1]))
+    out_png = sys.argv[2]
+    nx, ny, nz = scene["dims"]
+    data = np.fromfile(scene["raw"], dtype="<f4")
+    assert data.size == nx * ny * nz, "raw size does not match dims"
+    image = vtk.vtkImageData()
+    image.SetDimensions(nx, ny, nz)
+    image.SetSpacing(*scene["spacing"])
+    image.SetOrigin(*scene["origin"])
+    # The raw file is x fastest, as VTK expects.
+    arr = numpy_support.numpy_to_vtk(data, deep=True, array_type=vtk.VTK_FLOAT)
+    image.GetPointData().SetScalars(arr)
+
+    color = vtk.vtkColorTransferFunction()
+    opacity = vtk.vtkPiecewiseFunction()
+    for p in scene["tf"]:
+        color.AddRGBPoint(p[0], p[1], p[2], p[3])
+        opacity.AddPoint(p[0], p[4])
+    prop = vtk.vtkVolumeProperty()
+    prop.SetColor(color)
+    prop.SetScalarOpacity(opacity)
+    prop.SetScalarOpacityUnitDistance(scene["opacity_unit_mm"])
+    prop.SetInterpolationTypeToLinear()
+    prop.ShadeOn()
+    prop.SetAmbient(scene["ambient"])
+    prop.SetDiffuse(scene["diffuse"])
+    prop.SetSpecular(scene["specular"])
+    prop.SetSpecularPower(scene["shininess"])
+
+    mapper = vtk.vtkFixedPointVolumeRayCastMapper()
+    mapper.SetInputData(image)
+    mapper.SetAutoAdjustSampleDistances(0)
+    mapper.SetSampleDistance(scene["step_mm"])
+    mapper.SetImageSampleDistance(1.0)
+    mapper.SetNumberOfThreads(scene.get("threads", 2))
+
+    volume = vtk.vtkVolume()
+    volume.SetMapper(mapper)
+    volume.SetProperty(prop)
+    renderer = vtk.vtkRenderer()
+    renderer.AddVolume(volume)
+    renderer.SetBackground(0, 0, 0)
+    renderer.LightFollowCameraOn()   # the default light is a headlight
+    cam = renderer.GetActiveCamera()
+    cam.SetPosition(*scene["eye"])
+    cam.SetFocalPoint(*scene["lookat"])
+    cam.SetViewUp(*scene["up"])
+    cam.SetViewAngle(scene["fov"])   # vertical, degrees, like ours
+    near = max(scene.get("near_mm", 0.0), 0.01)
+    cam.SetClippingRange(near, 1e4)
+    window = vtk.vtkRenderWindow()
+    window.SetOffScreenRendering(1)
+    window.AddRenderer(renderer)
+    window.SetSize(scene["width"], scene["height"])
+
+    window.Render()   # warm-up: builds the mapper's min/max volume and gradients
+    cam.SetClippingRange(near, 1e4)
+    frames = scene.get("frames", 5)
+    times = []
+    for _ in range(frames):
+        cam.Modified()
+        t0 = time.perf_counter()
+        window.Render()
+        times.append(1e3 * (time.perf_counter() - t0))
+    grab = vtk.vtkWindowToImageFilter()
+    grab.SetInput(window)
+    grab.SetInputBufferTypeToRGBA()
+    grab.ReadFrontBufferOff()
+    grab.Update()
+    writer = vtk.vtkPNGWriter()
+    writer.SetFileName(out_png)
+    writer.SetInputConnection(grab.GetOutputPort())
+    writer.Write()
+    print(json.dumps({"peer": "vtkFixedPointVolumeRayCastMapper", "vtk": vtk.vtkVersion.GetVTKVersion(),
+                      "ms_per_frame": sum(times) / len(times), "best_ms": min(times), "frames": frames}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,113 @@
+// vdbslab: the exact reference ray caster (issue 4). Every speed figure of the project is
+// reported against the error of an image rendered by this class; its model (below, and precisely
+// in docs/reference-renderer.md) is the definition of "exact" for the whole project.
+//
+// Emission-absorption ray casting of the asset's `density` grid (HU) with front-to-back
+// compositing (Levoy 1988; Engel et al., Real-Time Volume Graphics, ch. 1 and 7):
+//   * samples every `stepVoxels` (default 0.5 voxel, as in Li et al. §7) of the smallest voxel
+//     spacing, on a lattice fixed per ray: depth t_k = tNear + k * step (world millimetres),
+//     index position p_k = a + k * s with a = o + tNear * d, s = step * d (o, d: the index-space
+//     image of the world ray, so anisotropic and rotated spacing is handled exactly);
+//   * trilinear interpolation of the density in index space (voxel centres at integers);
+//   * transfer function HU -> RGBA, opacity corrected for the sample distance;
+//   * Phong shading with a headlight; the normal is the trilinear interpolation, at the sample,
+//     of per-voxel central-difference gradients g_a(v) = (f(v + e_a) - f(v - e_a)) / 2 in index
+//     space (as VTK's ray casters do), mapped to world space by the inverse-transpose of the
+//     index->world matrix;
+//   * early ray termination once accumulated alpha >= terminationAlpha (default 0.99);
+//   * exact empty-space skipping (SkipStructure): leaps over transparent 8^3 blocks by a
+//     Chebyshev distance map (proximity clouds) and, inside occupied blocks, one occupancy bit
+//     per trilinear cell. Skipped samples are exactly ones whose classification is zero, so
+//     skipping and exhaustive images are identical bit for bit (not merely within 1/255).
+// Rays are clipped to the data bounds: the box, one voxel beyond every leaf and non-background
+// tile, outside which the field is the constant background; the medium outside is not integrated.
+#pragma once
+
+#include <vdbslab/render/Camera.h>
+#include <vdbslab/render/Image.h>
+#include <vdbslab/render/TransferFunction.h>
+#include <vdbslab/util/Interrupt.h>
+
+#include <openvdb/openvdb.h>
+
+#include <cstdint>
+#include <memory>
+#include <mutex>
+
+namespace vdbslab {
+
+struct ReferenceRenderOptions
+{
+    double stepVoxels = 0.5; ///< sample distance in units of the smallest voxel spacing
+    bool exhaustive = false; ///< every sample, from the tree only (to prove skipping exact)
+    bool shading = true;     ///< Phong headlight; off = pure emission-absorption
+    bool threaded = true;
+    int tileSize = 32;              ///< square tiles of pixels, one TBB task each
+    float terminationAlpha = 0.99f; ///< early ray termination threshold (1 = never)
+    Interrupter* interrupter = nullptr;
+};
+
+struct ReferenceRenderStats
+{
+    std::uint64_t rays = 0;
+    std::uint64_t samples = 0;        ///< density samples classified (excluding gradients)
+    std::uint64_t shadedSamples = 0;  ///< samples with non-zero opacity
+    std::uint64_t terminatedRays = 0; ///< rays stopped by early termination
+};
+
+/// Phong coefficients of the headlight (the usual endoluminal look).
+struct ShadingParameters
+{
+    float ambient = 0.25f;
+    float diffuse = 0.75f;
+    float specular = 0.25f;
+    float shininess = 24.0f;
+};
+
+class ReferenceRenderer
+{
+public:
+    /// `density` must have a linear (affine) transform; throws Error otherwise.
+    ReferenceRenderer(openvdb::FloatGrid::ConstPtr density, TransferFunction transferFunction,
+                      ShadingParameters shading = {});
+    ~ReferenceRenderer();
+    ReferenceRenderer(const ReferenceRenderer&) = delete;
+    ReferenceRenderer& operator=(const ReferenceRenderer&) = delete;
+
+    /// Renders one frame. Deterministic: the same bits for any thread count and tile order.
+    Image render(const Camera& camera, const ReferenceRenderOptions& options = {},
+                 ReferenceRenderStats* stats = nullptr) const;
+
+    const openvdb::FloatGrid& grid() const { return *mGrid; }
+    const TransferFunction& transferFunction() const { return mTf; }
+    /// Smallest voxel spacing (mm): the unit of `stepVoxels`.
+    double voxelSizeMm() const { return mVoxelMm; }
+    /// Index-space box (continuous coordinates) the rays are clipped to.
+    openvdb::BBoxd indexBounds() const { return mIndexBounds; }
+
+    /// The acceleration structure (skip masks, distance map, padded block store with gradients),
+    /// built on first use (thread-safe) and cached; `exhaustive` renders never build it.
+    class SkipStructure;
+    const SkipStructure& skipStructure() const;
+    /// Fraction of 2^3 bricks inside the bounds that must be sampled (for reports).
+    double occupiedBrickFraction() const;
+    /// Memory held by the acceleration structure (builds it).
+    std::size_t accelerationBytes() const;
+
+private:
+    struct RayContext;
+    void renderTile(const Camera& camera, const ReferenceRenderOptions& options, const SkipStructure* skip,
+                    int tx0, int ty0, int tx1, int ty1, Image& image, ReferenceRenderStats& stats) const;
+
+    openvdb::FloatGrid::ConstPtr mGrid;
+    TransferFunction mTf;
+    ShadingParameters mShading;
+    openvdb::math::Mat4d mIndexToWorld, mWorldToIndex;
+    openvdb::math::Mat3d mGradientToWorld; ///< index-space gradient -> world-space gradient
+    double mVoxelMm = 1.0;
+    openvdb::BBoxd mIndexBounds;
+    mutable std::once_flag mSkipOnce;
+    mutable std::unique_ptr<SkipStructure> mSkip;
+};
+
+} // namespace vdbslab

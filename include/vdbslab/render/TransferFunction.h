@@ -1,0 +1,95 @@
+// vdbslab: transfer functions, Hounsfield units -> colour and opacity.
+//
+// A transfer function is piecewise linear between control points sorted by HU and constant
+// beyond the first and last point (the usual 1D transfer function of direct volume rendering,
+// e.g. VTK's vtkPiecewiseFunction + vtkColorTransferFunction). Opacity is defined per
+// reference sample distance (`referenceStepVoxels`, one voxel); a renderer sampling every `s`
+// voxels uses the corrected opacity 1 - (1 - a)^(s / reference) so that the image does not
+// depend on the sample distance (Engel et al., Real-Time Volume Graphics, §1.4.3).
+//
+// Empty-space skipping is exact because it asks this class for the HU intervals where opacity
+// is exactly zero; a NaN density is classified as fully transparent.
+#pragma once
+
+#include <openvdb/math/Vec4.h>
+
+#include <cmath>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace vdbslab {
+
+struct TransferPoint
+{
+    float hu = 0.0f;
+    float r = 0.0f, g = 0.0f, b = 0.0f; ///< colour (not premultiplied), in [0, 1]
+    float a = 0.0f;                     ///< opacity per reference step, in [0, 1]
+};
+
+class TransferFunction
+{
+public:
+    /// Points are sorted by HU; throws Error when empty, not finite or out of [0, 1].
+    explicit TransferFunction(std::vector<TransferPoint> points, std::string name = "custom",
+                              double referenceStepVoxels = 1.0);
+
+    /// Presets: "ctc" (endoluminal CT colonography: air transparent, wall opaque) and
+    /// "soft-tissue" (generic CT: fat faint, soft tissue translucent, bone opaque).
+    static TransferFunction preset(const std::string& name);
+    static std::vector<std::string> presetNames();
+
+    const std::string& name() const { return mName; }
+    const std::vector<TransferPoint>& points() const { return mPoints; }
+    double referenceStepVoxels() const { return mReferenceStep; }
+
+    /// Colour (rgb, not premultiplied) and uncorrected opacity at `hu`. NaN -> all zero.
+    openvdb::math::Vec4<float> evaluate(float hu) const
+    {
+        if (!(hu == hu)) return openvdb::math::Vec4<float>(0.0f);
+        const TransferPoint* p = mPoints.data();
+        const std::size_t n = mPoints.size();
+        if (hu <= p[0].hu) return openvdb::math::Vec4<float>(p[0].r, p[0].g, p[0].b, p[0].a);
+        if (hu >= p[n - 1].hu)
+            return openvdb::math::Vec4<float>(p[n - 1].r, p[n - 1].g, p[n - 1].b, p[n - 1].a);
+        std::size_t i = 1;
+        while (hu > p[i].hu) ++i; // presets have < 10 points: linear search beats bisection
+        const TransferPoint& lo = p[i - 1];
+        const TransferPoint& hi = p[i];
+        const float w = (hu - lo.hu) / (hi.hu - lo.hu);
+        return openvdb::math::Vec4<float>(lo.r + w * (hi.r - lo.r), lo.g + w * (hi.g - lo.g),
+                                          lo.b + w * (hi.b - lo.b), lo.a + w * (hi.a - lo.a));
+    }
+
+    float opacity(float hu) const { return evaluate(hu)[3]; }
+
+    /// Opacity for a sample distance of `stepRatio` reference steps (exactly 0 stays 0).
+    static float correctOpacity(float a, float stepRatio)
+    {
+        if (a <= 0.0f) return 0.0f;
+        if (a >= 1.0f) return 1.0f;
+        if (stepRatio == 1.0f) return a;
+        return 1.0f - std::pow(1.0f - a, stepRatio);
+    }
+
+    /// Maximal closed HU intervals where opacity is exactly zero (ends may be +-infinity),
+    /// sorted and disjoint.
+    const std::vector<std::pair<float, float>>& zeroOpacityIntervals() const { return mZero; }
+
+    /// True when every HU in [lo, hi] has zero opacity, i.e. [lo, hi] lies inside one interval
+    /// (a union of intervals is not convex: trilinear interpolation may land between them).
+    bool isTransparentRange(float lo, float hi) const
+    {
+        for (const auto& z : mZero)
+            if (lo >= z.first && hi <= z.second) return true;
+        return false;
+    }
+
+private:
+    std::vector<TransferPoint> mPoints;
+    std::string mName;
+    double mReferenceStep = 1.0;
+    std::vector<std::pair<float, float>> mZero;
+};
+
+} // namespace vdbslab

@@ -1,0 +1,74 @@
+// vdbslab: segmentation of the colon lumen (the air, and optionally tagged fluid, inside the colon).
+//
+// Method: threshold air, label 6-connected components, discard air touching the volume border
+// across the body (outside air; the faces that cut the body axis may cut the colon) and lung-shaped
+// components, keep the large remaining ones: a well distended
+// colon is one component, a collapsed colon several. Lungs are told apart by shape, not position:
+// a colon segment is a tube, so its volume V is large against the cube of its largest inscribed
+// radius r (V / r^3 = pi L / r for a tube of length L), whereas a lung is compact (V / r^3 ~ 10).
+#pragma once
+
+#include <vdbslab/Volume.h>
+#include <vdbslab/util/Interrupt.h>
+
+#include <openvdb/openvdb.h>
+
+#include <cstdint>
+#include <limits>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace vdbslab {
+
+struct SegmentOptions
+{
+    float airThresholdHU = -800.0f; ///< voxels below are air
+    /// Electronic cleansing: tagged fluid (above fluidThresholdHU) touching the colon air counts
+    /// as lumen, and the partial-volume layer between air and fluid is absorbed into the lumen.
+    bool cleanseFluid = false;
+    float fluidThresholdHU = 200.0f;
+    /// Keep only the component containing this voxel (index space, or world mm when seedIsWorld).
+    std::optional<openvdb::Vec3d> seed;
+    bool seedIsWorld = false;
+    /// Use this segmentation (any volume readable by readVolume, same grid; non-zero = lumen)
+    /// instead of thresholding; components are still labelled and reported.
+    std::string maskPath;
+    double minSegmentMl = 2.0;          ///< smaller components are dropped
+    double minFractionOfLargest = 0.02; ///< ... and those below this fraction of the largest
+    double lungMinMl = 150.0;           ///< compact components at least this big are lungs
+    double tubeMinElongation = 25.0;    ///< V / r^3 below this is "compact"
+    Interrupter* interrupter = nullptr;
+    bool threaded = true;
+};
+
+/// One connected air component and what was decided about it.
+struct SegmentInfo
+{
+    enum class Role { Colon, Outside, Lung, Small, NotSeeded, NoAir };
+    int id = 0; ///< 1-based among kept segments; 0 for rejected ones
+    Role role = Role::Colon;
+    std::uint64_t voxels = 0;
+    double volumeMl = 0.0;
+    openvdb::CoordBBox bbox;  ///< index space
+    double maxRadiusMm = 0.0; ///< largest inscribed sphere (0 where not computed)
+    double elongation = 0.0;  ///< V / r^3 (0 where not computed)
+};
+
+const char* roleName(SegmentInfo::Role role);
+
+struct LumenSegmentation
+{
+    openvdb::BoolGrid::Ptr lumen;      ///< active (and true) where lumen; the volume's transform
+    std::vector<SegmentInfo> kept;     ///< the colon segments, largest first
+    std::vector<SegmentInfo> rejected; ///< the largest rejected components, for reports
+    std::uint64_t fluidVoxels = 0;     ///< voxels added by electronic cleansing
+    /// With cleansing, lumen voxels at or above this HU are fluid or the air/fluid layer; the
+    /// asset replaces them by air (-1000 HU). NaN without cleansing.
+    float cleansedAboveHU = std::numeric_limits<float>::quiet_NaN();
+};
+
+/// Segments the lumen. Throws EmptyResultError when nothing is kept.
+LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& options = {});
+
+} // namespace vdbslab

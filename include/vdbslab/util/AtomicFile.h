@@ -1,0 +1,24 @@
+// vdbslab: atomic file output.
+//
+// Every file we write goes to a temporary name in the same folder and is renamed over the target
+// only when complete, so an error or an interrupt never leaves a partial output file.
+#pragma once
+
+#include <functional>
+#include <string>
+
+namespace vdbslab {
+
+/// Checks that `path` can be written (its folder exists and is writable, it is not a directory),
+/// throwing OutputError otherwise. Called before expensive work so failures come early.
+void checkWritable(const std::string& path);
+
+/// Calls `write(tempPath)` and then renames the temporary file to `path`; on any exception the
+/// temporary file is removed and the exception is rethrown (I/O failures as OutputError).
+/// The temporary name keeps the final extension (some writers choose the format by it).
+void writeAtomically(const std::string& path, const std::function<void(const std::string& tempPath)>& write);
+
+/// Removes every temporary file still registered (for signal handlers: async-signal-safe).
+void removePendingTemporaryFiles();
+
+} // namespace vdbslab

@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Quick start (A): set up everything, build, and run the main job on the built-in phantom:
+# generate it, convert it into a sparse VDB colon asset, print the asset's statistics.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+./scripts/setup.sh
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
+cmake --build build -j"$(nproc)" --target vdbslab_cli
+out=${VDBSLAB_OUT:-out}
+size=${VDBSLAB_PHANTOM_SIZE:-256}
+mkdir -p "$out"
+vdbslab=build/apps/vdbslab/vdbslab
+$vdbslab phantom "$out/phantom.nii.gz" --size "$size"
+$vdbslab convert "$out/phantom.nii.gz" "$out/phantom.vdb"
+$vdbslab info "$out/phantom.vdb"

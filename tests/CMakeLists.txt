@@ -1,0 +1,43 @@
+# Unit tests: one GoogleTest file per library header (tests/unit/test_<Header>.cpp); CLI tests run
+# the vdbslab command on bad and good inputs; Python tests run Debian's pyopenvdb on our assets.
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+add_library(vdbslab_test_support STATIC support/TestSupport.cpp)
+target_include_directories(vdbslab_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_link_libraries(vdbslab_test_support PUBLIC vdbslab GTest::gtest)
+target_compile_definitions(vdbslab_test_support PUBLIC
+  VDBSLAB_SHARED_DATA="${VDBSLAB_SHARED_DATA}"
+  VDBSLAB_TEST_OUTPUT="${CMAKE_CURRENT_BINARY_DIR}/output"
+  VDBSLAB_CLI="$<TARGET_FILE:vdbslab_cli>")
+file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/output)
+
+# vdbslab_unit_test(<name> <sources...>): one executable, its tests discovered into CTest.
+function(vdbslab_unit_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE vdbslab_test_support GTest::gtest_main)
+  target_compile_options(${name} PRIVATE -Wall -Wextra)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+vdbslab_unit_test(test_volume unit/test_Volume.cpp)
+vdbslab_unit_test(test_volume_io unit/test_VolumeIO.cpp)
+vdbslab_unit_test(test_lumen_segmentation unit/test_LumenSegmentation.cpp)
+vdbslab_unit_test(test_asset unit/test_Asset.cpp)
+vdbslab_unit_test(test_phantom unit/test_Phantom.cpp)
+vdbslab_unit_test(test_cli cli/test_cli.cpp cli/test_bad_input.cpp)
+add_dependencies(test_cli vdbslab_cli)
+
+# Stock tools must read our assets: Debian's pyopenvdb (python3-openvdb) and vdb_print.
+add_test(NAME python_interop
+  COMMAND /usr/bin/python3 -m pytest -q ${CMAKE_CURRENT_SOURCE_DIR}/python
+  WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+set_tests_properties(python_interop PROPERTIES
+  ENVIRONMENT "VDBSLAB_CLI=$<TARGET_FILE:vdbslab_cli>;VDBSLAB_TEST_OUTPUT=${CMAKE_CURRENT_BINARY_DIR}/output;VDBSLAB_SHARED_DATA=${VDBSLAB_SHARED_DATA}"
+  TIMEOUT 600)
+vdbslab_unit_test(test_slab_set unit/test_SlabSet.cpp)
+vdbslab_unit_test(test_visibility unit/test_Visibility.cpp)
+vdbslab_unit_test(test_centerline unit/test_Centerline.cpp)
+vdbslab_unit_test(test_camera unit/test_Camera.cpp)
+vdbslab_unit_test(test_transfer_function unit/test_TransferFunction.cpp)
+vdbslab_unit_test(test_reference_renderer unit/test_ReferenceRenderer.cpp)

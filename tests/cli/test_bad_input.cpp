@@ -1,0 +1,284 @@
+// Bad inputs through the CLI: each gives one line naming the file and the cause, a non-zero exit,
+// no output file (nor temporary file) and no crash.
+#include "CliTestUtil.h"
+
+#include <algorithm>
+#include <cstring>
+#include <filesystem>
+#include <limits>
+
+namespace fs = std::filesystem;
+using namespace vdbslab::test;
+
+namespace {
+
+struct Case
+{
+    std::string name;
+    std::string input;   // what convert reads
+    std::string mention; // must appear in the message
+    int exitCode;
+};
+
+/// Runs `vdbslab -q convert INPUT OUT` and checks the contract for bad input.
+void expectCleanFailure(const std::string& input, const std::string& mention, int exitCode,
+                        const std::string& extraArgs = "", std::string output = "")
+{
+    if (output.empty()) output = outputPath("out.vdb");
+    const CommandResult r = runCli("-q convert " + quote(input) + " " + quote(output) + " " + extraArgs);
+    EXPECT_EQ(r.exitCode, exitCode) << r.output;
+    EXPECT_EQ(countLines(r.output), 1) << r.output;
+    EXPECT_NE(r.output.find(mention), std::string::npos)
+        << "message should name " << mention << ": " << r.output;
+    EXPECT_FALSE(fs::is_regular_file(output)) << "partial output left: " << output;
+    const fs::path dir = fs::path(output).parent_path();
+    if (fs::is_directory(dir))
+        EXPECT_EQ(countFilesContaining(dir.string(), ".tmp"), 0) << "temporary file left";
+}
+
+std::string mhaHeader(const std::string& dims, const std::string& spacing,
+                      const std::string& type = "MET_SHORT")
+{
+    return "ObjectType = Image\nNDims = 3\nBinaryData = True\nBinaryDataByteOrderMSB = False\nDimSize = " +
+           dims + "\nElementSpacing = " + spacing + "\nElementType = " + type + "\n";
+}
+
+std::string copyDicomSeries(const std::string& name)
+{
+    const std::string src = sharedData("ct-dicom-j2k");
+    const std::string dst = outputPath(name);
+    fs::create_directories(dst);
+    for (const auto& e : fs::directory_iterator(src))
+        fs::copy_file(e.path(), dst + "/" + e.path().filename().string());
+    return dst;
+}
+
+std::vector<std::string> sortedFiles(const std::string& dir)
+{
+    std::vector<std::string> f;
+    for (const auto& e : fs::directory_iterator(dir)) f.push_back(e.path().string());
+    std::sort(f.begin(), f.end());
+    return f;
+}
+
+} // namespace
+
+TEST(BadInput, MissingPath)
+{
+    expectCleanFailure(outputPath("does-not-exist.nii.gz"), "does-not-exist.nii.gz", 3);
+}
+
+TEST(BadInput, EmptyFolder)
+{
+    const std::string d = outputPath("empty");
+    fs::create_directories(d);
+    expectCleanFailure(d, "empty", 3);
+}
+
+TEST(BadInput, FolderWithoutDicom)
+{
+    const std::string d = outputPath("nodicom");
+    fs::create_directories(d);
+    writeBytes(d + "/readme.txt", "not a DICOM file\n");
+    writeBytes(d + "/image.png", std::string("\x89PNG\r\n\x1a\n", 8) + std::string(200, 'x'));
+    expectCleanFailure(d, "no DICOM images", 3);
+}
+
+TEST(BadInput, UnsupportedExtension)
+{
+    const std::string f = outputPath("volume.xyz");
+    writeBytes(f, "hello");
+    expectCleanFailure(f, "unsupported file type", 3);
+}
+
+TEST(BadInput, WrongMagicNifti)
+{
+    const std::string f = outputPath("garbage.nii");
+    writeBytes(f, std::string(600, '\x42'));
+    expectCleanFailure(f, "garbage.nii", 3);
+}
+
+TEST(BadInput, TruncatedNiftiGz)
+{
+    const std::string src = sharedData("colon-gca60/colon-gca60.nii.gz");
+    if (src.empty()) GTEST_SKIP();
+    const std::string f = outputPath("truncated.nii.gz");
+    const std::string bytes = readBytes(src);
+    writeBytes(f, bytes.substr(0, bytes.size() / 3));
+    expectCleanFailure(f, "truncated.nii.gz", 3);
+}
+
+TEST(BadInput, HeaderClaimsOver2e31Voxels)
+{
+    const std::string f = outputPath("huge.mha");
+    writeMha(f, mhaHeader("2048 2048 1024", "1 1 1"), std::string(64, '\0'));
+    expectCleanFailure(f, "huge.mha", 3);
+}
+
+TEST(BadInput, OverMemoryBudget)
+{
+    const std::string f = outputPath("budget.mha");
+    writeMha(f, mhaHeader("256 256 256", "1 1 1"), std::string(64, '\0'));
+    expectCleanFailure(f, "memory budget", 5, "--memory-budget 0.01");
+}
+
+TEST(BadInput, ZeroSpacing)
+{
+    const std::string f = outputPath("zero-spacing.mha");
+    writeMha(f, mhaHeader("4 4 4", "1 0 1"), std::string(128, '\0'));
+    expectCleanFailure(f, "zero-spacing.mha", 3);
+}
+
+TEST(BadInput, NegativeSpacing)
+{
+    const std::string f = outputPath("negative-spacing.mha");
+    writeMha(f, mhaHeader("4 4 4", "1 -2 1"), std::string(128, '\0'));
+    expectCleanFailure(f, "negative-spacing.mha", 3);
+}
+
+TEST(BadInput, NaNSpacing)
+{
+    const std::string f = outputPath("nan-spacing.mha");
+    writeMha(f, mhaHeader("4 4 4", "1 nan 1"), std::string(128, '\0'));
+    expectCleanFailure(f, "nan-spacing.mha", 3);
+}
+
+TEST(BadInput, NaNVoxels)
+{
+    const std::string f = outputPath("nan-voxels.mha");
+    std::string data(4 * 64, '\0');
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    std::memcpy(&data[4 * 10], &nan, 4);
+    writeMha(f, mhaHeader("4 4 4", "1 1 1", "MET_FLOAT"), data);
+    expectCleanFailure(f, "NaN", 3);
+}
+
+TEST(BadInput, TruncatedVoxelData)
+{
+    const std::string f = outputPath("short-data.mha");
+    writeMha(f, mhaHeader("32 32 32", "1 1 1"), std::string(1000, '\0'));
+    expectCleanFailure(f, "short-data.mha", 3);
+}
+
+TEST(BadInput, EmptyLumenAfterSegmentation)
+{
+    const std::string f = outputPath("no-lumen.mha");
+    std::string data;
+    for (int i = 0; i < 32 * 32 * 32; ++i) {
+        const std::int16_t v = 40;
+        data.append(reinterpret_cast<const char*>(&v), 2);
+    }
+    writeMha(f, mhaHeader("32 32 32", "1 1 1"), data);
+    expectCleanFailure(f, "no colon lumen", 6);
+}
+
+TEST(BadInput, NonUniformSliceGaps)
+{
+    if (sharedData("ct-dicom-j2k").empty()) GTEST_SKIP();
+    const std::string d = copyDicomSeries("gap");
+    // File names do not tell the slice order: take slices out one at a time (out of the folder)
+    // until one leaves a double gap (any slice but the first or last by position does).
+    const std::string aside = outputPath("aside.dcm");
+    bool found = false;
+    for (const std::string& f : sortedFiles(d)) {
+        fs::rename(f, aside);
+        const CommandResult r = runCli("-q convert " + quote(d) + " " + quote(outputPath("x.vdb")));
+        if (r.output.find("non-uniform slice spacing") != std::string::npos) {
+            found = true;
+            break;
+        }
+        fs::rename(aside, f);
+    }
+    ASSERT_TRUE(found);
+    expectCleanFailure(d, "non-uniform slice spacing", 3);
+}
+
+TEST(BadInput, MixedSeries)
+{
+    if (sharedData("ct-dicom-j2k").empty()) GTEST_SKIP();
+    const std::string d = copyDicomSeries("mixed");
+    // Give one file a SeriesInstanceUID (0020,000E) of its own. The shared series leaves the
+    // element empty; we give one file a UID of even length, as DICOM requires.
+    const std::string f = sortedFiles(d)[3];
+    std::string bytes = readBytes(f);
+    const std::string tag("\x20\x00\x0e\x00", 4);
+    const std::size_t at = bytes.find(tag);
+    ASSERT_NE(at, std::string::npos);
+    // Explicit VR little endian: tag, "UI", 2-byte length, value.
+    ASSERT_EQ(bytes.compare(at + 4, 2, "UI"), 0);
+    const std::size_t lenAt = at + 6;
+    const unsigned len = std::uint8_t(bytes[lenAt]) | (std::uint8_t(bytes[lenAt + 1]) << 8);
+    const std::string value = "1.2.826.0.1.3680043.8.498.99"; // 28 bytes: even, no padding needed
+    bytes.replace(lenAt + 2, len, value);
+    bytes[lenAt] = char(value.size());
+    bytes[lenAt + 1] = 0;
+    writeBytes(f, bytes);
+    expectCleanFailure(d, "mixes 2 series", 3);
+}
+
+TEST(BadInput, CorruptJpeg2000Frame)
+{
+    if (sharedData("ct-dicom-j2k").empty()) GTEST_SKIP();
+    const std::string d = copyDicomSeries("corrupt");
+    const std::string f = sortedFiles(d)[5];
+    std::string bytes = readBytes(f);
+    const std::size_t soc = bytes.find(std::string("\xff\x4f\xff\x51", 4)); // J2K SOC + SIZ markers
+    ASSERT_NE(soc, std::string::npos);
+    for (std::size_t i = soc; i < std::min(bytes.size(), soc + 64); ++i) bytes[i] = '\x13';
+    writeBytes(f, bytes);
+    expectCleanFailure(d, fs::path(f).filename().string(), 3);
+}
+
+TEST(BadInput, TruncatedDicomFile)
+{
+    if (sharedData("ct-dicom-j2k").empty()) GTEST_SKIP();
+    const std::string d = copyDicomSeries("truncdcm");
+    const std::string f = sortedFiles(d)[7];
+    fs::resize_file(f, fs::file_size(f) * 6 / 10);
+    expectCleanFailure(d, fs::path(f).filename().string(), 3);
+}
+
+TEST(BadInput, OutputPathIsADirectory)
+{
+    const std::string src = sharedData("colon-gca60/colon-gca60.nii.gz");
+    if (src.empty()) GTEST_SKIP();
+    const std::string dir = outputPath("outdir");
+    fs::create_directories(dir);
+    const CommandResult r = runCli("-q convert " + quote(src) + " " + quote(dir));
+    EXPECT_EQ(r.exitCode, 4) << r.output;
+    EXPECT_EQ(countLines(r.output), 1) << r.output;
+    EXPECT_NE(r.output.find("is a directory"), std::string::npos) << r.output;
+}
+
+TEST(BadInput, UnwritableOutput)
+{
+    const std::string src = sharedData("colon-gca60/colon-gca60.nii.gz");
+    if (src.empty()) GTEST_SKIP();
+    for (const std::string out :
+         {std::string("/proc/vdbslab-test.vdb"), outputPath("no/such/folder/a.vdb")}) {
+        const CommandResult r = runCli("-q convert " + quote(src) + " " + quote(out));
+        EXPECT_EQ(r.exitCode, 4) << r.output;
+        EXPECT_EQ(countLines(r.output), 1) << r.output;
+        EXPECT_NE(r.output.find(out), std::string::npos) << r.output;
+        EXPECT_FALSE(fs::exists(out));
+    }
+}
+
+TEST(BadInput, InfoOnNonAssetAndTruncatedAsset)
+{
+    const std::string f = outputPath("notvdb.vdb");
+    writeBytes(f, std::string(1000, 'z'));
+    CommandResult r = runCli("-q info " + quote(f));
+    EXPECT_EQ(r.exitCode, 3) << r.output;
+    EXPECT_EQ(countLines(r.output), 1) << r.output;
+    EXPECT_NE(r.output.find("notvdb.vdb"), std::string::npos);
+}
+
+TEST(BadInput, PhantomInvalidDims)
+{
+    const std::string out = outputPath("p.nii.gz");
+    const CommandResult r = runCli("-q phantom " + quote(out) + " --dims 0,5,5");
+    EXPECT_NE(r.exitCode, 0) << r.output;
+    EXPECT_EQ(countLines(r.output), 1) << r.output;
+    EXPECT_FALSE(fs::exists(out));
+}

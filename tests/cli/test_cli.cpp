@@ -1,0 +1,86 @@
+// The vdbslab command on good inputs: phantom -> convert -> info, the shared real data, and
+// stock OpenVDB tools reading our assets.
+#include "CliTestUtil.h"
+
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+
+namespace fs = std::filesystem;
+using namespace vdbslab::test;
+
+TEST(Cli, HelpAndVersion)
+{
+    EXPECT_EQ(runCli("--help").exitCode, 0);
+    for (const char* sub : {"phantom", "convert", "info"}) {
+        const CommandResult r = runCli(std::string(sub) + " --help");
+        EXPECT_EQ(r.exitCode, 0) << sub;
+        EXPECT_NE(r.output.find("Usage"), std::string::npos) << r.output;
+    }
+    EXPECT_EQ(runCli("--version").exitCode, 0);
+    EXPECT_EQ(runCli("").exitCode, 2);
+    EXPECT_EQ(runCli("convert --no-such-flag a b").exitCode, 2);
+}
+
+TEST(Cli, PhantomConvertInfo)
+{
+    const std::string nii = outputPath("phantom.nii.gz"), vdb = outputPath("phantom.vdb");
+    CommandResult r = runCli("-q phantom " + quote(nii) + " --size 96 --seed 3");
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    ASSERT_TRUE(fs::exists(nii));
+    const std::string truth = nii.substr(0, nii.size() - 7) + ".truth.json";
+    ASSERT_TRUE(fs::exists(truth)) << truth;
+    r = runCli("-q convert " + quote(nii) + " " + quote(vdb));
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    EXPECT_NE(r.output.find("segments kept 1"), std::string::npos) << r.output;
+    r = runCli("-q info --json " + quote(vdb));
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    const auto j = nlohmann::json::parse(r.output);
+    EXPECT_EQ(j["dims"], nlohmann::json({96, 96, 96}));
+    EXPECT_GT(j["lumen_voxels"].get<long>(), 1000);
+    EXPECT_LT(j["density_active_voxels"].get<long>(), 96L * 96 * 96 / 4);
+    EXPECT_EQ(j["segments"].size(), 1u);
+    EXPECT_LT(j["file_bytes"].get<double>(), 0.25 * j["dense_int16_bytes"].get<double>());
+}
+
+TEST(Cli, ConvertsSharedDicomSeries)
+{
+    const std::string dir = sharedData("ct-dicom-j2k");
+    if (dir.empty()) GTEST_SKIP();
+    const std::string vdb = outputPath("dicom.vdb");
+    const CommandResult r = runCli("-q convert " + quote(dir) + " " + quote(vdb));
+    // A 40 mm slab of abdomen: some bowel gas is expected; if none were found the error says so.
+    if (r.exitCode == 6) GTEST_SKIP() << r.output;
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    const CommandResult info = runCli("-q info --json " + quote(vdb));
+    ASSERT_EQ(info.exitCode, 0);
+    const auto j = nlohmann::json::parse(info.output);
+    EXPECT_EQ(j["dims"], nlohmann::json({512, 512, 20}));
+    EXPECT_NEAR(j["spacing_mm"][2].get<double>(), 2.0, 0.01);
+}
+
+TEST(Cli, ConvertsRealColonAsOneSegment)
+{
+    const std::string src = sharedData("colon-gca60/colon-gca60.nii.gz");
+    if (src.empty()) GTEST_SKIP();
+    const std::string vdb = outputPath("gca60.vdb");
+    CommandResult r = runCli("-q convert " + quote(src) + " " + quote(vdb));
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    r = runCli("-q info --json " + quote(vdb));
+    const auto j = nlohmann::json::parse(r.output);
+    EXPECT_EQ(j["segments"].size(), 1u);
+}
+
+TEST(Cli, StockVdbPrintReadsTheAsset)
+{
+    if (run("command -v vdb_print").exitCode != 0)
+        GTEST_SKIP() << "vdb_print not installed (libopenvdb-tools)";
+    const std::string nii = outputPath("p.nii.gz"), vdb = outputPath("p.vdb");
+    ASSERT_EQ(runCli("-q phantom " + quote(nii) + " --size 64").exitCode, 0);
+    ASSERT_EQ(runCli("-q convert " + quote(nii) + " " + quote(vdb)).exitCode, 0);
+    const CommandResult r = run("vdb_print -l -m " + quote(vdb));
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    EXPECT_NE(r.output.find("density"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("lumen"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("vdbslab_format_version"), std::string::npos) << r.output;
+}

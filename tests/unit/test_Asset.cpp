@@ -1,0 +1,141 @@
+#include <vdbslab/asset/Asset.h>
+#include <vdbslab/segment/LumenSegmentation.h>
+
+#include "SyntheticVolumes.h"
+#include "TestSupport.h"
+
+#include <openvdb/io/File.h>
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <unistd.h>
+
+using namespace vdbslab;
+
+namespace {
+struct Built
+{
+    CtVolume volume;
+    LumenSegmentation seg;
+    Asset asset;
+};
+
+Built build(double bandMm = 3.0, const openvdb::Vec3d& spacing = {2.0, 2.0, 2.0})
+{
+    Built b;
+    openvdb::initialize();
+    b.volume = test::bodyWithTube(64, 4.0, 0.0, spacing);
+    b.seg = segmentLumen(b.volume);
+    AssetOptions o;
+    o.wallBandMm = bandMm;
+    o.parametersJson = R"({"wall_band_mm":3})";
+    b.asset = buildAsset(b.volume, b.seg, o);
+    return b;
+}
+} // namespace
+
+TEST(Asset, DensityIsLumenPlusWallBandOnly)
+{
+    const Built b = build(4.0);
+    const auto& density = *b.asset.density;
+    const auto& lumen = *b.asset.lumen;
+    // Every lumen voxel is an active density voxel holding the volume's HU.
+    auto dAcc = density.getConstAccessor();
+    for (auto it = lumen.cbeginValueOn(); it; ++it) {
+        ASSERT_TRUE(dAcc.isValueOn(it.getCoord()));
+        const openvdb::Coord c = it.getCoord();
+        ASSERT_EQ(dAcc.getValue(c), b.volume.at(c.x(), c.y(), c.z()));
+    }
+    // Active density voxels lie within the band (4 mm = 2 voxels, Chebyshev) of the lumen, and
+    // every voxel within 2 voxels of the lumen is active.
+    auto lAcc = lumen.getConstAccessor();
+    for (auto it = density.cbeginValueOn(); it; ++it) {
+        const openvdb::Coord c = it.getCoord();
+        bool near = false;
+        for (int dz = -2; dz <= 2 && !near; ++dz)
+            for (int dy = -2; dy <= 2 && !near; ++dy)
+                for (int dx = -2; dx <= 2 && !near; ++dx) near = lAcc.isValueOn(c.offsetBy(dx, dy, dz));
+        ASSERT_TRUE(near) << c;
+    }
+    const double ratio = double(density.activeVoxelCount()) / double(lumen.activeVoxelCount());
+    EXPECT_GT(ratio, 1.5);
+    EXPECT_LT(ratio, 4.0);
+    EXPECT_LT(density.activeVoxelCount(), b.volume.voxelCount() / 10);
+}
+
+TEST(Asset, WriteReadRoundTripKeepsGridsTransformAndMetadata)
+{
+    Built b = build(3.0, {0.6, 0.6, 2.5});
+    b.asset.extraMetadata.insertMeta("later_stage_key", openvdb::StringMetadata("hello"));
+    const std::string path = test::outputPath("asset.vdb");
+    writeAsset(b.asset, path);
+    const Asset r = readAsset(path);
+    EXPECT_EQ(r.dims, b.volume.dims);
+    EXPECT_EQ(r.formatVersion, kAssetFormatVersion);
+    EXPECT_EQ(r.source, "synthetic");
+    EXPECT_EQ(r.parametersJson, R"({"wall_band_mm":3})");
+    ASSERT_EQ(r.segments.size(), b.seg.kept.size());
+    EXPECT_EQ(r.segments[0].voxels, b.seg.kept[0].voxels);
+    EXPECT_EQ(r.segments[0].bbox, b.seg.kept[0].bbox);
+    EXPECT_EQ(r.density->activeVoxelCount(), b.asset.density->activeVoxelCount());
+    EXPECT_EQ(r.lumen->activeVoxelCount(), b.asset.lumen->activeVoxelCount());
+    EXPECT_EQ(r.density->transform(), b.asset.density->transform());
+    EXPECT_EQ(r.extraMetadata.metaValue<std::string>("later_stage_key"), "hello");
+    // Half-float storage: HU integers up to 2048 are exact.
+    auto a0 = b.asset.density->getConstAccessor();
+    auto a1 = r.density->getConstAccessor();
+    for (auto it = b.asset.density->cbeginValueOn(); it; ++it) ASSERT_EQ(a1.getValue(it.getCoord()), *it);
+    (void)a0;
+}
+
+TEST(Asset, FailedWriteLeavesNoFile)
+{
+    const Built b = build();
+    const std::string dir = test::outputPath("ro");
+    std::filesystem::create_directories(dir);
+    EXPECT_THROW(writeAsset(b.asset, dir), OutputError);                    // path is a directory
+    EXPECT_THROW(writeAsset(b.asset, dir + "/missing/a.vdb"), OutputError); // folder missing
+    std::filesystem::permissions(dir,
+                                 std::filesystem::perms::owner_read | std::filesystem::perms::owner_exec);
+    if (::access(dir.c_str(), W_OK) != 0) { // root ignores permissions
+        EXPECT_THROW(writeAsset(b.asset, dir + "/a.vdb"), OutputError);
+        EXPECT_FALSE(std::filesystem::exists(dir + "/a.vdb"));
+    }
+    std::filesystem::permissions(dir, std::filesystem::perms::owner_all);
+    EXPECT_EQ(test::countFilesContaining(dir, ".tmp"), 0);
+}
+
+TEST(Asset, RejectsForeignAndNewerFiles)
+{
+    // A plain OpenVDB file without our metadata.
+    const std::string plain = test::outputPath("plain.vdb");
+    {
+        auto g = openvdb::FloatGrid::create();
+        g->setName("density");
+        openvdb::io::File f(plain);
+        f.write({g});
+        f.close();
+    }
+    EXPECT_THROW(readAsset(plain), InputError);
+    // A newer format version.
+    Built b = build();
+    b.asset.formatVersion = kAssetFormatVersion + 1;
+    const std::string newer = test::outputPath("newer.vdb");
+    writeAsset(b.asset, newer);
+    try {
+        readAsset(newer);
+        FAIL();
+    } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("not supported"), std::string::npos);
+    }
+    // Truncated file.
+    b.asset.formatVersion = kAssetFormatVersion;
+    const std::string good = test::outputPath("good.vdb"), cut = test::outputPath("cut.vdb");
+    writeAsset(b.asset, good);
+    std::filesystem::copy_file(good, cut);
+    std::filesystem::resize_file(cut, std::filesystem::file_size(good) / 2);
+    EXPECT_THROW(readAsset(cut), InputError);
+    EXPECT_THROW(readAsset(test::outputPath("nothing.vdb")), InputError);
+}

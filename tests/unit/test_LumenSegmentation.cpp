@@ -1,0 +1,166 @@
+#include <vdbslab/io/VolumeIO.h>
+#include <vdbslab/segment/DistanceTransform.h>
+#include <vdbslab/segment/LumenSegmentation.h>
+
+#include "SyntheticVolumes.h"
+#include "TestSupport.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+using namespace vdbslab;
+
+TEST(DistanceTransform, ExactOnAnisotropicBall)
+{
+    DenseMask m;
+    m.box = openvdb::CoordBBox(openvdb::Coord(0), openvdb::Coord(40, 40, 12));
+    m.on.assign(m.box.volume(), 0);
+    const openvdb::Vec3d sp(0.5, 0.5, 2.0), c(10, 10, 6); // centre at 10 mm, 10 mm, 12 mm
+    for (int k = 0; k <= 12; ++k)
+        for (int j = 0; j <= 40; ++j)
+            for (int i = 0; i <= 40; ++i) {
+                const openvdb::Vec3d p(i * sp[0] - c[0], j * sp[1] - c[1], k * sp[2] - 2 * c[2]);
+                m.on[m.offset(openvdb::Coord(i, j, k))] = p.length() <= 8.0;
+            }
+    const std::vector<float> d = distanceToOff(m, sp);
+    const float centre = d[m.offset(openvdb::Coord(20, 20, 6))];
+    EXPECT_NEAR(centre, 8.0, 1.0); // the sampled ball's boundary is within a voxel of 8 mm
+    // Brute force on a few voxels.
+    for (const openvdb::Coord q :
+         {openvdb::Coord(20, 20, 6), openvdb::Coord(15, 22, 5), openvdb::Coord(24, 18, 7)}) {
+        double best = 1e9;
+        for (int k = -1; k <= 13; ++k)
+            for (int j = -1; j <= 41; ++j)
+                for (int i = -1; i <= 41; ++i) {
+                    const bool inside = i >= 0 && j >= 0 && k >= 0 && i <= 40 && j <= 40 && k <= 12 &&
+                                        m.on[m.offset(openvdb::Coord(i, j, k))];
+                    if (inside) continue;
+                    const openvdb::Vec3d p((i - q.x()) * sp[0], (j - q.y()) * sp[1], (k - q.z()) * sp[2]);
+                    best = std::min(best, p.length());
+                }
+        EXPECT_NEAR(d[m.offset(q)], best, 1e-4) << q;
+    }
+}
+
+TEST(LumenSegmentation, KeepsTubeRejectsOutsideAirAndLung)
+{
+    const CtVolume v = test::bodyWithTube(96, 5.0, 18.0, {2.0, 2.0, 2.0});
+    const LumenSegmentation seg = segmentLumen(v);
+    ASSERT_EQ(seg.kept.size(), 1u);
+    const SegmentInfo& colon = seg.kept[0];
+    EXPECT_EQ(colon.id, 1);
+    EXPECT_NEAR(colon.maxRadiusMm, 5.0 * 2.0, 2.5);
+    EXPECT_GT(colon.elongation, 25.0);
+    bool sawLung = false, sawOutside = false;
+    for (const auto& r : seg.rejected) {
+        sawLung |= r.role == SegmentInfo::Role::Lung;
+        sawOutside |= r.role == SegmentInfo::Role::Outside;
+    }
+    EXPECT_TRUE(sawLung);
+    EXPECT_TRUE(sawOutside);
+    EXPECT_EQ(seg.lumen->activeVoxelCount(), colon.voxels);
+    // The lumen grid keeps the volume's transform.
+    EXPECT_EQ(seg.lumen->transform(), *v.transform());
+    // Lumen voxels are the tube's air voxels.
+    auto acc = seg.lumen->getConstAccessor();
+    EXPECT_TRUE(acc.isValueOn(openvdb::Coord(int(47.5 - 96 * 0.18), 47, 48)));
+    EXPECT_FALSE(acc.isValueOn(openvdb::Coord(int(47.5 + 96 * 0.18), 47, int(96 * 0.7)))); // lung centre
+    EXPECT_FALSE(acc.isValueOn(openvdb::Coord(0, 0, 0)));                                  // outside
+}
+
+TEST(LumenSegmentation, NoisyLungWithPinholesIsStillALung)
+{
+    // Noise around the threshold leaves isolated non-air voxels inside lung parenchyma; they must
+    // not make the lung look thin (and so tube-like).
+    CtVolume v = test::bodyWithTube(96, 5.0, 18.0, {2.0, 2.0, 2.0});
+    std::size_t holes = 0;
+    std::uint32_t rng = 12345;
+    for (std::size_t o = 0; o < v.hu.size(); ++o) {
+        rng = rng * 1664525u + 1013904223u;           // scattered, not in planes that would cut the lung
+        if (v.hu[o] == -870.0f && (rng >> 24) < 26) { // ~10 %
+            v.hu[o] = -700.0f;
+            ++holes;
+        }
+    }
+    ASSERT_GT(holes, 1000u);
+    const LumenSegmentation seg = segmentLumen(v);
+    ASSERT_EQ(seg.kept.size(), 1u);
+    bool sawLung = false;
+    for (const auto& r : seg.rejected) sawLung |= r.role == SegmentInfo::Role::Lung;
+    EXPECT_TRUE(sawLung);
+}
+
+TEST(LumenSegmentation, CollapsedColonGivesTwoSegmentsAndSeedPicksOne)
+{
+    const CtVolume v = test::bodyWithTube(96, 6.0, 0.0, {2.0, 2.0, 2.0}, 44, 52);
+    const LumenSegmentation seg = segmentLumen(v);
+    ASSERT_EQ(seg.kept.size(), 2u);
+    EXPECT_GE(seg.kept[0].voxels, seg.kept[1].voxels);
+
+    SegmentOptions seeded;
+    seeded.seed = openvdb::Vec3d(47.5 - 96 * 0.18, 47, 80);
+    const LumenSegmentation one = segmentLumen(v, seeded);
+    ASSERT_EQ(one.kept.size(), 1u);
+    EXPECT_GT(one.kept[0].bbox.min().z(), 50);
+
+    SegmentOptions badSeed;
+    badSeed.seed = openvdb::Vec3d(47, 47, 48); // tissue
+    EXPECT_THROW(segmentLumen(v, badSeed), EmptyResultError);
+}
+
+TEST(LumenSegmentation, EmptyLumenIsAClearError)
+{
+    CtVolume v = test::bodyWithTube(48, 0.0, 0.0);
+    try {
+        segmentLumen(v);
+        FAIL();
+    } catch (const EmptyResultError& e) {
+        EXPECT_NE(std::string(e.what()).find("no colon lumen"), std::string::npos);
+    }
+}
+
+TEST(LumenSegmentation, CleansingAddsTaggedFluidAndBridgesTheLevel)
+{
+    CtVolume v = test::bodyWithTube(96, 8.0, 0.0, {2.0, 2.0, 2.0});
+    // Fill the dependent (low j) part of the tube with +500 HU fluid, with a one-voxel
+    // partial-volume layer (-250 HU) at the level.
+    const double ci = 47.5 - 96 * 0.18, cj = 47.5;
+    for (int k = 0; k < 96; ++k)
+        for (int j = 0; j < 96; ++j)
+            for (int i = 0; i < 96; ++i) {
+                float& h = v.hu[v.offset(i, j, k)];
+                if (h > -900.0f || (i - ci) * (i - ci) + (j - cj) * (j - cj) > 64.0 || k < 12 || k > 83)
+                    continue;
+                if (j < 44)
+                    h = 500.0f;
+                else if (j == 44)
+                    h = -250.0f;
+            }
+    const LumenSegmentation plain = segmentLumen(v);
+    SegmentOptions so;
+    so.cleanseFluid = true;
+    const LumenSegmentation cleansed = segmentLumen(v, so);
+    ASSERT_EQ(cleansed.kept.size(), 1u);
+    EXPECT_GT(cleansed.fluidVoxels, 0u);
+    EXPECT_GT(cleansed.lumen->activeVoxelCount(), plain.lumen->activeVoxelCount() + cleansed.fluidVoxels / 2);
+    auto acc = cleansed.lumen->getConstAccessor();
+    EXPECT_TRUE(acc.isValueOn(openvdb::Coord(int(ci), 40, 48))); // fluid
+    EXPECT_TRUE(acc.isValueOn(openvdb::Coord(int(ci), 44, 48))); // the partial-volume level
+    EXPECT_TRUE(std::isfinite(cleansed.cleansedAboveHU));
+}
+
+TEST(LumenSegmentation, RealColonIsOneSegmentNotTheOutsideAir)
+{
+    const std::string path = test::sharedData("colon-gca60/colon-gca60.nii.gz");
+    if (path.empty()) GTEST_SKIP() << "shared data missing";
+    const CtVolume v = readVolume(path);
+    const LumenSegmentation seg = segmentLumen(v);
+    ASSERT_EQ(seg.kept.size(), 1u);
+    // The atlas JSON reports 417384 lumen voxels; partial-volume blur moves the -800 HU level a little.
+    const double voxels = double(seg.kept[0].voxels);
+    EXPECT_GT(voxels, 0.7 * 417384);
+    EXPECT_LT(voxels, 1.3 * 417384);
+    ASSERT_FALSE(seg.rejected.empty());
+    EXPECT_EQ(seg.rejected[0].role, SegmentInfo::Role::Outside);
+}

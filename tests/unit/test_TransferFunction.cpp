@@ -1,0 +1,86 @@
+// Tests for vdbslab/render/TransferFunction.h: evaluation, presets, opacity correction and the
+// zero-opacity intervals behind exact empty-space skipping.
+#include <vdbslab/render/TransferFunction.h>
+
+#include <vdbslab/util/Error.h>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+
+using namespace vdbslab;
+
+TEST(TransferFunction, PiecewiseLinearAndClamped)
+{
+    const TransferFunction tf({{100.0f, 1.0f, 0.0f, 0.0f, 0.5f}, {-100.0f, 0.0f, 0.0f, 1.0f, 0.0f}});
+    EXPECT_FLOAT_EQ(tf.evaluate(0.0f)[3], 0.25f);
+    EXPECT_FLOAT_EQ(tf.evaluate(0.0f)[0], 0.5f);
+    EXPECT_FLOAT_EQ(tf.evaluate(-1e9f)[2], 1.0f);
+    EXPECT_FLOAT_EQ(tf.evaluate(1e9f)[3], 0.5f);
+    EXPECT_FLOAT_EQ(tf.evaluate(std::numeric_limits<float>::infinity())[3], 0.5f);
+    const auto nan = tf.evaluate(std::numeric_limits<float>::quiet_NaN());
+    for (int c = 0; c < 4; ++c) EXPECT_EQ(nan[c], 0.0f);
+}
+
+TEST(TransferFunction, ZeroOpacityIntervals)
+{
+    const float inf = std::numeric_limits<float>::infinity();
+    const TransferFunction tf({{-1000.0f, 0, 0, 0, 0.0f},
+                               {-500.0f, 0, 0, 0, 0.0f},
+                               {0.0f, 1, 1, 1, 1.0f},
+                               {200.0f, 0, 0, 0, 0.0f},
+                               {300.0f, 0, 0, 0, 0.0f},
+                               {400.0f, 1, 1, 1, 0.5f}});
+    const auto& z = tf.zeroOpacityIntervals();
+    ASSERT_EQ(z.size(), 2u);
+    EXPECT_EQ(z[0].first, -inf);
+    EXPECT_EQ(z[0].second, -500.0f);
+    EXPECT_EQ(z[1].first, 200.0f);
+    EXPECT_EQ(z[1].second, 300.0f);
+    EXPECT_TRUE(tf.isTransparentRange(-2000.0f, -500.0f));
+    EXPECT_FALSE(tf.isTransparentRange(-2000.0f, -499.0f));
+    EXPECT_TRUE(tf.isTransparentRange(210.0f, 290.0f));
+    // Both ends transparent but the range spans opaque values: never skippable.
+    EXPECT_FALSE(tf.isTransparentRange(-600.0f, 250.0f));
+    // Every value inside a zero interval really classifies zero.
+    for (float hu = -1500.0f; hu <= 500.0f; hu += 0.5f) {
+        const bool zero = tf.opacity(hu) == 0.0f;
+        EXPECT_EQ(zero, tf.isTransparentRange(hu, hu)) << hu;
+    }
+}
+
+TEST(TransferFunction, Presets)
+{
+    for (const std::string& name : TransferFunction::presetNames()) {
+        const TransferFunction tf = TransferFunction::preset(name);
+        EXPECT_EQ(tf.name(), name);
+        EXPECT_EQ(tf.opacity(-1000.0f), 0.0f) << name << ": air must be transparent";
+        EXPECT_GT(tf.opacity(40.0f), 0.0f) << name << ": soft tissue must be visible";
+    }
+    const TransferFunction ctc = TransferFunction::preset("ctc");
+    EXPECT_GE(ctc.opacity(40.0f), 0.95f);                   // the wall is opaque
+    EXPECT_TRUE(ctc.isTransparentRange(-1100.0f, -750.0f)); // noisy air is skipped
+    EXPECT_THROW(TransferFunction::preset("nope"), Error);
+}
+
+TEST(TransferFunction, OpacityCorrectionComposes)
+{
+    for (float a : {0.0f, 0.01f, 0.3f, 0.9f, 1.0f}) {
+        EXPECT_FLOAT_EQ(TransferFunction::correctOpacity(a, 1.0f), a);
+        // Two half steps = one full step.
+        const float h = TransferFunction::correctOpacity(a, 0.5f);
+        EXPECT_NEAR(1.0f - (1.0f - h) * (1.0f - h), a, 1e-6f);
+    }
+    EXPECT_EQ(TransferFunction::correctOpacity(0.0f, 0.25f), 0.0f);
+}
+
+TEST(TransferFunction, RejectsBadPoints)
+{
+    EXPECT_THROW(TransferFunction({}), Error);
+    EXPECT_THROW(TransferFunction({{0.0f, 0, 0, 0, 1.5f}}), Error);
+    EXPECT_THROW(TransferFunction({{NAN, 0, 0, 0, 0.5f}}), Error);
+    // Duplicate HU (a step) is accepted and evaluates without NaN.
+    const TransferFunction step({{0.0f, 0, 0, 0, 0.0f}, {0.0f, 1, 1, 1, 1.0f}});
+    EXPECT_FALSE(std::isnan(step.opacity(0.0f)));
+}

@@ -1,0 +1,19 @@
+# The library. One folder per pipeline stage, each adding its sources with target_sources():
+#   util -> io -> segment -> asset -> slab -> render -> bench; phantom makes the built-in test data.
+add_library(vdbslab)
+add_library(vdbslab::vdbslab ALIAS vdbslab)
+target_include_directories(vdbslab PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_options(vdbslab PRIVATE -Wall -Wextra -Wpedantic)
+target_compile_definitions(vdbslab PRIVATE VDBSLAB_VERSION_STRING="${PROJECT_VERSION}")
+target_link_libraries(vdbslab PUBLIC OpenVDB::openvdb TBB::tbb
+  PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB)
+
+foreach(stage util io segment asset phantom slab render)
+  add_subdirectory(${stage})
+endforeach()
+
+install(TARGETS vdbslab EXPORT vdbslabTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})

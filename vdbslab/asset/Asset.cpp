@@ -1,0 +1,238 @@
+// The sparse colon asset: building it from a segmented volume, and its .vdb file format
+// (docs/asset-format.md). Only the lumen dilated by a wall band is modelled: rays from a camera
+// inside the colon stop at the wall, so tissue beyond it never contributes to an image.
+#include <vdbslab/Version.h>
+#include <vdbslab/asset/Asset.h>
+
+#include <vdbslab/util/AtomicFile.h>
+
+#include <openvdb/io/File.h>
+#include <openvdb/tools/Morphology.h>
+#include <openvdb/tree/LeafManager.h>
+
+#include <nlohmann/json.hpp>
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+
+namespace vdbslab {
+
+namespace {
+
+const char* kFormatKey = "vdbslab_format_version";
+const char* kVersionKey = "vdbslab_version";
+const char* kSourceKey = "vdbslab_source";
+const char* kParamsKey = "vdbslab_parameters";
+const char* kSegmentsKey = "vdbslab_segments";
+const char* kDimsKey = "vdbslab_dims";
+const char* kUnitsKey = "units";
+
+SegmentInfo::Role roleFromName(const std::string& name)
+{
+    for (auto r : {SegmentInfo::Role::Colon, SegmentInfo::Role::Outside, SegmentInfo::Role::Lung,
+                   SegmentInfo::Role::Small, SegmentInfo::Role::NotSeeded, SegmentInfo::Role::NoAir})
+        if (name == roleName(r)) return r;
+    return SegmentInfo::Role::Colon;
+}
+
+} // namespace
+
+std::string segmentsToJson(const std::vector<SegmentInfo>& segments)
+{
+    nlohmann::json j = nlohmann::json::array();
+    for (const SegmentInfo& s : segments) {
+        j.push_back({{"id", s.id},
+                     {"role", roleName(s.role)},
+                     {"voxels", s.voxels},
+                     {"volume_ml", s.volumeMl},
+                     {"bbox_min", {s.bbox.min().x(), s.bbox.min().y(), s.bbox.min().z()}},
+                     {"bbox_max", {s.bbox.max().x(), s.bbox.max().y(), s.bbox.max().z()}},
+                     {"max_radius_mm", s.maxRadiusMm},
+                     {"elongation", s.elongation}});
+    }
+    return j.dump();
+}
+
+std::vector<SegmentInfo> segmentsFromJson(const std::string& text)
+{
+    std::vector<SegmentInfo> out;
+    const nlohmann::json j = nlohmann::json::parse(text); // throws on malformed text
+    for (const auto& e : j) {
+        SegmentInfo s;
+        s.id = e.at("id").get<int>();
+        s.role = roleFromName(e.at("role").get<std::string>());
+        s.voxels = e.at("voxels").get<std::uint64_t>();
+        s.volumeMl = e.at("volume_ml").get<double>();
+        const auto& lo = e.at("bbox_min");
+        const auto& hi = e.at("bbox_max");
+        s.bbox =
+            openvdb::CoordBBox(openvdb::Coord(lo.at(0).get<int>(), lo.at(1).get<int>(), lo.at(2).get<int>()),
+                               openvdb::Coord(hi.at(0).get<int>(), hi.at(1).get<int>(), hi.at(2).get<int>()));
+        s.maxRadiusMm = e.value("max_radius_mm", 0.0);
+        s.elongation = e.value("elongation", 0.0);
+        out.push_back(s);
+    }
+    return out;
+}
+
+Asset buildAsset(const CtVolume& volume, const LumenSegmentation& seg, const AssetOptions& opt)
+{
+    if (!seg.lumen) throw Error("buildAsset: segmentation has no lumen grid");
+    if (!std::isfinite(opt.wallBandMm) || opt.wallBandMm < 0.0 || opt.wallBandMm > 1000.0)
+        throw Error("buildAsset: wall band must be between 0 and 1000 mm");
+    Asset asset;
+    asset.dims = volume.dims;
+    asset.segments = seg.kept;
+    asset.source = volume.source;
+    asset.parametersJson = opt.parametersJson;
+    asset.vdbslabVersion = vdbslab::version();
+    asset.lumen = seg.lumen->deepCopy();
+    asset.lumen->setName("lumen");
+
+    // Density topology: the lumen dilated by the wall band. Dilation is in index space; with
+    // anisotropic voxels we dilate by the band over the finest spacing, so every axis gets at
+    // least the band (the coarser axes a little more).
+    const openvdb::Vec3d sp = volume.spacing();
+    const double finest = std::min({sp[0], sp[1], sp[2]});
+    const int iterations = int(std::ceil(opt.wallBandMm / finest - 1e-9));
+    auto density = openvdb::FloatGrid::create(0.0f);
+    density->setTransform(volume.transform());
+    density->setName("density");
+    density->tree().topologyUnion(seg.lumen->tree());
+    if (iterations > 0)
+        openvdb::tools::dilateActiveValues(density->tree(), iterations, openvdb::tools::NN_FACE_EDGE_VERTEX,
+                                           openvdb::tools::IGNORE_TILES);
+    checkInterrupt(opt.interrupter, 50);
+    density->tree().clip(openvdb::CoordBBox(openvdb::Coord(0), volume.dims - openvdb::Coord(1)));
+    density->tree().voxelizeActiveTiles();
+
+    const bool cleanse = std::isfinite(seg.cleansedAboveHU);
+    const float cleanseAbove = seg.cleansedAboveHU;
+    openvdb::tree::LeafManager<openvdb::FloatTree> leaves(density->tree());
+    leaves.foreach ([&](openvdb::FloatTree::LeafNodeType& leaf, size_t) {
+        auto lumenAcc = seg.lumen->getConstUnsafeAccessor();
+        for (auto it = leaf.beginValueOn(); it; ++it) {
+            const openvdb::Coord c = it.getCoord();
+            float v = volume.at(c.x(), c.y(), c.z());
+            if (cleanse && v >= cleanseAbove && lumenAcc.isValueOn(c)) v = -1000.0f; // electronic cleansing
+            it.setValue(v);
+        }
+    });
+    checkInterrupt(opt.interrupter, 90);
+    density->setSaveFloatAsHalf(opt.saveFloatAsHalf);
+    density->insertMeta(kUnitsKey, openvdb::StringMetadata("HU"));
+    asset.density = density;
+    return asset;
+}
+
+void writeAsset(const Asset& asset, const std::string& path)
+{
+    if (!asset.density || !asset.lumen) throw Error(path + ": asset has no density or lumen grid");
+    writeAtomically(path, [&](const std::string& temp) {
+        openvdb::GridPtrVec grids{asset.density, asset.lumen};
+        for (const auto& g : asset.extraGrids) grids.push_back(g);
+        openvdb::MetaMap meta = asset.extraMetadata;
+        meta.insertMeta(kFormatKey, openvdb::Int32Metadata(asset.formatVersion));
+        meta.insertMeta(kVersionKey,
+                        openvdb::StringMetadata(asset.vdbslabVersion.empty() ? vdbslab::version()
+                                                                             : asset.vdbslabVersion));
+        meta.insertMeta(kSourceKey, openvdb::StringMetadata(asset.source));
+        meta.insertMeta(kParamsKey, openvdb::StringMetadata(asset.parametersJson));
+        meta.insertMeta(kSegmentsKey, openvdb::StringMetadata(segmentsToJson(asset.segments)));
+        meta.insertMeta(
+            kDimsKey, openvdb::Vec3IMetadata(openvdb::Vec3i(asset.dims.x(), asset.dims.y(), asset.dims.z())));
+        meta.insertMeta(kUnitsKey, openvdb::StringMetadata("HU, RAS millimetres"));
+        try {
+            openvdb::io::File file(temp);
+            file.setCompression(openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ACTIVE_MASK);
+            file.write(grids, meta);
+            file.close();
+        } catch (const openvdb::Exception& e) {
+            throw OutputError(path, e.what());
+        }
+        std::error_code ec;
+        if (std::filesystem::file_size(temp, ec) == 0 || ec) throw OutputError(path, "nothing was written");
+    });
+}
+
+Asset readAsset(const std::string& path)
+{
+    std::error_code ec;
+    if (!std::filesystem::exists(path, ec)) throw InputError(path, "no such file");
+    if (std::filesystem::is_directory(path, ec))
+        throw InputError(path, "is a directory, expected a .vdb asset");
+    Asset asset;
+    try {
+        openvdb::io::File file(path);
+        file.open(false); // no delayed loading: the file may be replaced while we render
+        openvdb::MetaMap::Ptr meta = file.getMetadata();
+        auto version = meta->getMetadata<openvdb::Int32Metadata>(kFormatKey);
+        if (!version)
+            throw InputError(path, "not a vdbslab asset (no " + std::string(kFormatKey) + " metadata)");
+        asset.formatVersion = version->value();
+        if (asset.formatVersion > kAssetFormatVersion || asset.formatVersion < 1)
+            throw InputError(path, "asset format version " + std::to_string(asset.formatVersion) +
+                                       " is not supported by this vdbslab (reads up to " +
+                                       std::to_string(kAssetFormatVersion) + ")");
+        openvdb::GridPtrVecPtr grids = file.getGrids();
+        file.close();
+        for (const auto& g : *grids) {
+            if (g->getName() == "density")
+                asset.density = openvdb::gridPtrCast<openvdb::FloatGrid>(g);
+            else if (g->getName() == "lumen")
+                asset.lumen = openvdb::gridPtrCast<openvdb::BoolGrid>(g);
+            else
+                asset.extraGrids.push_back(g);
+        }
+        if (!asset.density) throw InputError(path, "asset has no FloatGrid named 'density'");
+        if (!asset.lumen) throw InputError(path, "asset has no BoolGrid named 'lumen'");
+        if (!(asset.density->transform() == asset.lumen->transform()))
+            throw InputError(path, "density and lumen grids have different transforms");
+        for (auto it = meta->beginMeta(); it != meta->endMeta(); ++it) {
+            const std::string& key = it->first;
+            if (key == kFormatKey) continue;
+            if (key == kVersionKey)
+                asset.vdbslabVersion = it->second->str();
+            else if (key == kSourceKey)
+                asset.source = it->second->str();
+            else if (key == kParamsKey)
+                asset.parametersJson = it->second->str();
+            else if (key == kSegmentsKey)
+                asset.segments = segmentsFromJson(it->second->str());
+            else if (key == kDimsKey) {
+                auto v = meta->metaValue<openvdb::Vec3i>(kDimsKey);
+                asset.dims = openvdb::Coord(v.x(), v.y(), v.z());
+            } else if (key != kUnitsKey)
+                asset.extraMetadata.insertMeta(key, *it->second);
+        }
+        if (asset.dims.x() <= 0 || asset.dims.y() <= 0 || asset.dims.z() <= 0)
+            throw InputError(path, "asset has invalid dimensions metadata");
+    } catch (const InputError&) {
+        throw;
+    } catch (const nlohmann::json::exception& e) {
+        throw InputError(path, std::string("corrupt segment table: ") + e.what());
+    } catch (const openvdb::Exception& e) {
+        throw InputError(path, std::string("not a readable OpenVDB file: ") + e.what());
+    } catch (const std::exception& e) {
+        throw InputError(path, std::string("cannot read asset: ") + e.what());
+    }
+    return asset;
+}
+
+AssetStats computeStats(const Asset& asset)
+{
+    AssetStats s;
+    s.dims = asset.dims;
+    s.spacing = asset.density->voxelSize();
+    s.totalVoxels = std::uint64_t(asset.dims.x()) * asset.dims.y() * asset.dims.z();
+    s.densityActiveVoxels = asset.density->activeVoxelCount();
+    s.lumenVoxels = asset.lumen->activeVoxelCount();
+    s.memoryBytes = asset.density->memUsage() + asset.lumen->memUsage();
+    for (const auto& g : asset.extraGrids) s.memoryBytes += g->memUsage();
+    return s;
+}
+
+} // namespace vdbslab

@@ -1,0 +1,1 @@
+target_sources(vdbslab PRIVATE Asset.cpp)

@@ -1,0 +1,215 @@
+// NIfTI-1/2, MetaImage and NRRD through ITK's ImageIO classes (ITK 5).
+//
+// The ImageIO is chosen by extension rather than through ITK's factory registry, so nothing
+// depends on which IO modules a host application happens to have registered. ITK works in LPS;
+// we convert to RAS (negate x and y) at this boundary. NiftiImageIO applies scl_slope/scl_inter
+// and picks sform or qform as NIfTI prescribes.
+#include <vdbslab/io/VolumeIO.h>
+
+#include <vdbslab/util/AtomicFile.h>
+
+#include "io/FileChecks.h"
+
+#include <itkImage.h>
+#include <itkImageFileReader.h>
+#include <itkImageFileWriter.h>
+#include <itkImageIOBase.h>
+#include <itkMetaImageIO.h>
+#include <itkNiftiImageIO.h>
+#include <itkNrrdImageIO.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace vdbslab {
+
+namespace {
+
+std::string lower(std::string s)
+{
+    std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    return s;
+}
+
+bool endsWith(const std::string& s, const std::string& suffix)
+{
+    return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+itk::ImageIOBase::Pointer ioFor(const std::string& path, std::string& formatName)
+{
+    const std::string p = lower(path);
+    if (endsWith(p, ".nii") || endsWith(p, ".nii.gz")) {
+        formatName = "NIfTI";
+        return itk::NiftiImageIO::New().GetPointer();
+    }
+    if (endsWith(p, ".mhd") || endsWith(p, ".mha")) {
+        formatName = "MetaImage";
+        return itk::MetaImageIO::New().GetPointer();
+    }
+    if (endsWith(p, ".nrrd") || endsWith(p, ".nhdr")) {
+        formatName = "NRRD";
+        return itk::NrrdImageIO::New().GetPointer();
+    }
+    return nullptr;
+}
+
+std::string describe(const itk::ExceptionObject& e)
+{
+    std::string d = e.GetDescription();
+    d.erase(std::remove(d.begin(), d.end(), '\n'), d.end());
+    return d;
+}
+
+} // namespace
+
+CtVolume readImageFile(const std::string& path, const ReadOptions& options)
+{
+    std::string format;
+    itk::ImageIOBase::Pointer io = ioFor(path, format);
+    if (!io) throw InputError(path, "unsupported file type");
+    io->SetFileName(path);
+    if (!io->CanReadFile(path.c_str()))
+        throw InputError(path, "not a readable " + format + " file (bad header or magic)");
+    try {
+        io->ReadImageInformation();
+    } catch (const itk::ExceptionObject& e) {
+        throw InputError(path, "bad " + format + " header: " + describe(e));
+    }
+    const unsigned nd = io->GetNumberOfDimensions();
+    if (nd < 2 || nd > 4)
+        throw InputError(path, "expected a 3-D image, found " + std::to_string(nd) + " dimensions");
+    if (nd == 4 && io->GetDimensions(3) > 1)
+        throw InputError(path, "4-D image with " + std::to_string(io->GetDimensions(3)) +
+                                   " time points; expected one volume");
+    if (io->GetNumberOfComponents() != 1)
+        throw InputError(path, "expected a scalar image, found " +
+                                   std::to_string(io->GetNumberOfComponents()) + " components per voxel");
+
+    std::uint64_t dims[3] = {1, 1, 1};
+    double spacing[3] = {1, 1, 1}, origin[3] = {0, 0, 0};
+    double dir[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+    for (unsigned a = 0; a < std::min(nd, 3u); ++a) {
+        dims[a] = io->GetDimensions(a);
+        spacing[a] = io->GetSpacing(a);
+        origin[a] = io->GetOrigin(a);
+        const std::vector<double> d = io->GetDirection(a);
+        for (unsigned c = 0; c < std::min<std::size_t>(3, d.size()); ++c) dir[a][c] = d[c];
+    }
+    const std::uint64_t voxels = dims[0] * dims[1] * dims[2];
+    for (unsigned a = 0; a < 3; ++a)
+        if (dims[a] == 0 || dims[a] > (1u << 20)) throw InputError(path, "invalid image size in header");
+    if (voxels > (std::uint64_t(1) << 31))
+        throw InputError(path, "header claims " + std::to_string(voxels) +
+                                   " voxels (over 2^31): refusing an absurd size");
+    checkMemoryBudget(voxels, options, path);
+    for (unsigned a = 0; a < 3; ++a)
+        if (!std::isfinite(spacing[a]) || !(spacing[a] > 0.0))
+            throw InputError(path, "invalid voxel spacing " + std::to_string(spacing[a]) + " mm along axis " +
+                                       std::to_string(a));
+
+    const std::uint64_t dataBytes = io->GetImageSizeInBytes();
+    const std::string lowerPath = lower(path);
+    if (endsWith(lowerPath, ".gz")) checkGzipComplete(path, dataBytes);
+    if (format == "MetaImage") checkMetaImageData(path, dataBytes);
+    checkInterrupt(options.interrupter, 20);
+
+    // ITK's ImageFileReader converts any stored pixel type to float for us.
+    using Image = itk::Image<float, 3>;
+    auto reader = itk::ImageFileReader<Image>::New();
+    reader->SetFileName(path);
+    reader->SetImageIO(io);
+    try {
+        reader->Update();
+    } catch (const itk::ExceptionObject& e) {
+        throw InputError(path,
+                         "cannot read " + format + " voxel data (truncated or corrupt?): " + describe(e));
+    } catch (const std::bad_alloc&) {
+        throw ResourceError(path + ": out of memory reading voxel data");
+    }
+    checkInterrupt(options.interrupter, 80);
+    Image::Pointer image = reader->GetOutput();
+    const auto size = image->GetLargestPossibleRegion().GetSize();
+
+    CtVolume v;
+    v.source = path;
+    v.dims = openvdb::Coord(int(size[0]), int(size[1]), int(size[2]));
+    const float* src = image->GetBufferPointer();
+    v.hu.assign(src, src + v.voxelCount());
+    // LPS -> RAS: negate x and y of the origin and of each axis direction.
+    const openvdb::Vec3d o(-origin[0], -origin[1], origin[2]);
+    openvdb::Vec3d axes[3];
+    // GetDirection(a) is axis a's unit direction (column a of ITK's direction matrix).
+    for (int a = 0; a < 3; ++a) axes[a] = openvdb::Vec3d(-dir[a][0], -dir[a][1], dir[a][2]);
+    v.indexToWorld =
+        makeIndexToWorld(openvdb::Vec3d(spacing[0], spacing[1], spacing[2]), o, axes[0], axes[1], axes[2]);
+    validateVolume(v, path);
+    return v;
+}
+
+void writeVolume(const CtVolume& volume, const std::string& path, bool asFloat)
+{
+    std::string format;
+    itk::ImageIOBase::Pointer io = ioFor(path, format);
+    // .mhd keeps its voxels in a second file named after the header, which an atomic rename of
+    // the header alone would orphan; .mha is the single-file MetaImage.
+    if (!io || endsWith(lower(path), ".mhd") || endsWith(lower(path), ".nhdr"))
+        throw OutputError(path, "unsupported output type (use .nii, .nii.gz, .mha or .nrrd)");
+    validateVolume(volume, "volume for " + path);
+
+    auto fill = [&](auto image) {
+        using ImageT = typename decltype(image)::ObjectType;
+        using Pixel = typename ImageT::PixelType;
+        typename ImageT::RegionType region;
+        typename ImageT::SizeType size = {
+            {std::size_t(volume.dims.x()), std::size_t(volume.dims.y()), std::size_t(volume.dims.z())}};
+        region.SetSize(size);
+        image->SetRegions(region);
+        image->Allocate();
+        const openvdb::Vec3d sp = volume.spacing();
+        typename ImageT::SpacingType spacing;
+        typename ImageT::PointType origin;
+        typename ImageT::DirectionType direction;
+        for (int a = 0; a < 3; ++a) {
+            spacing[a] = sp[a];
+            const openvdb::Vec3d axis = volume.indexToWorld.row(a).getVec3() / sp[a];
+            direction[0][a] = -axis[0]; // RAS -> LPS
+            direction[1][a] = -axis[1];
+            direction[2][a] = axis[2];
+        }
+        origin[0] = -volume.indexToWorld(3, 0);
+        origin[1] = -volume.indexToWorld(3, 1);
+        origin[2] = volume.indexToWorld(3, 2);
+        image->SetSpacing(spacing);
+        image->SetOrigin(origin);
+        image->SetDirection(direction);
+        Pixel* dst = image->GetBufferPointer();
+        for (std::size_t o = 0; o < volume.hu.size(); ++o) {
+            const float v = volume.hu[o];
+            if constexpr (std::is_same_v<Pixel, float>)
+                dst[o] = v;
+            else
+                dst[o] = Pixel(std::clamp(std::lround(v), long(std::numeric_limits<Pixel>::min()),
+                                          long(std::numeric_limits<Pixel>::max())));
+        }
+        writeAtomically(path, [&](const std::string& temp) {
+            auto writer = itk::ImageFileWriter<ImageT>::New();
+            writer->SetFileName(temp);
+            writer->SetImageIO(io);
+            writer->SetInput(image);
+            writer->SetUseCompression(true);
+            try {
+                writer->Update();
+            } catch (const itk::ExceptionObject& e) {
+                throw OutputError(path, describe(e));
+            }
+        });
+    };
+    if (asFloat)
+        fill(itk::Image<float, 3>::New());
+    else
+        fill(itk::Image<short, 3>::New());
+}
+
+} // namespace vdbslab

@@ -1,0 +1,48 @@
+// Format dispatch and shared checks for the volume readers.
+#include <vdbslab/io/VolumeIO.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <sstream>
+
+namespace fs = std::filesystem;
+
+namespace vdbslab {
+
+namespace {
+
+bool endsWith(std::string s, const std::string& suffix)
+{
+    std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+} // namespace
+
+void checkMemoryBudget(std::uint64_t voxels, const ReadOptions& options, const std::string& path)
+{
+    // Each voxel costs a float in CtVolume; refuse before allocating.
+    const long double bytes = (long double)voxels * sizeof(float);
+    if (bytes > (long double)options.memoryBudgetBytes) {
+        std::ostringstream s;
+        s << path << ": volume of " << voxels << " voxels needs " << double(bytes / (1024.0L * 1024 * 1024))
+          << " GiB, more than the memory budget of "
+          << double(options.memoryBudgetBytes) / (1024.0 * 1024 * 1024)
+          << " GiB (raise it with --memory-budget GiB)";
+        throw ResourceError(s.str());
+    }
+}
+
+CtVolume readVolume(const std::string& path, const ReadOptions& options)
+{
+    std::error_code ec;
+    if (path.empty()) throw InputError("(empty path)", "no input given");
+    if (!fs::exists(path, ec)) throw InputError(path, "no such file or directory");
+    if (fs::is_directory(path, ec)) return readDicomSeries(path, options);
+    for (const char* ext : {".nii", ".nii.gz", ".mhd", ".mha", ".nrrd", ".nhdr"})
+        if (endsWith(path, ext)) return readImageFile(path, options);
+    throw InputError(
+        path, "unsupported file type (expected a DICOM folder, .nii, .nii.gz, .mhd, .mha, .nrrd or .nhdr)");
+}
+
+} // namespace vdbslab

@@ -1,0 +1,152 @@
+// vdbslab: frame buffers and their OpenImageIO output.
+#include <vdbslab/render/Image.h>
+
+#include <vdbslab/util/Error.h>
+
+#include <vdbslab/util/AtomicFile.h>
+
+#include <OpenImageIO/imageio.h>
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+
+namespace vdbslab {
+
+namespace {
+
+std::string lowerExtension(const std::string& path)
+{
+    const auto dot = path.find_last_of('.');
+    if (dot == std::string::npos) return {};
+    std::string e = path.substr(dot + 1);
+    std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    return e;
+}
+
+void writeWithOiio(const std::string& path, const OIIO::ImageSpec& spec, const void* data)
+{
+    writeAtomically(path, [&](const std::string& tmp) {
+        std::unique_ptr<OIIO::ImageOutput> out = OIIO::ImageOutput::create(tmp);
+        if (!out) throw OutputError(path, "no image writer for this extension: " + OIIO::geterror());
+        if (!out->open(tmp, spec)) throw OutputError(path, out->geterror());
+        if (!out->write_image(OIIO::TypeDesc::FLOAT, data)) throw OutputError(path, out->geterror());
+        if (!out->close()) throw OutputError(path, out->geterror());
+    });
+}
+
+} // namespace
+
+float maxRgbaDifference(const Image& a, const Image& b)
+{
+    if (a.width != b.width || a.height != b.height) throw Error("maxRgbaDifference: image sizes differ");
+    float m = 0.0f;
+    for (std::size_t i = 0; i < a.rgba.size(); ++i) m = std::max(m, std::abs(a.rgba[i] - b.rgba[i]));
+    return m;
+}
+
+double meanRgbaDifference(const Image& a, const Image& b)
+{
+    if (a.width != b.width || a.height != b.height) throw Error("meanRgbaDifference: image sizes differ");
+    double s = 0.0;
+    for (std::size_t i = 0; i < a.rgba.size(); ++i) s += std::abs(a.rgba[i] - b.rgba[i]);
+    return a.rgba.empty() ? 0.0 : s / double(a.rgba.size());
+}
+
+bool hasNaN(const Image& image)
+{
+    for (float v : image.rgba)
+        if (std::isnan(v)) return true;
+    for (float v : image.depth)
+        if (std::isnan(v)) return true;
+    return false;
+}
+
+void writeImage(const Image& image, const std::string& path)
+{
+    const std::string ext = lowerExtension(path);
+    if (ext == "exr") {
+        // RGBA half (plenty for colour) + Z float, as compositors expect.
+        OIIO::ImageSpec spec(image.width, image.height, 5, OIIO::TypeDesc::HALF);
+        spec.channelnames = {"R", "G", "B", "A", "Z"};
+        spec.channelformats = {OIIO::TypeDesc::HALF, OIIO::TypeDesc::HALF, OIIO::TypeDesc::HALF,
+                               OIIO::TypeDesc::HALF, OIIO::TypeDesc::FLOAT};
+        spec.alpha_channel = 3;
+        spec.z_channel = 4;
+        std::vector<float> buf(std::size_t(image.width) * image.height * 5);
+        for (std::size_t i = 0; i < image.depth.size(); ++i) {
+            for (int c = 0; c < 4; ++c) buf[5 * i + c] = image.rgba[4 * i + c];
+            buf[5 * i + 4] = image.depth[i];
+        }
+        writeWithOiio(path, spec, buf.data());
+        return;
+    }
+    // 8-bit formats: OIIO treats float input as associated alpha and un-premultiplies for PNG.
+    OIIO::ImageSpec spec(image.width, image.height, 4, OIIO::TypeDesc::UINT8);
+    spec.alpha_channel = 3;
+    std::vector<float> buf(image.rgba);
+    for (float& v : buf) v = std::clamp(v, 0.0f, 1.0f);
+    writeWithOiio(path, spec, buf.data());
+}
+
+void writeDepth(const Image& image, const std::string& path)
+{
+    const std::string ext = lowerExtension(path);
+    if (ext == "exr") {
+        OIIO::ImageSpec spec(image.width, image.height, 1, OIIO::TypeDesc::FLOAT);
+        spec.channelnames = {"Z"};
+        spec.z_channel = 0;
+        writeWithOiio(path, spec, image.depth.data());
+        return;
+    }
+    float lo = INFINITY, hi = -INFINITY;
+    for (float d : image.depth)
+        if (std::isfinite(d)) lo = std::min(lo, d), hi = std::max(hi, d);
+    std::vector<float> buf(image.depth.size(), 0.0f);
+    const float range = hi > lo ? hi - lo : 1.0f;
+    for (std::size_t i = 0; i < buf.size(); ++i)
+        if (std::isfinite(image.depth[i]))
+            buf[i] = (1.0f + 65534.0f * (image.depth[i] - lo) / range) / 65535.0f;
+    OIIO::ImageSpec spec(image.width, image.height, 1, OIIO::TypeDesc::UINT16);
+    writeWithOiio(path, spec, buf.data());
+}
+
+Image readImage(const std::string& path)
+{
+    std::unique_ptr<OIIO::ImageInput> in = OIIO::ImageInput::open(path);
+    if (!in) throw InputError(path, "cannot read image: " + OIIO::geterror());
+    const OIIO::ImageSpec spec = in->spec();
+    std::vector<float> buf(std::size_t(spec.width) * spec.height * spec.nchannels);
+    if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, buf.data()))
+        throw InputError(path, in->geterror());
+    Image img(spec.width, spec.height);
+    const int nc = spec.nchannels;
+    for (std::size_t i = 0; i < img.depth.size(); ++i) {
+        const float* s = buf.data() + i * nc;
+        float* d = img.rgba.data() + 4 * i;
+        const float r = s[0], g = nc > 1 ? s[1] : r, b = nc > 2 ? s[2] : r;
+        const float a = nc > 3 ? s[3] : 1.0f;
+        // OIIO associates (premultiplies) unassociated-alpha files such as PNG on read.
+        d[0] = r, d[1] = g, d[2] = b, d[3] = a;
+    }
+    return img;
+}
+
+Image sideBySide(const std::vector<Image>& images)
+{
+    int w = 0, h = 0;
+    for (const Image& i : images) w += i.width, h = std::max(h, i.height);
+    Image out(w, h);
+    int x0 = 0;
+    for (const Image& im : images) {
+        for (int y = 0; y < im.height; ++y)
+            for (int x = 0; x < im.width; ++x) {
+                std::copy_n(im.pixel(x, y), 4, out.pixel(x0 + x, y));
+                out.depth[out.index(x0 + x, y)] = im.depth[im.index(x, y)];
+            }
+        x0 += im.width;
+    }
+    return out;
+}
+
+} // namespace vdbslab

@@ -1,0 +1,213 @@
+// vdbslab (internal): one ray of the exact reference ray caster (included by ReferenceRenderer.cpp).
+//
+// Emission-absorption front-to-back compositing on a lattice fixed per ray (Levoy 1988), early
+// ray termination (Levoy 1990), and exact empty-space skipping by the SkipStructure: proximity-
+// cloud leaps over blocks whose mask is zero (Cohen & Sheffer 1994) and, inside occupied blocks,
+// one occupancy bit per trilinear cell (BlockStore) or per 2^3 brick (unstored blocks). Skipping
+// only decides which lattice samples are evaluated, and every skipped sample provably classifies
+// zero, so the composited sums are the same floats as the exhaustive march.
+#pragma once
+
+#include <vdbslab/render/ReferenceRenderer.h>
+
+#include "render/BlockStore.h"
+#include "render/SkipStructure.h"
+#include "render/TrilinearSampler.h"
+
+#include <algorithm>
+#include <climits>
+#include <cmath>
+
+namespace vdbslab {
+
+using render_detail::BlockStore;
+using render_detail::TrilinearSampler;
+using render_detail::V4;
+
+/// Everything one ray needs: its index-space line, the sample lattice and the accumulators.
+/// Sample k lies at t_k = tNear + k * step (depth) and at index position p_k = a + k * s with
+/// a = o + tNear * d and s = step * d (o, d: the index-space image of the world ray).
+struct ReferenceRenderer::RayContext
+{
+    const ReferenceRenderer& r;
+    TrilinearSampler& sampler;
+    const SkipStructure* skip; ///< null: exhaustive march from the tree only
+    openvdb::Vec3d o, d, dirWorld;
+    double tNear, step, tClip0;
+    float stepRatio, termination;
+    bool shading;
+    double a[3], s[3];
+    long kBegin = 0, kEnd = 0;
+    float rgb[3] = {0, 0, 0}, alpha = 0;
+    float depth = Image::kNoHit;
+    bool terminated = false;
+    std::uint64_t samples = 0, shaded = 0;
+
+    void setLattice()
+    {
+        for (int i = 0; i < 3; ++i) a[i] = o[i] + tNear * d[i], s[i] = step * d[i];
+    }
+
+    /// floor for the finite, in-range positions of clipped rays (same value as std::floor).
+    static int ifloor(double x)
+    {
+        const int i = int(x);
+        return i - (x < double(i) ? 1 : 0);
+    }
+
+    /// Interpolated {density, gx, gy, gz} from the tree (the definition the store reproduces):
+    /// density by TrilinearSampler, gradient by interpolating the per-voxel central differences.
+    V4 treeSample(double px, double py, double pz, bool gradient)
+    {
+        V4 out = {sampler.sample(px, py, pz), 0.0f, 0.0f, 0.0f};
+        if (!gradient) return out;
+        const int i = ifloor(px), j = ifloor(py), l = ifloor(pz);
+        V4 c[8];
+        for (int n = 0; n < 8; ++n) {
+            const int x = i + (n >> 2), y = j + ((n >> 1) & 1), z = l + (n & 1);
+            c[n] = V4{0.0f, render_detail::centralDifference(sampler.value(x + 1, y, z), sampler.value(x - 1, y, z)),
+                      render_detail::centralDifference(sampler.value(x, y + 1, z), sampler.value(x, y - 1, z)),
+                      render_detail::centralDifference(sampler.value(x, y, z + 1), sampler.value(x, y, z - 1))};
+        }
+        const V4 g = render_detail::trilinear4(c, float(px - double(i)), float(py - double(j)),
+                                               float(pz - double(l)));
+        out[1] = g[1], out[2] = g[2], out[3] = g[3];
+        return out;
+    }
+
+    /// The density at t (block store when the block is stored, else the tree: the same bits).
+    float densityAt(double t)
+    {
+        const double px = o[0] + t * d[0], py = o[1] + t * d[1], pz = o[2] + t * d[2];
+        if (skip) {
+            const int i = ifloor(px), j = ifloor(py), l = ifloor(pz);
+            const long b = skip->blockIndex(i >> 3, j >> 3, l >> 3);
+            const int slot = b < 0 ? -1 : skip->slot(b);
+            if (slot >= 0)
+                return BlockStore::sample(skip->store().voxels(slot), i & 7, j & 7, l & 7, float(px - double(i)),
+                                          float(py - double(j)), float(pz - double(l)))[0];
+        }
+        return sampler.sample(px, py, pz);
+    }
+
+    /// First point of the ray with non-zero opacity in (tLo, tHi], by bisection on the
+    /// classification of the interpolated density (5 halvings: step / 32, i.e. 0.016 voxel at
+    /// the default step, far below the 0.25 voxel the tests require).
+    double refineHit(double tLo, double tHi)
+    {
+        if (r.mTf.opacity(densityAt(tLo)) > 0.0f) return tLo;
+        for (int i = 0; i < 5; ++i) {
+            const double tm = 0.5 * (tLo + tHi);
+            if (r.mTf.opacity(densityAt(tm)) > 0.0f)
+                tHi = tm;
+            else
+                tLo = tm;
+        }
+        return tHi;
+    }
+
+    /// Classifies, shades and composites sample k of density `v`; `gradient()` yields the
+    /// interpolated index-space gradient in lanes 1..3. True once the ray terminates.
+    template <class GradientFn> bool composite(long k, float v, const GradientFn& gradient)
+    {
+        ++samples;
+        const openvdb::math::Vec4<float> c = r.mTf.evaluate(v);
+        if (!(c[3] > 0.0f)) return false;
+        ++shaded;
+        const float alphaK = TransferFunction::correctOpacity(c[3], stepRatio);
+        const double t = tNear + double(k) * step;
+        if (depth == Image::kNoHit) depth = float(refineHit(std::max(t - step, tClip0), t));
+        float lit[3] = {c[0], c[1], c[2]};
+        if (shading) {
+            const V4 g = gradient();
+            const openvdb::math::Mat3d& m = r.mGradientToWorld;
+            const double nx = m(0, 0) * g[1] + m(0, 1) * g[2] + m(0, 2) * g[3];
+            const double ny = m(1, 0) * g[1] + m(1, 1) * g[2] + m(1, 2) * g[3];
+            const double nz = m(2, 0) * g[1] + m(2, 1) * g[2] + m(2, 2) * g[3];
+            const double len = std::sqrt(nx * nx + ny * ny + nz * nz);
+            // Headlight: light and view both along -ray; two-sided (|N.L|) since the camera
+            // sits inside the lumen. A vanishing or non-finite gradient (flat or non-finite
+            // data) is lit as if facing the light: never a NaN.
+            double ndl = 1.0;
+            if (len > 1e-20 && std::isfinite(len))
+                ndl = std::min(1.0, std::abs(nx * dirWorld[0] + ny * dirWorld[1] + nz * dirWorld[2]) / len);
+            const ShadingParameters& sp = r.mShading;
+            const float diffuse = sp.ambient + sp.diffuse * float(ndl);
+            const float spec = sp.specular * std::pow(float(ndl), sp.shininess);
+            for (float& l : lit) l = std::min(1.0f, l * diffuse + spec);
+        }
+        const float w = (1.0f - alpha) * alphaK;
+        rgb[0] += w * lit[0], rgb[1] += w * lit[1], rgb[2] += w * lit[2];
+        alpha += w;
+        if (alpha >= termination) terminated = true;
+        return terminated;
+    }
+
+    /// Every lattice sample from the tree (the exactness baseline).
+    void marchExhaustive()
+    {
+        for (long k = kBegin; k < kEnd; ++k) {
+            const double px = a[0] + double(k) * s[0], py = a[1] + double(k) * s[1], pz = a[2] + double(k) * s[2];
+            const V4 v = treeSample(px, py, pz, false);
+            if (composite(k, v[0], [&] { return treeSample(px, py, pz, true); })) return;
+        }
+    }
+
+    /// First lattice index past the cube of blocks within `dist - 1` of block b (all mask 0).
+    long leap(long k, const int* b, int dist) const
+    {
+        double kx = INFINITY;
+        for (int i = 0; i < 3; ++i) {
+            if (s[i] > 0.0)
+                kx = std::min(kx, (double((b[i] + dist) * 8) - a[i]) / s[i]);
+            else if (s[i] < 0.0)
+                kx = std::min(kx, (double((b[i] - dist + 1) * 8) - a[i]) / s[i]);
+        }
+        if (!(kx < double(kEnd))) return kEnd;
+        return std::max(k + 1, long(std::ceil(kx)));
+    }
+
+    /// The skipping march: the same samples as marchExhaustive less provably transparent ones.
+    void marchSkipping()
+    {
+        const SkipStructure& sk = *skip;
+        int cur[3] = {INT_MIN, INT_MIN, INT_MIN};
+        std::uint64_t mask = ~std::uint64_t(0);
+        int dist = 0;
+        const V4* vox = nullptr;
+        const std::uint64_t* cells = nullptr;
+        long k = kBegin;
+        while (k < kEnd) {
+            const double px = a[0] + double(k) * s[0], py = a[1] + double(k) * s[1], pz = a[2] + double(k) * s[2];
+            const int i = ifloor(px), j = ifloor(py), l = ifloor(pz);
+            const int b[3] = {i >> 3, j >> 3, l >> 3};
+            if (b[0] != cur[0] || b[1] != cur[1] || b[2] != cur[2]) {
+                cur[0] = b[0], cur[1] = b[1], cur[2] = b[2];
+                const long bi = sk.blockIndex(b[0], b[1], b[2]);
+                const int slot = bi < 0 ? -1 : sk.slot(bi);
+                mask = bi < 0 ? ~std::uint64_t(0) : sk.mask(bi);
+                dist = bi < 0 ? 0 : sk.distance(bi);
+                vox = slot < 0 ? nullptr : sk.store().voxels(slot);
+                cells = slot < 0 ? nullptr : sk.store().cells(slot);
+            }
+            if (mask == 0) {
+                k = leap(k, b, dist);
+                continue;
+            }
+            const int lx = i & 7, ly = j & 7, lz = l & 7;
+            if (vox) {
+                if ((cells[lx] >> ((ly << 3) | lz)) & 1) {
+                    const V4 v = BlockStore::sample(vox, lx, ly, lz, float(px - double(i)), float(py - double(j)),
+                                                    float(pz - double(l)));
+                    if (composite(k, v[0], [&] { return v; })) return;
+                }
+            } else if ((mask >> SkipStructure::brickBit(lx >> 1, ly >> 1, lz >> 1)) & 1) {
+                const V4 v = treeSample(px, py, pz, false);
+                if (composite(k, v[0], [&] { return treeSample(px, py, pz, true); })) return;
+            }
+            ++k;
+        }
+    }
+};
+
+} // namespace vdbslab

@@ -1,0 +1,189 @@
+// vdbslab: the exact reference ray caster (method in include/vdbslab/render/ReferenceRenderer.h).
+//
+// Emission-absorption front-to-back compositing (Levoy 1988) over 32x32 pixel tiles (TBB); the
+// per-ray march, exact empty-space skipping by proximity-cloud leaps (Cohen & Sheffer 1994) and
+// cell occupancy bits is in RayContext.h, the acceleration structure in SkipStructure.h. Why it
+// is exact: skipping only decides which lattice samples to evaluate; every skipped sample is
+// provably classified zero, so the composited sums are the same floats as `exhaustive`.
+#include <vdbslab/render/ReferenceRenderer.h>
+
+#include "render/RayContext.h"
+#include "render/SkipStructure.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+namespace vdbslab {
+
+using render_detail::TrilinearSampler;
+
+namespace {
+
+/// Clips o + t d to a box (slab method); false when it misses.
+bool clipToBox(const openvdb::Vec3d& o, const openvdb::Vec3d& d, const openvdb::BBoxd& box, double& t0,
+               double& t1)
+{
+    for (int a = 0; a < 3; ++a) {
+        if (d[a] == 0.0) {
+            if (o[a] < box.min()[a] || o[a] > box.max()[a]) return false;
+            continue;
+        }
+        double ta = (box.min()[a] - o[a]) / d[a], tb = (box.max()[a] - o[a]) / d[a];
+        if (ta > tb) std::swap(ta, tb);
+        t0 = std::max(t0, ta);
+        t1 = std::min(t1, tb);
+    }
+    return t0 < t1;
+}
+
+} // namespace
+
+ReferenceRenderer::ReferenceRenderer(openvdb::FloatGrid::ConstPtr density, TransferFunction transferFunction,
+                                     ShadingParameters shading)
+    : mGrid(std::move(density)), mTf(std::move(transferFunction)), mShading(shading)
+{
+    if (!mGrid) throw Error("reference renderer: no density grid");
+    const openvdb::math::Transform& xf = mGrid->transform();
+    if (!xf.isLinear()) throw Error("reference renderer: density grid transform is not affine");
+    mIndexToWorld = xf.baseMap()->getAffineMap()->getMat4();
+    mWorldToIndex = mIndexToWorld.inverse();
+    // Row-vector convention: index = world * W, so d f / d world_i = sum_j W(i, j) g_j.
+    mGradientToWorld = mWorldToIndex.getMat3();
+    const openvdb::Vec3d vs = xf.voxelSize();
+    mVoxelMm = std::min({vs[0], vs[1], vs[2]});
+    if (!(mVoxelMm > 0.0) || !std::isfinite(mVoxelMm))
+        throw Error("reference renderer: degenerate voxel size");
+
+    // Data bounds: every leaf and every tile whose value is not the background; the trilinear
+    // interpolant differs from the background up to one voxel beyond them.
+    const openvdb::FloatTree& tree = mGrid->tree();
+    openvdb::CoordBBox bbox;
+    for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) bbox.expand(leaf->getNodeBoundingBox());
+    auto it = tree.cbeginValueAll();
+    it.setMaxDepth(openvdb::FloatTree::RootNodeType::LEVEL - 1); // tiles only, not voxels
+    const float bg = tree.background();
+    for (; it; ++it) {
+        const float v = it.getValue();
+        if (!it.isVoxelValue() && !(v == bg)) bbox.expand(it.getBoundingBox());
+    }
+    if (!bbox.empty())
+        mIndexBounds = openvdb::BBoxd(bbox.min().asVec3d() - openvdb::Vec3d(1.0),
+                                      bbox.max().asVec3d() + openvdb::Vec3d(1.0));
+}
+
+ReferenceRenderer::~ReferenceRenderer() = default;
+
+const ReferenceRenderer::SkipStructure& ReferenceRenderer::skipStructure() const
+{
+    std::call_once(mSkipOnce, [this] {
+        mSkip = std::make_unique<SkipStructure>(mGrid->tree(), mTf, mIndexBounds, nullptr);
+    });
+    return *mSkip;
+}
+
+double ReferenceRenderer::occupiedBrickFraction() const
+{
+    return skipStructure().occupiedFraction();
+}
+
+std::size_t ReferenceRenderer::accelerationBytes() const
+{
+    return skipStructure().bytes();
+}
+
+void ReferenceRenderer::renderTile(const Camera& camera, const ReferenceRenderOptions& opt,
+                                   const SkipStructure* skip, int tx0, int ty0, int tx1, int ty1,
+                                   Image& image, ReferenceRenderStats& stats) const
+{
+    const RayGenerator gen(camera);
+    TrilinearSampler sampler(mGrid->tree());
+    const double step = opt.stepVoxels * mVoxelMm;
+    for (int y = ty0; y < ty1; ++y) {
+        for (int x = tx0; x < tx1; ++x) {
+            const CameraRay ray = gen.generate(x + 0.5, y + 0.5);
+            RayContext rc{*this,
+                          sampler,
+                          skip,
+                          mWorldToIndex.transform(ray.origin),
+                          mWorldToIndex.transform3x3(ray.direction),
+                          ray.direction,
+                          ray.tMin,
+                          step,
+                          ray.tMin,
+                          float(opt.stepVoxels / mTf.referenceStepVoxels()),
+                          opt.terminationAlpha,
+                          opt.shading};
+            ++stats.rays;
+            double t0 = ray.tMin, t1 = ray.tMax;
+            if (!mIndexBounds.empty() && clipToBox(rc.o, rc.d, mIndexBounds, t0, t1)) {
+                rc.tClip0 = t0;
+                rc.setLattice();
+                rc.kBegin = long(std::ceil((t0 - rc.tNear) / step));
+                rc.kEnd = std::max(rc.kBegin, long(std::ceil((t1 - rc.tNear) / step)));
+                if (skip)
+                    rc.marchSkipping();
+                else
+                    rc.marchExhaustive();
+            }
+            float* px = image.pixel(x, y);
+            px[0] = rc.rgb[0], px[1] = rc.rgb[1], px[2] = rc.rgb[2], px[3] = rc.alpha;
+            image.depth[image.index(x, y)] = rc.depth;
+            stats.samples += rc.samples;
+            stats.shadedSamples += rc.shaded;
+            stats.terminatedRays += rc.terminated ? 1 : 0;
+        }
+    }
+}
+Image ReferenceRenderer::render(const Camera& camera, const ReferenceRenderOptions& opt,
+                                ReferenceRenderStats* stats) const
+{
+    camera.validate();
+    if (!(opt.stepVoxels > 0.0) || !std::isfinite(opt.stepVoxels) || opt.stepVoxels > 1e3)
+        throw Error("reference renderer: step must be in (0, 1000] voxels");
+    if (opt.tileSize < 1) throw Error("reference renderer: tile size must be >= 1");
+    if (!(opt.terminationAlpha > 0.0f && opt.terminationAlpha <= 1.0f))
+        throw Error("reference renderer: termination alpha must be in (0, 1]");
+    const SkipStructure* skip = opt.exhaustive || mIndexBounds.empty() ? nullptr : &skipStructure();
+    checkInterrupt(opt.interrupter);
+
+    Image image(camera.width, camera.height);
+    const int ts = opt.tileSize;
+    const int ntx = (camera.width + ts - 1) / ts, nty = (camera.height + ts - 1) / ts;
+    const int ntiles = ntx * nty;
+    // Per-tile statistics summed in tile order afterwards: nothing depends on scheduling.
+    std::vector<ReferenceRenderStats> tileStats(static_cast<std::size_t>(ntiles));
+    std::mutex interruptMutex;
+    auto body = [&](int tile) {
+        if (opt.interrupter) {
+            std::lock_guard<std::mutex> lock(interruptMutex); // interrupters need not be thread-safe
+            checkInterrupt(opt.interrupter);
+        }
+        const int tx = tile % ntx, ty = tile / ntx;
+        renderTile(camera, opt, skip, tx * ts, ty * ts, std::min(camera.width, (tx + 1) * ts),
+                   std::min(camera.height, (ty + 1) * ts), image, tileStats[std::size_t(tile)]);
+    };
+    if (opt.threaded) {
+        tbb::parallel_for(tbb::blocked_range<int>(0, ntiles, 1), [&](const tbb::blocked_range<int>& r) {
+            for (int t = r.begin(); t != r.end(); ++t) body(t);
+        });
+    } else {
+        for (int t = 0; t < ntiles; ++t) body(t);
+    }
+    if (stats) {
+        *stats = {};
+        for (const ReferenceRenderStats& s : tileStats) {
+            stats->rays += s.rays;
+            stats->samples += s.samples;
+            stats->shadedSamples += s.shadedSamples;
+            stats->terminatedRays += s.terminatedRays;
+        }
+    }
+    return image;
+}
+
+} // namespace vdbslab

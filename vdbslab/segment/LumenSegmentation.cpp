@@ -1,0 +1,265 @@
+// Colon lumen segmentation for CT colonography (see LumenSegmentation.h for the method).
+//
+// Threshold and component rules follow common CTC practice (e.g. Frimmel et al., "Centerline-based
+// colon segmentation for CT colonography", Med. Phys. 2005): air below about -800 HU, discard the
+// component(s) connected to the outside of the body, then the lungs; electronic cleansing adds
+// tagged fluid touching the colon air, bridging the partial-volume layer at the air/fluid level.
+#include <vdbslab/io/VolumeIO.h>
+#include <vdbslab/segment/DistanceTransform.h>
+#include <vdbslab/segment/LumenSegmentation.h>
+
+#include "segment/ConnectedComponents.h"
+
+#include <openvdb/tools/Dense.h>
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+namespace vdbslab {
+
+const char* roleName(SegmentInfo::Role role)
+{
+    switch (role) {
+    case SegmentInfo::Role::Colon:
+        return "colon";
+    case SegmentInfo::Role::Outside:
+        return "outside";
+    case SegmentInfo::Role::Lung:
+        return "lung";
+    case SegmentInfo::Role::Small:
+        return "small";
+    case SegmentInfo::Role::NotSeeded:
+        return "not-seeded";
+    case SegmentInfo::Role::NoAir:
+        return "no-air";
+    }
+    return "unknown";
+}
+
+namespace {
+
+using Mask = std::vector<std::uint8_t>;
+
+template <typename F> void forSlices(int nz, bool threaded, F&& f)
+{
+    if (threaded)
+        tbb::parallel_for(0, nz, [&](int k) { f(k); });
+    else
+        for (int k = 0; k < nz; ++k) f(k);
+}
+
+/// Box dilation of radius r (Chebyshev), separable: three 1-D running-max passes.
+Mask dilateBox(const Mask& in, const openvdb::Coord& d, int r, bool threaded)
+{
+    Mask a = in, b(in.size());
+    const std::size_t nx = d.x(), ny = d.y(), nz = d.z();
+    const std::size_t strides[3] = {1, nx, nx * ny};
+    const std::size_t lens[3] = {nx, ny, nz};
+    for (int axis = 0; axis < 3; ++axis) {
+        const std::size_t s = strides[axis], n = lens[axis];
+        forSlices(int(nz), threaded, [&](int kk) {
+            for (std::size_t j = 0; j < ny; ++j)
+                for (std::size_t i = 0; i < nx; ++i) {
+                    const std::size_t o = i + nx * (j + ny * std::size_t(kk));
+                    const std::size_t c = axis == 0 ? i : axis == 1 ? j : std::size_t(kk);
+                    std::uint8_t v = 0;
+                    const std::size_t lo = c >= std::size_t(r) ? c - r : 0, hi = std::min(n - 1, c + r);
+                    for (std::size_t t = lo; t <= hi && !v; ++t) v = a[o - c * s + t * s];
+                    b[o] = v;
+                }
+        });
+        std::swap(a, b);
+    }
+    return a;
+}
+
+SegmentInfo describe(const Component& c, const openvdb::Vec3d& spacing)
+{
+    SegmentInfo s;
+    s.voxels = c.voxels;
+    s.volumeMl = double(c.voxels) * spacing[0] * spacing[1] * spacing[2] / 1000.0;
+    s.bbox = c.bbox;
+    return s;
+}
+
+/// Largest inscribed radius (mm) of component `label`, by an exact EDT over its bounding box.
+/// The component is first closed (box radius `closeRadius`): CT noise around the threshold
+/// leaves pinholes inside lung parenchyma that would make any distance to "off" tiny.
+double maxInscribedRadius(const Labelling& lab, std::uint32_t label, const openvdb::Coord& dims,
+                          const openvdb::Vec3d& spacing, int closeRadius, bool threaded)
+{
+    DenseMask m;
+    const int pad = 2 * closeRadius + 1; // so the closing's erosion never sees the box edge
+    m.box = lab.components[label - 1].bbox;
+    m.box.expand(pad);
+    m.on.assign(m.box.volume(), 0);
+    const openvdb::CoordBBox inner = lab.components[label - 1].bbox;
+    for (int k = inner.min().z(); k <= inner.max().z(); ++k)
+        for (int j = inner.min().y(); j <= inner.max().y(); ++j)
+            for (int i = inner.min().x(); i <= inner.max().x(); ++i) {
+                const std::size_t o =
+                    std::size_t(i) + std::size_t(dims.x()) * (std::size_t(j) + std::size_t(dims.y()) * k);
+                if (lab.labels[o] == label) m.on[m.offset(openvdb::Coord(i, j, k))] = 1;
+            }
+    if (closeRadius > 0) {
+        const openvdb::Coord d = m.box.dim();
+        Mask closed = dilateBox(m.on, d, closeRadius, threaded);
+        for (auto& v : closed) v = !v;
+        closed = dilateBox(closed, d, closeRadius, threaded);
+        for (std::size_t o = 0; o < closed.size(); ++o) m.on[o] = !closed[o];
+    }
+    const std::vector<float> dist = distanceToOff(m, spacing, threaded);
+    return dist.empty() ? 0.0 : double(*std::max_element(dist.begin(), dist.end()));
+}
+
+} // namespace
+
+LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt)
+{
+    const openvdb::Coord dims = volume.dims;
+    const std::size_t n = volume.voxelCount();
+    const openvdb::Vec3d spacing = volume.spacing();
+    if (!std::isfinite(opt.airThresholdHU) || (opt.cleanseFluid && !std::isfinite(opt.fluidThresholdHU)))
+        throw Error("segmentation: thresholds must be finite");
+    if (opt.cleanseFluid && opt.fluidThresholdHU <= opt.airThresholdHU)
+        throw Error("segmentation: the fluid threshold must be above the air threshold");
+
+    // 1. Candidate lumen voxels.
+    Mask air(n, 0);
+    if (!opt.maskPath.empty()) {
+        const CtVolume given = readVolume(opt.maskPath);
+        if (given.dims != dims) throw InputError(opt.maskPath, "mask dimensions differ from the CT volume's");
+        for (std::size_t o = 0; o < n; ++o) air[o] = given.hu[o] != 0.0f;
+    } else {
+        for (std::size_t o = 0; o < n; ++o) air[o] = volume.hu[o] < opt.airThresholdHU;
+    }
+    checkInterrupt(opt.interrupter, 5);
+
+    Mask candidate = air;
+    std::uint64_t fluidVoxels = 0;
+    if (opt.cleanseFluid && opt.maskPath.empty()) {
+        Mask fluid(n, 0);
+        for (std::size_t o = 0; o < n; ++o) fluid[o] = volume.hu[o] > opt.fluidThresholdHU;
+        // The air/fluid level is a layer of intermediate (partial-volume) values; voxels near
+        // both air and fluid bridge it.
+        const Mask nearAir = dilateBox(air, dims, 2, opt.threaded);
+        const Mask nearFluid = dilateBox(fluid, dims, 2, opt.threaded);
+        for (std::size_t o = 0; o < n; ++o) candidate[o] = air[o] || fluid[o] || (nearAir[o] && nearFluid[o]);
+    }
+    checkInterrupt(opt.interrupter, 15);
+
+    // 2. Components.
+    Labelling lab = labelComponents(candidate, dims, nullptr);
+    checkInterrupt(opt.interrupter, 40);
+    std::vector<std::uint64_t> airCount(lab.components.size(), 0);
+    for (std::size_t o = 0; o < n; ++o)
+        if (lab.labels[o] && air[o]) ++airCount[lab.labels[o] - 1];
+
+    // The seed's component, if any.
+    std::uint32_t seedLabel = 0;
+    if (opt.seed) {
+        openvdb::Vec3d ijk = *opt.seed;
+        if (opt.seedIsWorld) ijk = volume.indexToWorld.inverse().transform(*opt.seed);
+        const openvdb::Coord c(int(std::lround(ijk[0])), int(std::lround(ijk[1])), int(std::lround(ijk[2])));
+        std::ostringstream where;
+        where << "seed (" << (*opt.seed)[0] << ", " << (*opt.seed)[1] << ", " << (*opt.seed)[2] << ")"
+              << (opt.seedIsWorld ? " mm" : "");
+        if (!openvdb::CoordBBox(openvdb::Coord(0), dims - openvdb::Coord(1)).isInside(c))
+            throw EmptyResultError(where.str() + " lies outside the volume");
+        seedLabel = lab.labels[volume.offset(c.x(), c.y(), c.z())];
+        if (!seedLabel) throw EmptyResultError(where.str() + " is not in an air region");
+    }
+
+    // 3. Classify: outside, no air, lung (compact and large), small, colon.
+    // Outside air surrounds the body and reaches the faces of the two axes across the body; a
+    // scan's range along the body axis (the index axis closest to superior) cuts through the
+    // colon and lungs, so touching only those two faces does not make a component outside.
+    int bodyAxis = 2;
+    for (int a = 0; a < 3; ++a)
+        if (std::abs(volume.indexToWorld(a, 2)) / spacing[a] >
+            std::abs(volume.indexToWorld(bodyAxis, 2)) / spacing[bodyAxis])
+            bodyAxis = a;
+    const std::uint8_t acrossBodyFaces = std::uint8_t(0x3f & ~(3u << (2 * bodyAxis)));
+    std::vector<SegmentInfo> infos(lab.components.size());
+    double largest = 0.0;
+    for (std::uint32_t l = 1; l <= lab.components.size(); ++l) {
+        SegmentInfo& s = infos[l - 1];
+        s = describe(lab.components[l - 1], spacing);
+        if (lab.components[l - 1].faces & acrossBodyFaces)
+            s.role = SegmentInfo::Role::Outside;
+        else if (airCount[l - 1] * 2 < s.voxels)
+            s.role = SegmentInfo::Role::NoAir;
+        else if (seedLabel && l != seedLabel)
+            s.role = SegmentInfo::Role::NotSeeded;
+        else if (s.volumeMl < opt.minSegmentMl && l != seedLabel)
+            s.role = SegmentInfo::Role::Small;
+        else {
+            s.maxRadiusMm = maxInscribedRadius(lab, l, dims, spacing, 2, opt.threaded);
+            const double r = std::max(s.maxRadiusMm, 1e-3);
+            s.elongation = s.volumeMl * 1000.0 / (r * r * r);
+            if (s.volumeMl >= opt.lungMinMl && s.elongation < opt.tubeMinElongation && l != seedLabel)
+                s.role = SegmentInfo::Role::Lung;
+            else
+                largest = std::max(largest, s.volumeMl);
+        }
+        checkInterrupt(opt.interrupter, 40 + int(40.0 * l / lab.components.size()));
+    }
+
+    LumenSegmentation out;
+    std::vector<std::uint32_t> keptLabels;
+    for (std::uint32_t l = 1; l <= infos.size(); ++l) {
+        SegmentInfo& s = infos[l - 1];
+        if (s.role == SegmentInfo::Role::Colon && s.volumeMl < opt.minFractionOfLargest * largest &&
+            l != seedLabel)
+            s.role = SegmentInfo::Role::Small;
+        if (s.role == SegmentInfo::Role::Colon) keptLabels.push_back(l);
+    }
+    std::sort(keptLabels.begin(), keptLabels.end(),
+              [&](std::uint32_t a, std::uint32_t b) { return infos[a - 1].voxels > infos[b - 1].voxels; });
+    std::vector<int> keptId(infos.size() + 1, 0);
+    for (std::size_t i = 0; i < keptLabels.size(); ++i) {
+        keptId[keptLabels[i]] = int(i) + 1;
+        infos[keptLabels[i] - 1].id = int(i) + 1;
+        out.kept.push_back(infos[keptLabels[i] - 1]);
+    }
+    for (const SegmentInfo& s : infos)
+        if (s.role != SegmentInfo::Role::Colon) out.rejected.push_back(s);
+    std::sort(out.rejected.begin(), out.rejected.end(),
+              [](const SegmentInfo& a, const SegmentInfo& b) { return a.voxels > b.voxels; });
+    if (out.rejected.size() > 16) out.rejected.resize(16);
+
+    if (out.kept.empty()) {
+        std::ostringstream s;
+        s << volume.source << ": no colon lumen found (" << lab.components.size() << " air components";
+        if (!out.rejected.empty())
+            s << "; largest rejected: " << roleName(out.rejected[0].role) << ", " << out.rejected[0].volumeMl
+              << " ml";
+        s << "); check the air threshold (" << opt.airThresholdHU << " HU) or give --seed";
+        throw EmptyResultError(s.str());
+    }
+
+    // 4. The lumen grid, built from a dense bool view of the kept components (OpenVDB's
+    //    copyFromDense is threaded and produces a compact tree).
+    std::unique_ptr<bool[]> lumenDense(new bool[n]);
+    for (std::size_t o = 0; o < n; ++o) {
+        const std::uint32_t l = lab.labels[o];
+        const bool on = l && keptId[l];
+        lumenDense[o] = on;
+        fluidVoxels += on && !air[o];
+    }
+    const openvdb::CoordBBox box(openvdb::Coord(0), dims - openvdb::Coord(1));
+    openvdb::tools::Dense<bool, openvdb::tools::LayoutXYZ> dense(box, lumenDense.get());
+    out.lumen = openvdb::BoolGrid::create(false);
+    openvdb::tools::copyFromDense(dense, out.lumen->tree(), false, opt.threaded);
+    out.lumen->setTransform(volume.transform());
+    out.lumen->setName("lumen");
+    out.fluidVoxels = fluidVoxels;
+    if (opt.cleanseFluid && opt.maskPath.empty()) out.cleansedAboveHU = opt.airThresholdHU;
+    checkInterrupt(opt.interrupter, 100);
+    return out;
+}
+
+} // namespace vdbslab

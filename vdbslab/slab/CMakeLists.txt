@@ -1,0 +1,1 @@
+target_sources(vdbslab PRIVATE SlabBuild.cpp SlabStore.cpp Visibility.cpp SlabFigure.cpp)

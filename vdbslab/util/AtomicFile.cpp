@@ -1,0 +1,96 @@
+#include <vdbslab/util/AtomicFile.h>
+
+#include <vdbslab/util/Error.h>
+
+#include <atomic>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <random>
+#include <unistd.h>
+
+namespace fs = std::filesystem;
+
+namespace vdbslab {
+
+namespace {
+
+// A small fixed table of in-flight temporary files that a signal handler may unlink without
+// allocating (std::filesystem is not async-signal-safe; unlink(2) is).
+constexpr int kMaxPending = 16;
+std::atomic<const char*> gPending[kMaxPending];
+
+int registerPending(const char* path)
+{
+    for (int i = 0; i < kMaxPending; ++i) {
+        const char* expected = nullptr;
+        if (gPending[i].compare_exchange_strong(expected, path)) return i;
+    }
+    return -1;
+}
+
+void unregisterPending(int slot)
+{
+    if (slot >= 0) gPending[slot].store(nullptr);
+}
+
+std::string extensionOf(const fs::path& p)
+{
+    const std::string name = p.filename().string();
+    for (const char* ext : {".nii.gz", ".tar.gz"})
+        if (name.size() > std::strlen(ext) &&
+            name.compare(name.size() - std::strlen(ext), std::string::npos, ext) == 0)
+            return ext;
+    return p.extension().string();
+}
+
+} // namespace
+
+void checkWritable(const std::string& path)
+{
+    if (path.empty()) throw OutputError("(empty path)", "no output path given");
+    const fs::path p(path);
+    std::error_code ec;
+    if (fs::is_directory(p, ec)) throw OutputError(path, "is a directory");
+    const fs::path dir = p.has_parent_path() ? p.parent_path() : fs::path(".");
+    if (!fs::is_directory(dir, ec)) throw OutputError(path, "folder " + dir.string() + " does not exist");
+    if (::access(dir.c_str(), W_OK) != 0)
+        throw OutputError(path, "folder " + dir.string() + " is not writable");
+    if (fs::exists(p, ec) && ::access(p.c_str(), W_OK) != 0) throw OutputError(path, "file is not writable");
+}
+
+void writeAtomically(const std::string& path, const std::function<void(const std::string&)>& write)
+{
+    checkWritable(path);
+    const fs::path p(path);
+    const std::string ext = extensionOf(p);
+    std::random_device rd;
+    const std::string stem = p.filename().string().substr(0, p.filename().string().size() - ext.size());
+    const fs::path temp =
+        (p.has_parent_path() ? p.parent_path() : fs::path(".")) /
+        ("." + stem + ".tmp" + std::to_string(::getpid()) + "-" + std::to_string(rd() % 100000) + ext);
+    const std::string tempPath = temp.string();
+    const int slot = registerPending(tempPath.c_str());
+    try {
+        write(tempPath);
+        std::error_code ec;
+        fs::rename(temp, p, ec);
+        if (ec) throw OutputError(path, ec.message());
+    } catch (...) {
+        std::error_code ec;
+        fs::remove(temp, ec);
+        unregisterPending(slot);
+        throw;
+    }
+    unregisterPending(slot);
+}
+
+void removePendingTemporaryFiles()
+{
+    for (auto& entry : gPending) {
+        if (const char* p = entry.load()) ::unlink(p);
+    }
+}
+
+} // namespace vdbslab

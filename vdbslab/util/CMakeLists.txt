@@ -1,0 +1,1 @@
+target_sources(vdbslab PRIVATE Error.cpp AtomicFile.cpp Volume.cpp Version.cpp)
