@@ -85,33 +85,38 @@ SegmentInfo describe(const Component& c, const openvdb::Vec3d& spacing)
     return s;
 }
 
-/// Largest inscribed radius (mm) of component `label`, by an exact EDT over its bounding box.
-/// The component is first closed (box radius `closeRadius`): CT noise around the threshold
-/// leaves pinholes inside lung parenchyma that would make any distance to "off" tiny.
+/// Largest inscribed radius (mm) of component `label`, by an exact EDT of a majority-vote
+/// downsampling of the component over its bounding box. The vote (a coarse cell is inside when
+/// at least half its fine voxels are) removes the pinholes CT noise leaves inside lung parenchyma,
+/// which would otherwise make every distance to "outside" tiny; the coarse grid (at least 2x,
+/// at most ~2 M cells) keeps the cost small for a colon spanning the abdomen. The radius is
+/// accurate to about one coarse cell, which is all the tube-versus-blob test needs.
 double maxInscribedRadius(const Labelling& lab, std::uint32_t label, const openvdb::Coord& dims,
-                          const openvdb::Vec3d& spacing, int closeRadius, bool threaded)
+                          const openvdb::Vec3d& spacing, bool threaded)
 {
+    const openvdb::CoordBBox box = lab.components[label - 1].bbox;
+    const openvdb::Coord fine = box.dim();
+    const int f = std::max(2, int(std::ceil(std::cbrt(double(box.volume()) / 2.0e6))));
     DenseMask m;
-    const int pad = 2 * closeRadius + 1; // so the closing's erosion never sees the box edge
-    m.box = lab.components[label - 1].bbox;
-    m.box.expand(pad);
-    m.on.assign(m.box.volume(), 0);
-    const openvdb::CoordBBox inner = lab.components[label - 1].bbox;
-    for (int k = inner.min().z(); k <= inner.max().z(); ++k)
-        for (int j = inner.min().y(); j <= inner.max().y(); ++j)
-            for (int i = inner.min().x(); i <= inner.max().x(); ++i) {
-                const std::size_t o =
-                    std::size_t(i) + std::size_t(dims.x()) * (std::size_t(j) + std::size_t(dims.y()) * k);
-                if (lab.labels[o] == label) m.on[m.offset(openvdb::Coord(i, j, k))] = 1;
+    const openvdb::Coord coarse((fine.x() + f - 1) / f, (fine.y() + f - 1) / f, (fine.z() + f - 1) / f);
+    m.box = openvdb::CoordBBox(openvdb::Coord(0), coarse - openvdb::Coord(1));
+    std::vector<std::uint32_t> votes(m.box.volume(), 0), cells(m.box.volume(), 0);
+    forSlices(coarse.z(), threaded, [&](int ck) { // each coarse slice owns its fine slices
+        for (int k = box.min().z() + ck * f; k <= std::min(box.max().z(), box.min().z() + ck * f + f - 1);
+             ++k)
+            for (int j = box.min().y(); j <= box.max().y(); ++j) {
+                const std::size_t row = std::size_t(dims.x()) * (std::size_t(j) + std::size_t(dims.y()) * k);
+                for (int i = box.min().x(); i <= box.max().x(); ++i) {
+                    const std::size_t c =
+                        m.offset(openvdb::Coord((i - box.min().x()) / f, (j - box.min().y()) / f, ck));
+                    votes[c] += lab.labels[row + i] == label;
+                    ++cells[c];
+                }
             }
-    if (closeRadius > 0) {
-        const openvdb::Coord d = m.box.dim();
-        Mask closed = dilateBox(m.on, d, closeRadius, threaded);
-        for (auto& v : closed) v = !v;
-        closed = dilateBox(closed, d, closeRadius, threaded);
-        for (std::size_t o = 0; o < closed.size(); ++o) m.on[o] = !closed[o];
-    }
-    const std::vector<float> dist = distanceToOff(m, spacing, threaded);
+    });
+    m.on.resize(votes.size());
+    for (std::size_t c = 0; c < votes.size(); ++c) m.on[c] = 2 * votes[c] >= cells[c] && votes[c] > 0;
+    const std::vector<float> dist = distanceToOff(m, spacing * double(f), threaded);
     return dist.empty() ? 0.0 : double(*std::max_element(dist.begin(), dist.end()));
 }
 
@@ -134,7 +139,11 @@ LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt
         if (given.dims != dims) throw InputError(opt.maskPath, "mask dimensions differ from the CT volume's");
         for (std::size_t o = 0; o < n; ++o) air[o] = given.hu[o] != 0.0f;
     } else {
-        for (std::size_t o = 0; o < n; ++o) air[o] = volume.hu[o] < opt.airThresholdHU;
+        const std::size_t slice = std::size_t(dims.x()) * std::size_t(dims.y());
+        forSlices(dims.z(), opt.threaded, [&](int k) {
+            for (std::size_t o = slice * k; o < slice * (k + 1); ++o)
+                air[o] = volume.hu[o] < opt.airThresholdHU;
+        });
     }
     checkInterrupt(opt.interrupter, 5);
 
@@ -197,7 +206,7 @@ LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt
         else if (s.volumeMl < opt.minSegmentMl && l != seedLabel)
             s.role = SegmentInfo::Role::Small;
         else {
-            s.maxRadiusMm = maxInscribedRadius(lab, l, dims, spacing, 2, opt.threaded);
+            s.maxRadiusMm = maxInscribedRadius(lab, l, dims, spacing, opt.threaded);
             const double r = std::max(s.maxRadiusMm, 1e-3);
             s.elongation = s.volumeMl * 1000.0 / (r * r * r);
             if (s.volumeMl >= opt.lungMinMl && s.elongation < opt.tubeMinElongation && l != seedLabel)

@@ -51,7 +51,7 @@ struct SegmentInfo
     std::uint64_t voxels = 0;
     double volumeMl = 0.0;
     openvdb::CoordBBox bbox;  ///< index space
-    double maxRadiusMm = 0.0; ///< largest inscribed sphere (0 where not computed)
+    double maxRadiusMm = 0.0; ///< largest inscribed sphere, to about 2 voxels (0 where not computed)
     double elongation = 0.0;  ///< V / r^3 (0 where not computed)
 };
 
