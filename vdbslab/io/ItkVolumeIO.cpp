@@ -20,6 +20,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <future>
 #include <limits>
 
 namespace vdbslab {
@@ -111,8 +112,13 @@ CtVolume readImageFile(const std::string& path, const ReadOptions& options)
 
     const std::uint64_t dataBytes = io->GetImageSizeInBytes();
     const std::string lowerPath = lower(path);
-    if (endsWith(lowerPath, ".gz")) checkGzipComplete(path, dataBytes);
     if (format == "MetaImage") checkMetaImageData(path, dataBytes);
+    // The gzip check decompresses the whole file once more; it runs beside ITK's own read, so on
+    // two or more cores it costs no wall time. Its verdict is taken before the voxels are used (a
+    // std::async future also waits in its destructor, so nothing outlives this function).
+    std::future<void> gzipCheck;
+    if (endsWith(lowerPath, ".gz"))
+        gzipCheck = std::async(std::launch::async, [path, dataBytes] { checkGzipComplete(path, dataBytes); });
     checkInterrupt(options.interrupter, 20);
 
     // ITK's ImageFileReader converts any stored pixel type to float for us.
@@ -128,6 +134,7 @@ CtVolume readImageFile(const std::string& path, const ReadOptions& options)
     } catch (const std::bad_alloc&) {
         throw ResourceError(path + ": out of memory reading voxel data");
     }
+    if (gzipCheck.valid()) gzipCheck.get(); // rethrows InputError for truncated data
     checkInterrupt(options.interrupter, 80);
     Image::Pointer image = reader->GetOutput();
     const auto size = image->GetLargestPossibleRegion().GetSize();
