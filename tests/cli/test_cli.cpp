@@ -84,3 +84,20 @@ TEST(Cli, StockVdbPrintReadsTheAsset)
     EXPECT_NE(r.output.find("lumen"), std::string::npos) << r.output;
     EXPECT_NE(r.output.find("vdbslab_format_version"), std::string::npos) << r.output;
 }
+
+TEST(Cli, InterruptLeavesNoPartialOutput)
+{
+    const std::string nii = outputPath("big.nii.gz");
+    ASSERT_EQ(runCli("-q phantom " + quote(nii) + " --size 256").exitCode, 0);
+    const std::string vdb = outputPath("interrupted.vdb");
+    const std::string dir = fs::path(vdb).parent_path().string();
+    // Ctrl-C until it stops: the first signal that arrives after start-up asks the conversion to
+    // stop at its next check; a second one stops at once (both must leave nothing behind).
+    const CommandResult r =
+        run("'" + cliPath() + "' -q convert " + quote(nii) + " " + quote(vdb) +
+            " & pid=$!; for i in $(seq 100); do sleep 0.3; kill -INT $pid 2>/dev/null || break; done;"
+            " wait $pid; echo exit=$?");
+    EXPECT_NE(r.output.find("exit=130"), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(vdb));
+    EXPECT_EQ(countFilesContaining(dir, ".tmp"), 0);
+}
