@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Quick start (A): set up everything, build, and run the main job on the built-in phantom:
-# generate it, convert it into a sparse VDB colon asset, print the asset's statistics.
+# generate it, convert it into a sparse VDB colon asset, build and store its slab sets and
+# centerline (compared with the phantom's ground truth), render one reference frame from inside
+# the colon, and print the asset's statistics.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/setup.sh
@@ -12,4 +14,7 @@ mkdir -p "$out"
 vdbslab=build/apps/vdbslab/vdbslab
 $vdbslab phantom "$out/phantom.nii.gz" --size "$size"
 $vdbslab convert "$out/phantom.nii.gz" "$out/phantom.vdb"
+$vdbslab slabs "$out/phantom.vdb" --store --png "$out/slabs.png"
+$vdbslab centerline "$out/phantom.vdb" --store --truth "$out/phantom.truth.json" --json "$out/centerline.json"
+$vdbslab render "$out/phantom.vdb" -o "$out/frame.png" --res 512x512
 $vdbslab info "$out/phantom.vdb"
