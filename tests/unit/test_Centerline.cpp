@@ -337,12 +337,14 @@ TEST(Centerline, RealColonGca60)
         "%.2f mm, covered %.3f\n",
         cl.paths.size(), cl.paths[0].back().arcLengthMm, c.meanToReferenceMm, c.maxToReferenceMm,
         c.meanFromReferenceMm, c.maxFromReferenceMm, c.coveredFraction);
-    // Measured: mean 3.05 mm (median 1.4 mm), covered 87 %. The goal (mean <= 2 mm) is not
-    // met: the excess is in the caecal pouch (radius ~25 mm), where the atlas mid-line runs down to
-    // the caecal pole while the farthest point along the lumen (our end) lies to its side. These
-    // bounds guard against regressions.
-    EXPECT_LE(c.meanToReferenceMm, 3.5);
-    EXPECT_GE(c.coveredFraction, 0.85);
+    // Measured: mean 3.05 mm (median 1.4 mm), covered 87.2 %. The goal (mean <= 2 mm) is
+    // not met: the excess is at the caecal end (see docs/centerline.md), where the atlas mid-line
+    // runs down to the caecal pole while the farthest point along the lumen (our end) lies in a
+    // lateral lobe. These bounds (the measured figures plus a small margin) guard against
+    // regressions.
+    EXPECT_LE(c.meanToReferenceMm, 3.3);
+    EXPECT_LE(c.meanFromReferenceMm, 3.2);
+    EXPECT_GE(c.coveredFraction, 0.86);
     EXPECT_NEAR(cl.paths[0].back().arcLengthMm, 1181.5, 60.0); // the atlas path's length
 }
 
