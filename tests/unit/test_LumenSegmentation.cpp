@@ -164,3 +164,30 @@ TEST(LumenSegmentation, RealColonIsOneSegmentNotTheOutsideAir)
     ASSERT_FALSE(seg.rejected.empty());
     EXPECT_EQ(seg.rejected[0].role, SegmentInfo::Role::Outside);
 }
+
+TEST(LumenSegmentation, GivenMaskReplacesThresholding)
+{
+    const CtVolume v = test::bodyWithTube(64, 4.0, 0.0, {2.0, 2.0, 2.0});
+    const LumenSegmentation byThreshold = segmentLumen(v);
+    // A mask holding only the tube (as a user's own segmentation would), written as NIfTI.
+    CtVolume mask = v;
+    auto acc = byThreshold.lumen->getConstAccessor();
+    for (int k = 0; k < 64; ++k)
+        for (int j = 0; j < 64; ++j)
+            for (int i = 0; i < 64; ++i)
+                mask.hu[v.offset(i, j, k)] = acc.isValueOn(openvdb::Coord(i, j, k)) ? 1.0f : 0.0f;
+    const std::string path = test::outputPath("mask.nii.gz");
+    writeVolume(mask, path);
+    SegmentOptions so;
+    so.maskPath = path;
+    so.airThresholdHU = -2000.0f; // would find nothing: the mask must be what counts
+    const LumenSegmentation byMask = segmentLumen(v, so);
+    ASSERT_EQ(byMask.kept.size(), 1u);
+    EXPECT_EQ(byMask.lumen->activeVoxelCount(), byThreshold.lumen->activeVoxelCount());
+
+    CtVolume small = test::bodyWithTube(32, 4.0, 0.0);
+    const std::string smallPath = test::outputPath("small-mask.nii.gz");
+    writeVolume(small, smallPath);
+    so.maskPath = smallPath;
+    EXPECT_THROW(segmentLumen(v, so), InputError);
+}
