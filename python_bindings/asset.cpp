@@ -1,0 +1,252 @@
+// vdbslab Python module: asset/Asset.h (Asset.open, info like `vdbslab info --json`, lumen_mask).
+#include "common.h"
+
+#include <vdbslab/asset/Asset.h>
+#include <vdbslab/segment/Centerline.h>
+
+#include <openvdb/tools/Dense.h>
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <filesystem>
+
+namespace vdbslab::python {
+
+namespace {
+
+openvdb::math::Mat4d assetMatrix(const Asset& a)
+{
+    return a.density->transform().baseMap()->getAffineMap()->getMat4();
+}
+
+/// `vdbslab info --json`'s object (cmd_info.cpp), field for field.
+std::string infoJson(const PyAsset& pa)
+{
+    const Asset& asset = pa.asset;
+    const AssetStats st = computeStats(asset);
+    std::error_code ec;
+    const auto fileBytes = pa.path.empty() ? 0 : std::filesystem::file_size(pa.path, ec);
+    const openvdb::math::Mat4d m = assetMatrix(asset);
+    nlohmann::json j;
+    j["file"] = pa.path;
+    j["format_version"] = asset.formatVersion;
+    j["vdbslab_version"] = asset.vdbslabVersion;
+    j["source"] = asset.source;
+    j["dims"] = {st.dims.x(), st.dims.y(), st.dims.z()};
+    j["spacing_mm"] = {st.spacing[0], st.spacing[1], st.spacing[2]};
+    j["index_to_world"] = nlohmann::json::array();
+    for (int r = 0; r < 4; ++r) j["index_to_world"].push_back({m(r, 0), m(r, 1), m(r, 2), m(r, 3)});
+    j["total_voxels"] = st.totalVoxels;
+    j["lumen_voxels"] = st.lumenVoxels;
+    j["density_active_voxels"] = st.densityActiveVoxels;
+    j["file_bytes"] = ec ? 0 : fileBytes;
+    j["memory_bytes"] = st.memoryBytes;
+    j["dense_int16_bytes"] = st.totalVoxels * 2;
+    j["segments"] = nlohmann::json::parse(segmentsToJson(asset.segments));
+    j["parameters"] = nlohmann::json::parse(asset.parametersJson, nullptr, false);
+    j["grids"] = nlohmann::json::array({"density", "lumen"});
+    for (const auto& g : asset.extraGrids) j["grids"].push_back(g->getName());
+    j["metadata_keys"] = nlohmann::json::array();
+    for (auto it = asset.extraMetadata.beginMeta(); it != asset.extraMetadata.endMeta(); ++it)
+        j["metadata_keys"].push_back(it->first);
+    return j.dump();
+}
+
+/// The CLI's default view (apps/vdbslab/RenderCli.h defaultView, which is not library API): the
+/// middle of the first stored centerline path, else the lumen voxel nearest the largest segment's
+/// centroid, looking along the principal axis of the lumen within 25 mm.
+void defaultView(const Asset& asset, openvdb::Vec3d& eye, openvdb::Vec3d& dir, openvdb::Vec3d& up)
+{
+    if (const std::optional<Centerline> cl = loadCenterline(asset);
+        cl && !cl->paths.empty() && !cl->paths[0].empty()) {
+        const CameraPathPoint& p = cl->paths[0][cl->paths[0].size() / 2];
+        eye = p.position, dir = p.direction, up = p.up;
+        return;
+    }
+    if (!asset.lumen || asset.lumen->activeVoxelCount() == 0)
+        throw EmptyResultError("asset has no lumen: give the camera's eye and lookat");
+    const openvdb::math::Transform& xf = asset.lumen->transform();
+    const openvdb::CoordBBox box =
+        asset.segments.empty() ? asset.lumen->evalActiveVoxelBoundingBox() : asset.segments[0].bbox;
+    openvdb::Vec3d sum(0.0);
+    double n = 0.0;
+    for (auto it = asset.lumen->cbeginValueOn(); it; ++it)
+        if (box.isInside(it.getCoord())) sum += it.getCoord().asVec3d(), n += 1.0;
+    if (n == 0.0) throw EmptyResultError("asset's largest segment has no lumen voxels: give the eye");
+    const openvdb::Vec3d centroid = sum / n;
+    openvdb::Coord best;
+    double bestD = INFINITY;
+    for (auto it = asset.lumen->cbeginValueOn(); it; ++it) {
+        if (!box.isInside(it.getCoord())) continue;
+        const double d = (xf.indexToWorld(it.getCoord()) - xf.indexToWorld(centroid)).lengthSqr();
+        if (d < bestD) bestD = d, best = it.getCoord();
+    }
+    eye = xf.indexToWorld(best);
+    openvdb::math::Mat3d cov(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for (auto it = asset.lumen->cbeginValueOn(); it; ++it) {
+        const openvdb::Vec3d w = xf.indexToWorld(it.getCoord()) - eye;
+        if (w.lengthSqr() > 25.0 * 25.0) continue;
+        for (int r = 0; r < 3; ++r)
+            for (int c = 0; c < 3; ++c) cov(r, c) += w[r] * w[c];
+    }
+    dir = openvdb::Vec3d(0.3, 0.2, 1.0);
+    for (int i = 0; i < 50; ++i) {
+        const openvdb::Vec3d next = cov * dir;
+        if (next.length() < 1e-12) break;
+        dir = next.unitSafe();
+    }
+    up = std::abs(dir.z()) < 0.9 ? openvdb::Vec3d(0, 0, 1) : openvdb::Vec3d(0, 1, 0);
+}
+
+} // namespace
+
+AssetClass bindAsset(py::module_& m)
+{
+    AssetClass cls(m, "Asset", R"(A sparse colon asset (.vdb): density (HU) and lumen grids plus metadata.
+
+Open one with Asset.open(path). Index (i, j, k) is voxel (i, j, k) of the source volume; dense
+arrays returned by this class are indexed [k, j, i] = [z, y, x] with shape (dims[2], dims[1], dims[0]).)");
+
+    cls.def_static(
+           "open",
+           [](py::object path) {
+               auto pa = std::make_shared<PyAsset>();
+               pa->path = py::str(py::module_::import("os").attr("fspath")(path)).cast<std::string>();
+               {
+                   py::gil_scoped_release nogil;
+                   pa->asset = readAsset(pa->path);
+               }
+               return pa;
+           },
+           py::arg("path"),
+           "Reads and validates an asset (InputError naming the file on anything unexpected).")
+        .def(
+            "save",
+            [](PyAsset& pa, py::object path) {
+                const std::string p =
+                    py::str(py::module_::import("os").attr("fspath")(path)).cast<std::string>();
+                {
+                    py::gil_scoped_release nogil;
+                    writeAsset(pa.asset, p);
+                }
+                pa.path = p;
+            },
+            py::arg("path"),
+            "Writes the asset (with a computed centerline or slab tables) atomically to path; path becomes "
+            "this object's path.")
+        .def_property_readonly("path", [](const PyAsset& pa) { return pa.path; })
+        .def_property_readonly(
+            "info", [](const PyAsset& pa) { return fromJson(infoJson(pa)); },
+            "Dict with the fields of `vdbslab info --json`.")
+        .def_property_readonly(
+            "dims", [](const PyAsset& pa) { return fromCoord(pa.asset.dims); },
+            "(x, y, z) voxels of the source volume.")
+        .def_property_readonly(
+            "shape",
+            [](const PyAsset& pa) {
+                const openvdb::Coord& d = pa.asset.dims;
+                return py::make_tuple(d.z(), d.y(), d.x());
+            },
+            "(z, y, x): the shape of lumen_mask() and density_array().")
+        .def_property_readonly("spacing_mm",
+                               [](const PyAsset& pa) { return fromVec3(pa.asset.density->voxelSize()); })
+        .def_property_readonly(
+            "index_to_world", [](const PyAsset& pa) { return fromMat4(assetMatrix(pa.asset)); },
+            "4x4 rows, OpenVDB row-vector convention: world = (i, j, k, 1) @ M (RAS mm).")
+        .def_property_readonly("source", [](const PyAsset& pa) { return pa.asset.source; })
+        .def_property_readonly("parameters",
+                               [](const PyAsset& pa) { return fromJson(pa.asset.parametersJson); })
+        .def_property_readonly("segments",
+                               [](const PyAsset& pa) {
+                                   py::list l;
+                                   for (const auto& s : pa.asset.segments) l.append(fromSegment(s));
+                                   return l;
+                               })
+        .def_property_readonly("grids",
+                               [](const PyAsset& pa) {
+                                   py::list l;
+                                   l.append("density");
+                                   l.append("lumen");
+                                   for (const auto& g : pa.asset.extraGrids) l.append(g->getName());
+                                   return l;
+                               })
+        .def_property_readonly(
+            "metadata",
+            [](const PyAsset& pa) {
+                py::dict d;
+                for (auto it = pa.asset.extraMetadata.beginMeta(); it != pa.asset.extraMetadata.endMeta();
+                     ++it)
+                    d[py::str(it->first)] = it->second->str();
+                return d;
+            },
+            "The later stages' file metadata (centerline, slab tables...) as text.")
+        .def(
+            "lumen_mask",
+            [](const PyAsset& pa) {
+                const openvdb::Coord d = pa.asset.dims;
+                py::array_t<bool> mask({py::ssize_t(d.z()), py::ssize_t(d.y()), py::ssize_t(d.x())});
+                bool* out = mask.mutable_data();
+                {
+                    py::gil_scoped_release nogil;
+                    std::fill(out, out + mask.size(), false);
+                    const openvdb::CoordBBox dense(openvdb::Coord(0), d - openvdb::Coord(1));
+                    for (auto it = pa.asset.lumen->cbeginValueOn(); it; ++it) {
+                        openvdb::CoordBBox b;
+                        it.getBoundingBox(b);
+                        b.intersect(dense);
+                        if (b.empty()) continue;
+                        for (int k = b.min().z(); k <= b.max().z(); ++k)
+                            for (int j = b.min().y(); j <= b.max().y(); ++j)
+                                for (int i = b.min().x(); i <= b.max().x(); ++i)
+                                    out[std::size_t(i) +
+                                        std::size_t(d.x()) *
+                                            (std::size_t(j) + std::size_t(d.y()) * std::size_t(k))] = true;
+                    }
+                }
+                return mask;
+            },
+            "The lumen as a dense bool array indexed [z, y, x] (shape (dims[2], dims[1], dims[0])); "
+            "mask.sum() == info['lumen_voxels'].")
+        .def(
+            "density_array",
+            [](const PyAsset& pa) {
+                const openvdb::Coord d = pa.asset.dims;
+                py::array_t<float> arr({py::ssize_t(d.z()), py::ssize_t(d.y()), py::ssize_t(d.x())});
+                float* out = arr.mutable_data();
+                {
+                    py::gil_scoped_release nogil;
+                    const openvdb::CoordBBox box(openvdb::Coord(0), d - openvdb::Coord(1));
+                    openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(box, out);
+                    openvdb::tools::copyToDense(*pa.asset.density, dense);
+                }
+                return arr;
+            },
+            "The density grid (HU) as a dense float32 array [z, y, x]; outside the wall band it holds the "
+            "grid's background (0 HU).")
+        .def(
+            "default_view",
+            [](const PyAsset& pa) {
+                openvdb::Vec3d eye, dir, up;
+                {
+                    py::gil_scoped_release nogil;
+                    defaultView(pa.asset, eye, dir, up);
+                }
+                py::dict v;
+                v["eye"] = fromVec3(eye);
+                v["direction"] = fromVec3(dir);
+                v["up"] = fromVec3(up);
+                return v;
+            },
+            "The view `vdbslab render` uses without --eye: dict eye, direction, up (world mm), for "
+            "Camera(eye=..., direction=..., up=...).")
+        .def("__repr__", [](const PyAsset& pa) {
+            const openvdb::Coord& d = pa.asset.dims;
+            return "<vdbslab.Asset '" + pa.path + "' " + std::to_string(d.x()) + "x" + std::to_string(d.y()) +
+                   "x" + std::to_string(d.z()) + ", " + std::to_string(pa.asset.lumen->activeVoxelCount()) +
+                   " lumen voxels>";
+        });
+    return cls;
+}
+
+} // namespace vdbslab::python

@@ -1,0 +1,46 @@
+// vdbslab Python module: io/VolumeIO.h (read_volume, write_volume).
+#include "common.h"
+
+#include <vdbslab/io/VolumeIO.h>
+
+namespace vdbslab::python {
+
+void bindIo(py::module_& m)
+{
+    m.def(
+        "read_volume",
+        [](const std::string& path, double memoryBudgetGiB, py::object progress) {
+            PyInterrupter intr(std::move(progress));
+            ReadOptions ro;
+            ro.memoryBudgetBytes = std::uint64_t(memoryBudgetGiB * 1024.0 * 1024.0 * 1024.0);
+            ro.interrupter = &intr;
+            CtVolume v = intr.run([&] {
+                intr.stage("reading");
+                CtVolume r = readVolume(path, ro);
+                intr.done();
+                return r;
+            });
+            return volumeDict(std::move(v));
+        },
+        py::arg("path"), py::arg("memory_budget_gib") = 8.0, py::arg("progress") = py::none(),
+        R"(Reads a CT volume (DICOM series folder, .nii/.nii.gz, .mhd/.mha, .nrrd/.nhdr).
+
+Returns a dict: hu (float32 array [z, y, x], HU), dims (x, y, z), spacing_mm, index_to_world
+(4x4 rows, OpenVDB row-vector convention: world = (i, j, k, 1) @ M, RAS mm), source.)");
+
+    m.def(
+        "write_volume",
+        [](const std::string& path, const py::array& hu, py::object indexToWorld, py::object spacing,
+           py::object origin, bool asFloat) {
+            const CtVolume v = volumeFromArray(hu, indexToWorldFrom(indexToWorld, spacing, origin), path);
+            py::gil_scoped_release nogil;
+            writeVolume(v, path, asFloat);
+        },
+        py::arg("path"), py::arg("hu"), py::arg("index_to_world") = py::none(),
+        py::arg("spacing") = py::none(), py::arg("origin") = py::none(), py::arg("as_float") = false,
+        R"(Writes hu ([z, y, x]) as NIfTI (.nii, .nii.gz), MetaImage (.mha) or NRRD (.nrrd), int16 HU
+(rounded, clamped) or float32 with as_float. Geometry: index_to_world (4x4), or spacing and origin
+(RAS mm, axis-aligned; default 1 mm and 0). Atomic: a failed write leaves no file.)");
+}
+
+} // namespace vdbslab::python

@@ -1,0 +1,372 @@
+"""Tests of the vdbslab Python module (python_bindings/, issue 7).
+
+Run by the CTest test `python_bindings` (PYTHONPATH=<build>/python_bindings,
+VDBSLAB_REQUIRE_BINDINGS=1). The `python_interop` test runs pytest on this whole folder without the
+module on the path: there this file is skipped, whereas with VDBSLAB_REQUIRE_BINDINGS=1 a module
+that does not import is an error, never a silent skip.
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+
+import numpy as np
+import pytest
+
+try:
+    import vdbslab
+except ImportError as e:  # pragma: no cover - depends on how pytest is run
+    if os.environ.get("VDBSLAB_REQUIRE_BINDINGS") == "1":
+        raise
+    pytest.skip(f"vdbslab module not importable ({e}); see python_bindings/README.md",
+                allow_module_level=True)
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SOURCE_DIR = os.environ.get("VDBSLAB_SOURCE_DIR", os.path.dirname(os.path.dirname(HERE)))
+SHARED = os.environ.get("VDBSLAB_SHARED_DATA", os.path.join(SOURCE_DIR, "..", "shared", "data"))
+CLI = os.environ.get("VDBSLAB_CLI", "")
+
+
+class Progress:
+    """A progress callback that records its calls."""
+
+    def __init__(self):
+        self.calls = []
+
+    def __call__(self, stage, percent):
+        self.calls.append((stage, percent))
+
+    def stages(self):
+        return [s for s, _ in self.calls]
+
+
+@pytest.fixture(scope="module")
+def work(tmp_path_factory):
+    return tmp_path_factory.mktemp("bindings")
+
+
+@pytest.fixture(scope="module")
+def phantom64(work):
+    progress = Progress()
+    path = str(work / "p64.nii.gz")
+    ph = vdbslab.phantom(path, size=64, progress=progress)
+    return ph, path, progress
+
+
+@pytest.fixture(scope="module")
+def converted(work, phantom64):
+    _, nii, _ = phantom64
+    progress = Progress()
+    dst = str(work / "p64.vdb")
+    stats = vdbslab.convert(nii, dst, progress=progress)
+    return stats, dst, progress
+
+
+@pytest.fixture(scope="module")
+def asset(converted):
+    return vdbslab.Asset.open(converted[1])
+
+
+def test_module_is_the_extension():
+    assert vdbslab.__file__.endswith(".so"), vdbslab.__file__
+    assert vdbslab.version() == vdbslab.__version__
+    assert issubclass(vdbslab.InputError, vdbslab.Error)
+    assert issubclass(vdbslab.InputError, ValueError)
+    assert issubclass(vdbslab.OutputError, OSError)
+    assert issubclass(vdbslab.ResourceError, MemoryError)
+    assert issubclass(vdbslab.Error, RuntimeError)
+
+
+def test_phantom_volume_and_truth(phantom64):
+    ph, path, _ = phantom64
+    hu = ph["hu"]
+    assert isinstance(hu, np.ndarray) and hu.dtype == np.float32
+    assert hu.shape == (64, 64, 64)
+    assert tuple(ph["dims"]) == (64, 64, 64)
+    assert np.isfinite(hu).all()
+    assert hu.min() < -900 and hu.max() > 300  # air and bone
+    assert not hu.flags.owndata  # the C++ buffer, not a copy
+    truth = ph["truth"]
+    assert truth["dims"] == [64, 64, 64]
+    assert len(truth["centerline_world_mm"]) > 10
+    assert os.path.isfile(path) and os.path.isfile(ph["truth_path"])
+    with open(ph["truth_path"]) as f:
+        assert json.load(f)["seed"] == 1
+    # In memory only: nothing written.
+    small = vdbslab.phantom(size=24, seed=3)
+    assert small["path"] is None and small["hu"].shape == (24, 24, 24)
+
+
+def test_phantom_non_cubic_is_z_y_x():
+    ph = vdbslab.phantom(dims=(24, 28, 32), spacing=(2.0, 2.5, 3.0))
+    assert ph["hu"].shape == (32, 28, 24)
+    assert ph["spacing_mm"] == pytest.approx((2.0, 2.5, 3.0))
+
+
+def test_progress_callback_is_called(phantom64, converted):
+    _, _, p = phantom64
+    assert "phantom" in p.stages() and "writing" in p.stages()
+    assert all(0 <= pc <= 100 for _, pc in p.calls)
+    assert ("phantom", 100) in p.calls
+    _, _, c = converted
+    for stage in ("reading", "segmenting", "building asset", "writing"):
+        assert stage in c.stages(), c.calls
+
+
+def test_convert_stats_match_info(converted, asset):
+    stats, dst, _ = converted
+    info = asset.info
+    assert info["file"] == dst
+    assert info["format_version"] == 1
+    assert info["dims"] == [64, 64, 64]
+    assert stats["lumen_voxels"] == info["lumen_voxels"] > 0
+    assert stats["density_active_voxels"] == info["density_active_voxels"]
+    assert stats["file_bytes"] == info["file_bytes"] == os.path.getsize(dst)
+    assert len(stats["segments"]) == len(info["segments"]) >= 1
+    assert info["parameters"]["air_threshold_hu"] == -800
+    assert info["grids"][:2] == ["density", "lumen"]
+    assert asset.dims == (64, 64, 64) and asset.shape == (64, 64, 64)
+
+
+@pytest.mark.skipif(not CLI or not os.path.exists(CLI), reason="vdbslab CLI not built")
+def test_info_equals_cli_info_json(converted, asset):
+    r = subprocess.run([CLI, "-q", "info", "--json", converted[1]], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout) == asset.info
+
+
+def test_lumen_mask(asset):
+    mask = asset.lumen_mask()
+    info = asset.info
+    assert mask.dtype == np.bool_
+    assert mask.shape == tuple(reversed(info["dims"]))
+    assert int(mask.sum()) == info["lumen_voxels"]
+
+
+def test_lumen_mask_orientation(work):
+    # Non-cubic dims: the mask must be [z, y, x] and lumen voxels must be air in the volume.
+    ph = vdbslab.phantom(dims=(56, 60, 64))
+    dst = str(work / "aniso.vdb")
+    stats = vdbslab.convert_array(ph["hu"], dst, index_to_world=ph["index_to_world"])
+    a = vdbslab.Asset.open(dst)
+    mask = a.lumen_mask()
+    assert mask.shape == (64, 60, 56) == ph["hu"].shape
+    assert int(mask.sum()) == stats["lumen_voxels"] == a.info["lumen_voxels"]
+    assert (ph["hu"][mask] < -800).all()  # thresholded air, same indexing
+    dens = a.density_array()
+    assert dens.shape == mask.shape
+    assert np.allclose(dens[mask], ph["hu"][mask], atol=1.0)  # half-float density
+    assert np.allclose(a.info["index_to_world"], ph["index_to_world"], rtol=1e-12, atol=1e-9)
+
+
+def test_render_small_frame(asset):
+    r = vdbslab.ReferenceRenderer(asset, step=0.5, preset="ctc")
+    view = asset.default_view()
+    cam = vdbslab.Camera(eye=view["eye"], direction=view["direction"], up=view["up"], fov=70,
+                         width=64, height=64)
+    img = r.render(cam)
+    assert isinstance(img, np.ndarray) and img.dtype == np.float32
+    assert img.shape == (64, 64, 4)
+    assert np.isfinite(img).all()
+    assert not img.flags.owndata  # the C++ image buffer moved into the array
+    alpha = img[..., 3]
+    assert alpha.max() > 0.5  # inside the colon the wall is hit
+    assert (img[..., :3] <= alpha[..., None] + 1e-5).all()  # premultiplied
+    st = r.stats
+    assert st["rays"] == 64 * 64 and st["samples"] > 0 and st["width"] == 64
+    rgba, depth = r.render(cam, depth=True)
+    assert depth.shape == (64, 64)
+    assert np.array_equal(rgba, img)  # deterministic
+    hit = np.isfinite(depth)
+    assert hit.any() and (depth[hit] > 0).all()
+    # Exhaustive rendering gives the same bits (empty-space skipping is exact).
+    ex = vdbslab.ReferenceRenderer(asset, exhaustive=True).render(cam)
+    assert np.array_equal(ex, img)
+
+
+def test_camera_in_world_mm():
+    cam = vdbslab.Camera(eye=(0, 0, 0), lookat=(0, 10, 0), up=(0, 0, 1), width=32, height=16)
+    fwd, right, up = cam.basis()
+    assert fwd == pytest.approx((0, 1, 0)) and up == pytest.approx((0, 0, 1))
+    ray = cam.ray(16, 8)
+    assert ray["direction"] == pytest.approx((0, 1, 0))
+    ortho = vdbslab.Camera(eye=(0, 0, 0), direction=(0, 0, -1), up=(0, 0, 1), ortho=True, frame=40,
+                           width=64, height=32)
+    assert ortho.ortho_height == pytest.approx(20.0)
+    assert ortho.up != (0, 0, 1)  # parallel up replaced like the CLI does
+    with pytest.raises(vdbslab.Error, match="image size"):
+        vdbslab.Camera(eye=(0, 0, 0), lookat=(1, 0, 0), width=0)
+    with pytest.raises(ValueError):
+        vdbslab.Camera(eye=(0, 0, 0))
+
+
+def test_slabs(asset):
+    lumen = asset.info["lumen_voxels"]
+    dims = asset.dims
+    for axis in ("x", "y", 2):
+        slabs = asset.slabs(axis)
+        assert slabs
+        # Every lumen voxel belongs to exactly one slab of each set.
+        assert sum(s["voxels"] for s in slabs) == lumen
+        for s in slabs:
+            lo, hi = s["box"]
+            assert all(0 <= lo[c] <= hi[c] < dims[c] for c in range(3))
+    summary = asset.slab_summary()
+    assert summary["thickness"] == 16 and len(summary["sets"]) == 3
+    assert isinstance(asset.portals("z"), list)
+    with pytest.raises(ValueError):
+        asset.slabs("w")
+
+
+def test_centerline(work, converted):
+    a = vdbslab.Asset.open(converted[1])
+    assert a.centerline is None
+    paths = a.compute_centerline(step_mm=2.0)
+    assert len(paths) >= 1
+    p = paths[0]
+    n = len(p["arc_length"])
+    assert n > 5
+    assert p["position"].shape == (n, 3) and p["direction"].shape == (n, 3)
+    assert p["up"].shape == (n, 3) and p["radius"].shape == (n,)
+    assert (p["radius"] > 0).all() and (np.diff(p["arc_length"]) > 0).all()
+    assert np.allclose(np.linalg.norm(p["direction"], axis=1), 1.0, atol=1e-6)
+    saved = str(work / "with-centerline.vdb")
+    a.save(saved)
+    b = vdbslab.Asset.open(saved)
+    again = b.centerline
+    assert again is not None and len(again) == len(paths)
+    assert np.allclose(again[0]["position"], p["position"], atol=1e-3)
+    assert "vdbslab_centerline_v1" in b.info["metadata_keys"]
+
+
+def test_exceptions_carry_the_file_name(work):
+    missing = str(work / "no-such-volume.nii.gz")
+    with pytest.raises(vdbslab.InputError) as e:
+        vdbslab.convert(missing, str(work / "never.vdb"))
+    assert missing in str(e.value)
+    assert isinstance(e.value, ValueError)
+    assert not os.path.exists(work / "never.vdb")
+    with pytest.raises(vdbslab.InputError, match="no-such-asset.vdb"):
+        vdbslab.Asset.open(str(work / "no-such-asset.vdb"))
+    junk = work / "junk.vdb"
+    junk.write_text("not a vdb file")
+    with pytest.raises(vdbslab.InputError, match="junk.vdb"):
+        vdbslab.Asset.open(str(junk))
+    with pytest.raises(vdbslab.OutputError, match="no-such-dir"):
+        vdbslab.phantom(str(work / "no-such-dir" / "p.nii.gz"), size=16)
+    with pytest.raises(vdbslab.InputError, match="no-such.vdb"):
+        vdbslab.convert_grid(str(work / "no-such.vdb"), str(work / "x.vdb"))
+
+
+def test_empty_and_budget_errors(work):
+    tissue = np.full((16, 16, 16), 40.0, dtype=np.float32)
+    with pytest.raises(vdbslab.EmptyResultError):
+        vdbslab.convert_array(tissue, str(work / "empty.vdb"))
+    assert not os.path.exists(work / "empty.vdb")
+    with pytest.raises(vdbslab.ResourceError):
+        vdbslab.convert_array(tissue, str(work / "budget.vdb"), memory_budget_gib=1e-9)
+
+
+def test_callback_exception_stops_the_operation(work):
+    class Stop(Exception):
+        pass
+
+    def cb(stage, percent):
+        if percent > 0:
+            raise Stop(stage)
+
+    out = work / "stopped.nii.gz"
+    with pytest.raises(Stop):
+        vdbslab.phantom(str(out), size=48, progress=cb)
+    assert not out.exists()
+    with pytest.raises(TypeError):
+        vdbslab.phantom(size=8, progress=42)
+
+
+def test_ctrl_c_interrupts_cleanly(work):
+    # SIGINT arrives while C++ runs with the GIL released: the interrupter notices it through
+    # PyErr_CheckSignals, the library throws InterruptedError, Python sees KeyboardInterrupt.
+    timer = []
+
+    def cb(stage, percent):
+        if not timer:
+            t = threading.Timer(0.05, os.kill, (os.getpid(), signal.SIGINT))
+            t.start()
+            timer.append(t)
+
+    out = work / "interrupted.nii.gz"
+    with pytest.raises(KeyboardInterrupt):
+        vdbslab.phantom(str(out), size=160, progress=cb)
+    timer[0].join()
+    assert not out.exists()
+    assert not [p for p in os.listdir(work) if "interrupted" in p]
+    # The module still works afterwards.
+    assert vdbslab.phantom(size=16)["hu"].shape == (16, 16, 16)
+
+
+def test_pyopenvdb_reads_our_asset(converted, asset):
+    openvdb = pytest.importorskip("pyopenvdb")
+    grids, meta = openvdb.readAll(converted[1])
+    by_name = {g.name: g for g in grids}
+    assert by_name["lumen"].activeVoxelCount() == asset.info["lumen_voxels"]
+    assert by_name["density"].activeVoxelCount() == asset.info["density_active_voxels"]
+    assert meta["vdbslab_format_version"] == 1
+
+
+def test_asset_from_pyopenvdb_grid(work):
+    openvdb = pytest.importorskip("pyopenvdb")
+    ph = vdbslab.phantom(size=48, seed=2)
+    m = [list(r) for r in ph["index_to_world"]]
+    offset = (10, -20, 30)
+    grid = openvdb.FloatGrid(background=-1000.0)
+    grid.name = "ct"
+    # pyopenvdb arrays are indexed [x, y, z]; ours [z, y, x].
+    grid.copyFromArray(np.ascontiguousarray(ph["hu"].transpose(2, 1, 0)), ijk=offset, tolerance=0.0)
+    # A transform that puts the offset grid where the phantom is: origin moved back by offset.
+    m2 = [row[:] for row in m]
+    for c in range(3):
+        m2[3][c] = m[3][c] - sum(offset[r] * m[r][c] for r in range(3))
+    grid.transform = openvdb.createLinearTransform(m2)
+    user_vdb = str(work / "user-grid.vdb")
+    openvdb.write(user_vdb, grids=[grid])
+
+    dst = str(work / "from-grid.vdb")
+    stats = vdbslab.convert_grid(user_vdb, dst, grid="ct")
+    ref = vdbslab.convert_array(ph["hu"], str(work / "from-array.vdb"), index_to_world=ph["index_to_world"])
+    assert stats["lumen_voxels"] == ref["lumen_voxels"] > 0
+    info = vdbslab.Asset.open(dst).info
+    assert info["dims"] == [48, 48, 48]
+    assert np.allclose(info["index_to_world"], m, atol=1e-9)  # same world positions
+    assert info["source"] == user_vdb + ":ct"
+    # The asset goes back to pyopenvdb too.
+    grids, _ = openvdb.readAll(dst)
+    assert {g.name for g in grids} >= {"density", "lumen"}
+    with pytest.raises(vdbslab.InputError, match="no grid named 'nope'"):
+        vdbslab.convert_grid(user_vdb, str(work / "x.vdb"), grid="nope")
+
+
+def test_example_script(work):
+    script = os.path.join(SOURCE_DIR, "docs", "examples", "render_frame.py")
+    png = work / "example.png"
+    env = dict(os.environ, PYTHONPATH=os.path.dirname(vdbslab.__file__))
+    r = subprocess.run([sys.executable, script, "--phantom", "--size", "48", "--res", "48x32",
+                        "--out", str(png), "--work", str(work / "example")],
+                       capture_output=True, text=True, env=env, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    data = png.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    assert vdbslab.read_image(str(png)).shape == (32, 48, 4)
+
+
+@pytest.mark.skipif(not os.path.isdir(os.path.join(SHARED, "ct-dicom-j2k")), reason="no shared DICOM data")
+def test_example_script_on_dicom(work):
+    script = os.path.join(SOURCE_DIR, "docs", "examples", "render_frame.py")
+    png = work / "dicom.png"
+    env = dict(os.environ, PYTHONPATH=os.path.dirname(vdbslab.__file__))
+    r = subprocess.run([sys.executable, script, os.path.join(SHARED, "ct-dicom-j2k"), "--res", "32x32",
+                        "--out", str(png), "--work", str(work / "dicom")],
+                       capture_output=True, text=True, env=env, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
