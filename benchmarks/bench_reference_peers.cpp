@@ -6,11 +6,14 @@
 //
 //   bench_reference_peers ASSET [--res 512x512] [--step 0.5] [--frames 5] [--out DIR]
 //                         [--eye x,y,z --lookat x,y,z] [--vtk-script benchmarks/vtk_peer.py]
+//                         [--peers 0]   (ours only: for profiling)
 #include <vdbslab/asset/Asset.h>
 #include <vdbslab/render/ReferenceRenderer.h>
 #include <vdbslab/segment/Centerline.h>
 
 #include <openvdb/tools/Dense.h>
+
+#include <sys/resource.h>
 
 #include <algorithm>
 #include <array>
@@ -21,6 +24,7 @@
 #include <iostream>
 #include <sstream>
 #include <string>
+#include <vector>
 
 using namespace vdbslab;
 using openvdb::Vec3d;
@@ -30,6 +34,15 @@ namespace {
 double nowMs()
 {
     return 1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+/// CPU time of the process (all threads, user + system): less sensitive to a loaded machine.
+double cpuMs()
+{
+    rusage u{};
+    getrusage(RUSAGE_SELF, &u);
+    return 1e3 * (double(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+                  1e-6 * double(u.ru_utime.tv_usec + u.ru_stime.tv_usec));
 }
 
 Vec3d parseVec(const std::string& s)
@@ -72,6 +85,7 @@ try {
     const std::string assetPath = argv[1];
     int width = 512, height = 512, frames = 5;
     double step = 0.5, fov = 60.0;
+    bool peers = true;
     std::string outDir = "bench-reference-out", eyeText, lookText, vtkScript = "benchmarks/vtk_peer.py";
     for (int i = 2; i + 1 < argc; i += 2) {
         const std::string k = argv[i], v = argv[i + 1];
@@ -91,6 +105,8 @@ try {
             vtkScript = v;
         else if (k == "--fov")
             fov = std::stod(v);
+        else if (k == "--peers")
+            peers = std::stoi(v) != 0;
         else
             throw Error("unknown option " + k);
     }
@@ -119,16 +135,35 @@ try {
     const double buildMs = nowMs() - t0;
     ReferenceRenderOptions opt;
     opt.stepVoxels = step;
-    Image ours = renderer.render(cam, opt); // warm-up
-    t0 = nowMs();
-    for (int f = 0; f < frames; ++f) ours = renderer.render(cam, opt);
-    const double oursMs = (nowMs() - t0) / frames;
+    ReferenceRenderStats stats;
+    Image ours = renderer.render(cam, opt, &stats); // warm-up
+    std::vector<double> times;
+    const double cpu0 = cpuMs();
+    for (int f = 0; f < frames; ++f) {
+        t0 = nowMs();
+        ours = renderer.render(cam, opt);
+        times.push_back(nowMs() - t0);
+    }
+    const double oursCpuMs = (cpuMs() - cpu0) / frames;
+    std::sort(times.begin(), times.end());
+    const double oursMs = times[times.size() / 2]; // median
+    const double rays = double(std::max<std::uint64_t>(stats.rays, 1));
+    std::printf("  ours: median %.1f ms, best %.1f ms of %d, cpu %.1f ms/frame (all threads); per ray %.2f "
+                "samples, %.2f shaded, %.2f leaps, %.2f cell tests; "
+                "structure %.1f MiB, %.3f of bricks occupied\n",
+                oursMs, times.front(), frames, oursCpuMs, double(stats.samples) / rays,
+                double(stats.shadedSamples) / rays, double(stats.leaps) / rays,
+                double(stats.cellTests) / rays, double(renderer.accelerationBytes()) / (1 << 20),
+                renderer.occupiedBrickFraction());
+    std::fflush(stdout);
+    if (!peers) return 0;
     ReferenceRenderOptions exOpt = opt;
     exOpt.exhaustive = true;
+    const int exFrames = std::min(frames, 2); // slow: the tree path for every sample
     t0 = nowMs();
     Image exhaustive;
-    for (int f = 0; f < frames; ++f) exhaustive = renderer.render(cam, exOpt);
-    const double exMs = (nowMs() - t0) / frames;
+    for (int f = 0; f < exFrames; ++f) exhaustive = renderer.render(cam, exOpt);
+    const double exMs = (nowMs() - t0) / exFrames;
     const float diff = maxRgbaDifference(ours, exhaustive);
     writeImage(ours, outDir + "/ours.png");
     writeImage(ours, outDir + "/ours.exr");
@@ -145,12 +180,13 @@ try {
     {
         // "...completed in X sec" appears after reading and after ray-tracing: take the last one.
         const auto pos = vrOut.rfind("completed in ");
-        if (pos != std::string::npos && vrOut.find("ray-tracing") != std::string::npos)
+        if (pos != std::string::npos && vrOut.find("ray-tracing") != std::string::npos &&
+            vrOut.find("FATAL") == std::string::npos)
             vrMs = 1e3 * std::stod(vrOut.substr(pos + 13));
     }
 
     // (c) VTK: dense raw float32 + scene JSON, rendered by vtk_peer.py under xvfb-run.
-    double vtkMs = -1.0;
+    double vtkMs = -1.0, vtkCpuMs = -1.0;
     const openvdb::math::Mat4d m = asset.density->transform().baseMap()->getAffineMap()->getMat4();
     const bool axisAligned = std::abs(m(0, 1)) + std::abs(m(0, 2)) + std::abs(m(1, 0)) + std::abs(m(1, 2)) +
                                      std::abs(m(2, 0)) + std::abs(m(2, 1)) <
@@ -185,9 +221,11 @@ try {
         js.close();
         const std::string vtkOut = runCapture("xvfb-run -a /usr/bin/python3 " + vtkScript + " " + outDir +
                                               "/scene.json " + outDir + "/vtk.png");
-        const auto pos = vtkOut.find("\"ms_per_frame\": ");
-        if (pos != std::string::npos)
-            vtkMs = std::stod(vtkOut.substr(pos + 16));
+        const auto pos = vtkOut.find("\"median_ms\": "); // median, as for ours
+        if (pos != std::string::npos) vtkMs = std::stod(vtkOut.substr(pos + 13));
+        const auto cpos = vtkOut.find("\"cpu_ms_per_frame\": ");
+        if (cpos != std::string::npos)
+            vtkCpuMs = std::stod(vtkOut.substr(cpos + 20));
         else
             std::cerr << "VTK peer failed:\n" << vtkOut << "\n";
         std::filesystem::remove(raw);
@@ -205,15 +243,17 @@ try {
                 assetPath.c_str(), width, height, step, step * renderer.voxelSizeMm(), frames);
     std::printf("  camera eye %s lookat %s up %s fov %g\n", vecText(eye).c_str(), vecText(look).c_str(),
                 vecText(up).c_str(), fov);
-    std::printf("  %-44s %10.1f ms/frame  (skip structure %.1f ms, once)\n",
-                "vdbslab reference (exact skipping)", oursMs, buildMs);
+    std::printf("  %-44s %10.1f ms/frame  (cpu %.1f ms/frame; skip structure %.1f ms, once)\n",
+                "vdbslab reference (exact skipping)", oursMs, oursCpuMs, buildMs);
     std::printf("  %-44s %10.1f ms/frame  (max |skip - exhaustive| = %g)\n", "vdbslab reference --exhaustive",
                 exMs, diff);
     std::printf("  %-44s %10.1f ms/frame  (wall incl. load + write %.1f ms)\n", "vdb_render (OpenVDB 10)",
                 vrMs, vrWall);
-    std::printf("  %-44s %10.1f ms/frame\n", "VTK vtkFixedPointVolumeRayCastMapper", vtkMs);
+    std::printf("  %-44s %10.1f ms/frame  (cpu %.1f ms/frame, all threads)\n",
+                "VTK vtkFixedPointVolumeRayCastMapper", vtkMs, vtkCpuMs);
     if (vrMs > 0) std::printf("  speed-up vs vdb_render: %.2fx\n", vrMs / oursMs);
     if (vtkMs > 0) std::printf("  speed-up vs VTK:        %.2fx\n", vtkMs / oursMs);
+    if (vtkCpuMs > 0) std::printf("  cpu-time ratio VTK / ours: %.2fx\n", vtkCpuMs / oursCpuMs);
     std::printf("  speed-up of skipping vs exhaustive: %.2fx\n", exMs / oursMs);
     std::printf("  images: %s/{ours,vdb_render,vtk,side_by_side}.png\n", outDir.c_str());
     if (vrMs < 0) std::printf("  vdb_render output:\n%s\n", vrOut.c_str());

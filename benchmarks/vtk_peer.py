@@ -77,11 +77,13 @@ def main():
     cam.SetClippingRange(near, 1e4)
     frames = scene.get("frames", 5)
     times = []
+    cpu0 = time.process_time()  # all threads of the process
     for _ in range(frames):
         cam.Modified()
         t0 = time.perf_counter()
         window.Render()
         times.append(1e3 * (time.perf_counter() - t0))
+    cpu_ms = 1e3 * (time.process_time() - cpu0) / frames
     grab = vtk.vtkWindowToImageFilter()
     grab.SetInput(window)
     grab.SetInputBufferTypeToRGBA()
@@ -92,7 +94,9 @@ def main():
     writer.SetInputConnection(grab.GetOutputPort())
     writer.Write()
     print(json.dumps({"peer": "vtkFixedPointVolumeRayCastMapper", "vtk": vtk.vtkVersion.GetVTKVersion(),
-                      "ms_per_frame": sum(times) / len(times), "best_ms": min(times), "frames": frames}))
+                      "ms_per_frame": sum(times) / len(times), "best_ms": min(times),
+                      "median_ms": sorted(times)[len(times) // 2], "cpu_ms_per_frame": cpu_ms,
+                      "frames": frames}))
 
 
 if __name__ == "__main__":

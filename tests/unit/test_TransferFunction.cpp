@@ -84,3 +84,24 @@ TEST(TransferFunction, RejectsBadPoints)
     const TransferFunction step({{0.0f, 0, 0, 0, 0.0f}, {0.0f, 1, 1, 1, 1.0f}});
     EXPECT_FALSE(std::isnan(step.opacity(0.0f)));
 }
+
+TEST(TransferFunction, IsTransparentImpliesZeroOpacity)
+{
+    // The renderer's cheap zero test: inside a zero-opacity interval evaluate() is exactly 0.
+    for (const std::string& name : TransferFunction::presetNames()) {
+        const TransferFunction tf = TransferFunction::preset(name);
+        int transparent = 0;
+        for (float hu = -1500.0f; hu <= 2000.0f; hu += 0.25f)
+            if (tf.isTransparent(hu)) {
+                ++transparent;
+                EXPECT_EQ(tf.opacity(hu), 0.0f) << name << " " << hu;
+            }
+        EXPECT_GT(transparent, 100) << name;
+        EXPECT_TRUE(tf.isTransparent(std::numeric_limits<float>::quiet_NaN()));
+    }
+    const TransferFunction ctc = TransferFunction::preset("ctc");
+    EXPECT_TRUE(ctc.isTransparent(-700.0f));
+    EXPECT_FALSE(ctc.isTransparent(std::nextafter(-700.0f, 0.0f)));
+    // The half-step correction is the square root (1 - (1 - h)^2 = a).
+    EXPECT_EQ(TransferFunction::correctOpacity(0.36f, 0.5f), 1.0f - std::sqrt(1.0f - 0.36f));
+}

@@ -3,16 +3,17 @@
 // Emission-absorption front-to-back compositing on a lattice fixed per ray (Levoy 1988), early
 // ray termination (Levoy 1990), and exact empty-space skipping by the SkipStructure: proximity-
 // cloud leaps over blocks whose mask is zero (Cohen & Sheffer 1994) and, inside occupied blocks,
-// one occupancy bit per trilinear cell (BlockStore) or per 2^3 brick (unstored blocks). Skipping
+// over cubes of transparent trilinear cells (BlockStore cell distances), or one occupancy bit per
+// 2^3 brick (unstored blocks). Skipping
 // only decides which lattice samples are evaluated, and every skipped sample provably classifies
 // zero, so the composited sums are the same floats as the exhaustive march.
 #pragma once
 
 #include <vdbslab/render/ReferenceRenderer.h>
 
-#include "render/BlockStore.h"
-#include "render/SkipStructure.h"
-#include "render/TrilinearSampler.h"
+#include "BlockStore.h"
+#include "SkipStructure.h"
+#include "TrilinearSampler.h"
 
 #include <algorithm>
 #include <climits>
@@ -36,16 +37,19 @@ struct ReferenceRenderer::RayContext
     double tNear, step, tClip0;
     float stepRatio, termination;
     bool shading;
-    double a[3], s[3];
+    double a[3], s[3], invS[3];
     long kBegin = 0, kEnd = 0;
     float rgb[3] = {0, 0, 0}, alpha = 0;
     float depth = Image::kNoHit;
     bool terminated = false;
-    std::uint64_t samples = 0, shaded = 0;
+    std::uint64_t samples = 0, shaded = 0, leaps = 0, cellTests = 0;
 
     void setLattice()
     {
-        for (int i = 0; i < 3; ++i) a[i] = o[i] + tNear * d[i], s[i] = step * d[i];
+        for (int i = 0; i < 3; ++i) {
+            a[i] = o[i] + tNear * d[i], s[i] = step * d[i];
+            invS[i] = s[i] != 0.0 ? 1.0 / s[i] : 0.0;
+        }
     }
 
     /// floor for the finite, in-range positions of clipped rays (same value as std::floor).
@@ -65,12 +69,14 @@ struct ReferenceRenderer::RayContext
         V4 c[8];
         for (int n = 0; n < 8; ++n) {
             const int x = i + (n >> 2), y = j + ((n >> 1) & 1), z = l + (n & 1);
-            c[n] = V4{0.0f, render_detail::centralDifference(sampler.value(x + 1, y, z), sampler.value(x - 1, y, z)),
-                      render_detail::centralDifference(sampler.value(x, y + 1, z), sampler.value(x, y - 1, z)),
-                      render_detail::centralDifference(sampler.value(x, y, z + 1), sampler.value(x, y, z - 1))};
+            c[n] =
+                V4{0.0f,
+                   render_detail::centralDifference(sampler.value(x + 1, y, z), sampler.value(x - 1, y, z)),
+                   render_detail::centralDifference(sampler.value(x, y + 1, z), sampler.value(x, y - 1, z)),
+                   render_detail::centralDifference(sampler.value(x, y, z + 1), sampler.value(x, y, z - 1))};
         }
-        const V4 g = render_detail::trilinear4(c, float(px - double(i)), float(py - double(j)),
-                                               float(pz - double(l)));
+        const V4 g =
+            render_detail::trilinear4(c, float(px - double(i)), float(py - double(j)), float(pz - double(l)));
         out[1] = g[1], out[2] = g[2], out[3] = g[3];
         return out;
     }
@@ -84,10 +90,24 @@ struct ReferenceRenderer::RayContext
             const long b = skip->blockIndex(i >> 3, j >> 3, l >> 3);
             const int slot = b < 0 ? -1 : skip->slot(b);
             if (slot >= 0)
-                return BlockStore::sample(skip->store().voxels(slot), i & 7, j & 7, l & 7, float(px - double(i)),
-                                          float(py - double(j)), float(pz - double(l)))[0];
+                return BlockStore::sample(skip->store().voxels(slot), i & 7, j & 7, l & 7,
+                                          float(px - double(i)), float(py - double(j)),
+                                          float(pz - double(l)))[0];
         }
         return sampler.sample(px, py, pz);
+    }
+
+    /// Non-zero opacity at density v (exactly opacity(v) > 0, cheaply for zero-interval values).
+    bool opaqueAt(float v) const { return !r.mTf.isTransparent(v) && r.mTf.opacity(v) > 0.0f; }
+
+    /// x^n: binary powering for the integral shininess of the presets, powf otherwise.
+    static float specularPower(float x, float n)
+    {
+        if (!(n >= 0.0f && n <= 256.0f) || float(int(n)) != n) return std::pow(x, n);
+        float result = 1.0f, base = x;
+        for (unsigned e = unsigned(n); e; e >>= 1, base *= base)
+            if (e & 1) result *= base;
+        return result;
     }
 
     /// First point of the ray with non-zero opacity in (tLo, tHi], by bisection on the
@@ -95,10 +115,10 @@ struct ReferenceRenderer::RayContext
     /// the default step, far below the 0.25 voxel the tests require).
     double refineHit(double tLo, double tHi)
     {
-        if (r.mTf.opacity(densityAt(tLo)) > 0.0f) return tLo;
+        if (opaqueAt(densityAt(tLo))) return tLo;
         for (int i = 0; i < 5; ++i) {
             const double tm = 0.5 * (tLo + tHi);
-            if (r.mTf.opacity(densityAt(tm)) > 0.0f)
+            if (opaqueAt(densityAt(tm)))
                 tHi = tm;
             else
                 tLo = tm;
@@ -111,6 +131,7 @@ struct ReferenceRenderer::RayContext
     template <class GradientFn> bool composite(long k, float v, const GradientFn& gradient)
     {
         ++samples;
+        if (r.mTf.isTransparent(v)) return false;
         const openvdb::math::Vec4<float> c = r.mTf.evaluate(v);
         if (!(c[3] > 0.0f)) return false;
         ++shaded;
@@ -133,7 +154,7 @@ struct ReferenceRenderer::RayContext
                 ndl = std::min(1.0, std::abs(nx * dirWorld[0] + ny * dirWorld[1] + nz * dirWorld[2]) / len);
             const ShadingParameters& sp = r.mShading;
             const float diffuse = sp.ambient + sp.diffuse * float(ndl);
-            const float spec = sp.specular * std::pow(float(ndl), sp.shininess);
+            const float spec = sp.specular * specularPower(float(ndl), sp.shininess);
             for (float& l : lit) l = std::min(1.0f, l * diffuse + spec);
         }
         const float w = (1.0f - alpha) * alphaK;
@@ -147,24 +168,44 @@ struct ReferenceRenderer::RayContext
     void marchExhaustive()
     {
         for (long k = kBegin; k < kEnd; ++k) {
-            const double px = a[0] + double(k) * s[0], py = a[1] + double(k) * s[1], pz = a[2] + double(k) * s[2];
+            const double px = a[0] + double(k) * s[0], py = a[1] + double(k) * s[1],
+                         pz = a[2] + double(k) * s[2];
             const V4 v = treeSample(px, py, pz, false);
             if (composite(k, v[0], [&] { return treeSample(px, py, pz, true); })) return;
         }
     }
 
-    /// First lattice index past the cube of blocks within `dist - 1` of block b (all mask 0).
-    long leap(long k, const int* b, int dist) const
+    /// First lattice index at or past the exit of the cube [lo, hi) (index space) that the ray
+    /// is inside at sample k, planes moved inward by `shrink` (never before k + 1).
+    long leapTo(long k, const double* lo, const double* hi, double shrink) const
     {
         double kx = INFINITY;
         for (int i = 0; i < 3; ++i) {
             if (s[i] > 0.0)
-                kx = std::min(kx, (double((b[i] + dist) * 8) - a[i]) / s[i]);
+                kx = std::min(kx, (hi[i] - shrink - a[i]) * invS[i]);
             else if (s[i] < 0.0)
-                kx = std::min(kx, (double((b[i] - dist + 1) * 8) - a[i]) / s[i]);
+                kx = std::min(kx, (lo[i] + shrink - a[i]) * invS[i]);
         }
         if (!(kx < double(kEnd))) return kEnd;
         return std::max(k + 1, long(std::ceil(kx)));
+    }
+
+    /// Past the cube of blocks within `dist - 1` of block b (all mask 0, transparent up to one
+    /// voxel beyond: rounding of the exit needs no margin).
+    long leapBlocks(long k, const int* b, int dist) const
+    {
+        double lo[3], hi[3];
+        for (int i = 0; i < 3; ++i) lo[i] = double((b[i] - dist + 1) * 8), hi[i] = double((b[i] + dist) * 8);
+        return leapTo(k, lo, hi, 0.0);
+    }
+
+    /// Past the cube of cells within `dist - 1` of cell c (every cell transparent, nothing beyond:
+    /// the exit planes move 1e-4 voxel inward so that no rounded sample position escapes it).
+    long leapCells(long k, const int* c, int dist) const
+    {
+        double lo[3], hi[3];
+        for (int i = 0; i < 3; ++i) lo[i] = double(c[i] - dist + 1), hi[i] = double(c[i] + dist);
+        return leapTo(k, lo, hi, 1e-4);
     }
 
     /// The skipping march: the same samples as marchExhaustive less provably transparent ones.
@@ -175,10 +216,11 @@ struct ReferenceRenderer::RayContext
         std::uint64_t mask = ~std::uint64_t(0);
         int dist = 0;
         const V4* vox = nullptr;
-        const std::uint64_t* cells = nullptr;
+        const std::uint8_t* cellDist = nullptr;
         long k = kBegin;
         while (k < kEnd) {
-            const double px = a[0] + double(k) * s[0], py = a[1] + double(k) * s[1], pz = a[2] + double(k) * s[2];
+            const double px = a[0] + double(k) * s[0], py = a[1] + double(k) * s[1],
+                         pz = a[2] + double(k) * s[2];
             const int i = ifloor(px), j = ifloor(py), l = ifloor(pz);
             const int b[3] = {i >> 3, j >> 3, l >> 3};
             if (b[0] != cur[0] || b[1] != cur[1] || b[2] != cur[2]) {
@@ -188,18 +230,26 @@ struct ReferenceRenderer::RayContext
                 mask = bi < 0 ? ~std::uint64_t(0) : sk.mask(bi);
                 dist = bi < 0 ? 0 : sk.distance(bi);
                 vox = slot < 0 ? nullptr : sk.store().voxels(slot);
-                cells = slot < 0 ? nullptr : sk.store().cells(slot);
+                cellDist = slot < 0 ? nullptr : sk.store().distances(slot);
             }
             if (mask == 0) {
-                k = leap(k, b, dist);
+                k = leapBlocks(k, b, dist);
+                ++leaps;
                 continue;
             }
+            ++cellTests;
             const int lx = i & 7, ly = j & 7, lz = l & 7;
             if (vox) {
-                if ((cells[lx] >> ((ly << 3) | lz)) & 1) {
-                    const V4 v = BlockStore::sample(vox, lx, ly, lz, float(px - double(i)), float(py - double(j)),
-                                                    float(pz - double(l)));
+                const int cd = cellDist[(lx << 6) | (ly << 3) | lz];
+                if (cd == 0) {
+                    const V4 v = BlockStore::sample(vox, lx, ly, lz, float(px - double(i)),
+                                                    float(py - double(j)), float(pz - double(l)));
                     if (composite(k, v[0], [&] { return v; })) return;
+                } else if (cd > 1) {
+                    const int c[3] = {i, j, l};
+                    k = leapCells(k, c, cd);
+                    ++leaps;
+                    continue;
                 }
             } else if ((mask >> SkipStructure::brickBit(lx >> 1, ly >> 1, lz >> 1)) & 1) {
                 const V4 v = treeSample(px, py, pz, false);

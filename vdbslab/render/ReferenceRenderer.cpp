@@ -136,6 +136,8 @@ void ReferenceRenderer::renderTile(const Camera& camera, const ReferenceRenderOp
             stats.samples += rc.samples;
             stats.shadedSamples += rc.shaded;
             stats.terminatedRays += rc.terminated ? 1 : 0;
+            stats.leaps += rc.leaps;
+            stats.cellTests += rc.cellTests;
         }
     }
 }
@@ -181,6 +183,8 @@ Image ReferenceRenderer::render(const Camera& camera, const ReferenceRenderOptio
             stats->samples += s.samples;
             stats->shadedSamples += s.shadedSamples;
             stats->terminatedRays += s.terminatedRays;
+            stats->leaps += s.leaps;
+            stats->cellTests += s.cellTests;
         }
     }
     return image;

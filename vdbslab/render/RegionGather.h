@@ -49,7 +49,8 @@ inline bool gatherRegion(openvdb::FloatGrid::ConstAccessor& acc, const openvdb::
             if (!anyLeaf) continue;
             for (int x = 0; x < sx.count; ++x)
                 for (int y = 0; y < sy.count; ++y)
-                    for (int z = 0; z < sz.count; ++z) vals[regionIndex(sx.local + x, sy.local + y, sz.local + z)] = v;
+                    for (int z = 0; z < sz.count; ++z)
+                        vals[regionIndex(sx.local + x, sy.local + y, sz.local + z)] = v;
             continue;
         }
         const float* d = leaves[n]->buffer().data();

@@ -138,6 +138,25 @@ ReferenceRenderer::SkipStructure::SkipStructure(const openvdb::FloatTree& tree, 
     checkInterrupt(interrupter);
     buildDistance();
 
+    // Pass 3: cell distances of the stored blocks from their neighbours' cell bits.
+    const std::uint64_t ones[8] = {all, all, all, all, all, all, all, all};
+    const std::uint64_t zeros[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, stored.size()), [&](const tbb::blocked_range<std::size_t>& r) {
+            for (std::size_t sl = r.begin(); sl != r.end(); ++sl) {
+                const std::size_t index = stored[sl];
+                const int bx = int(index % dimX) + mMin[0], by = int(index / dimX % dimY) + mMin[1],
+                          bz = int(index / dimX / dimY) + mMin[2];
+                mStore.computeDistances(int(sl), [&](int n) -> const std::uint64_t* {
+                    const long b = blockIndex(bx + n / 9 - 1, by + n / 3 % 3 - 1, bz + n % 3 - 1);
+                    if (b < 0) return ones;
+                    if (mSlot[std::size_t(b)] >= 0) return mStore.cells(mSlot[std::size_t(b)]);
+                    return mMasks[std::size_t(b)] == 0 ? zeros : ones;
+                });
+            }
+        });
+    checkInterrupt(interrupter);
+
     std::uint64_t set = 0;
     for (std::uint64_t m : mMasks) set += std::bitset<64>(m).count();
     mOccupied = mMasks.empty() ? 0.0 : double(set) / (64.0 * double(mMasks.size()));

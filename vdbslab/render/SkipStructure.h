@@ -20,7 +20,7 @@
 
 #include <vdbslab/render/ReferenceRenderer.h>
 
-#include "render/BlockStore.h"
+#include "BlockStore.h"
 
 #include <cstdint>
 #include <vector>

@@ -53,6 +53,8 @@ struct ReferenceRenderStats
     std::uint64_t samples = 0;        ///< density samples classified (excluding gradients)
     std::uint64_t shadedSamples = 0;  ///< samples with non-zero opacity
     std::uint64_t terminatedRays = 0; ///< rays stopped by early termination
+    std::uint64_t leaps = 0;          ///< proximity-cloud leaps over transparent blocks
+    std::uint64_t cellTests = 0;      ///< lattice positions tested against occupancy bits
 };
 
 /// Phong coefficients of the headlight (the usual endoluminal look).

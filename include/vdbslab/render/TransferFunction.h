@@ -63,12 +63,25 @@ public:
 
     float opacity(float hu) const { return evaluate(hu)[3]; }
 
-    /// Opacity for a sample distance of `stepRatio` reference steps (exactly 0 stays 0).
+    /// True when `hu` lies in a zero-opacity interval (or is NaN); then opacity(hu) == 0 exactly.
+    /// The converse holds except where float rounding of evaluate() yields 0 next to an interval,
+    /// so `isTransparent(hu) || !(opacity(hu) > 0)` is the exact, cheap test of a zero sample.
+    bool isTransparent(float hu) const
+    {
+        if (!(hu == hu)) return true;
+        for (const auto& z : mZero)
+            if (hu >= z.first && hu <= z.second) return true;
+        return false;
+    }
+
+    /// Opacity for a sample distance of `stepRatio` reference steps (exactly 0 stays 0); the
+    /// half step (the default 0.5-voxel sampling) uses the correctly rounded square root.
     static float correctOpacity(float a, float stepRatio)
     {
         if (a <= 0.0f) return 0.0f;
         if (a >= 1.0f) return 1.0f;
         if (stepRatio == 1.0f) return a;
+        if (stepRatio == 0.5f) return 1.0f - std::sqrt(1.0f - a);
         return 1.0f - std::pow(1.0f - a, stepRatio);
     }
 
