@@ -28,6 +28,13 @@ struct RenderArgs
     int cpus = 0; ///< 0 = all
     int tile = 32;
     std::string up; ///< "x,y,z"; empty = default
+    // Renderer choice (issue 5): the exact reference or the slab renderer and its settings.
+    std::string renderer = "reference";
+    std::string warp = "mesh";
+    std::string cache = "host+texture";
+    std::string compositor = "auto";
+    double tolerance = 3.0; ///< slab image reuse tolerance, degrees
+    int thickness = 0;      ///< slab thickness; 0 = the asset's stored sets (or the default)
 };
 
 void addRenderOptions(CLI::App* sub, RenderArgs& a);

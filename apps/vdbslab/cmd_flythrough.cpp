@@ -1,5 +1,6 @@
 // vdbslab flythrough: frames along the colon centerline (stored by `vdbslab centerline --store`)
 // or, with --from/--to, along a straight path; prints ms/frame of the reference ray caster.
+#include "FrameRenderer.h"
 #include "RenderCli.h"
 
 #include <vdbslab/render/Image.h>
@@ -26,34 +27,13 @@ struct FlyArgs : RenderArgs
     std::string from, to;
     int path = 0;
     std::string format = "png";
+    bool noWrite = false;
 };
 
 struct Pose
 {
     openvdb::Vec3d eye, dir, up;
 };
-
-/// `frames` poses evenly spaced in arc length along a centerline path.
-std::vector<Pose> posesAlongPath(const std::vector<CameraPathPoint>& path, int frames)
-{
-    std::vector<Pose> poses;
-    const double length = path.back().arcLengthMm;
-    std::size_t j = 0;
-    for (int f = 0; f < frames; ++f) {
-        const double s = frames == 1 ? 0.5 * length : length * f / (frames - 1);
-        while (j + 1 < path.size() && path[j + 1].arcLengthMm < s) ++j;
-        const CameraPathPoint& a = path[j];
-        const CameraPathPoint& b = path[std::min(j + 1, path.size() - 1)];
-        const double span = b.arcLengthMm - a.arcLengthMm;
-        const double w = span > 0.0 ? std::clamp((s - a.arcLengthMm) / span, 0.0, 1.0) : 0.0;
-        Pose p;
-        p.eye = a.position + w * (b.position - a.position);
-        p.dir = (a.direction + w * (b.direction - a.direction)).unitSafe();
-        p.up = (a.up + w * (b.up - a.up)).unitSafe();
-        poses.push_back(p);
-    }
-    return poses;
-}
 
 int runFly(const FlyArgs& a, const Context& ctx)
 {
@@ -83,28 +63,36 @@ int runFly(const FlyArgs& a, const Context& ctx)
         if (a.path < 0 || std::size_t(a.path) >= cl->paths.size() ||
             cl->paths[std::size_t(a.path)].size() < 2)
             throw InputError(a.asset, "centerline path " + std::to_string(a.path) + " does not exist");
-        poses = posesAlongPath(cl->paths[std::size_t(a.path)], a.frames);
+        for (const CameraPathPoint& p : resamplePath(cl->paths[std::size_t(a.path)], a.frames))
+            poses.push_back({p.position, p.direction, p.up});
     }
 
     Progress progress(ctx);
-    const ReferenceRenderer renderer(asset.density, TransferFunction::preset(a.preset));
-    const ReferenceRenderOptions opt = renderOptions(a, &progress);
-    if (!opt.exhaustive) renderer.skipStructure(); // built once, not charged to the frames
-    double total = 0.0, worst = 0.0;
+    FrameRenderer renderer(a, asset, &progress);
+    if (renderer.isSlab()) note(ctx, "compositor: " + renderer.compositorReason());
+    std::vector<double> ms;
     for (std::size_t f = 0; f < poses.size(); ++f) {
         const Camera cam = makeCamera(a, poses[f].eye, poses[f].dir, poses[f].up);
         const auto t0 = std::chrono::steady_clock::now();
-        const Image img = renderer.render(cam, opt);
-        const double ms = 1e3 * secondsSince(t0);
-        total += ms, worst = std::max(worst, ms);
-        char name[64];
-        std::snprintf(name, sizeof(name), "frame_%04zu.%s", f, a.format.c_str());
-        writeImage(img, (std::filesystem::path(a.outDir) / name).string());
+        const Image img = renderer.render(cam);
+        ms.push_back(1e3 * secondsSince(t0));
+        if (!a.noWrite) {
+            char name[64];
+            std::snprintf(name, sizeof(name), "frame_%04zu.%s", f, a.format.c_str());
+            writeImage(img, (std::filesystem::path(a.outDir) / name).string());
+        }
     }
+    // Median and worst of the frames after the first (which fills the slab caches).
+    std::vector<double> warm(ms.begin() + (ms.size() > 1 ? 1 : 0), ms.end());
+    std::sort(warm.begin(), warm.end());
+    const double median = warm[warm.size() / 2], worst = warm.back();
+    double total = 0.0;
+    for (double m : ms) total += m;
     std::ostringstream s;
-    s << std::fixed << std::setprecision(1) << "flythrough " << poses.size() << " frames " << a.res
-      << " step " << a.step << " vox preset " << a.preset << (a.exhaustive ? " exhaustive" : " skipping")
-      << ": " << total / double(poses.size()) << " ms/frame (worst " << worst << ")";
+    s << std::fixed << std::setprecision(1) << "flythrough " << poses.size() << " frames " << a.res << " step "
+      << a.step << " vox preset " << a.preset << " " << renderer.describe() << ": " << total / double(ms.size())
+      << " ms/frame mean, median " << median << " (" << 1e3 / median << " fps), worst " << worst << ", first "
+      << ms.front();
     std::cout << s.str() << "\n";
     return kOk;
 }
@@ -123,6 +111,7 @@ void addFlythroughCommand(CLI::App& app, Context& ctx)
     sub->add_option("--from", a->from, "Straight path start x,y,z (world mm)");
     sub->add_option("--to", a->to, "Straight path end x,y,z (world mm)");
     sub->add_option("--path", a->path, "Centerline path index (0 = largest component)");
+    sub->add_flag("--no-write", a->noWrite, "Render and time the frames without writing them");
     sub->add_option("--format", a->format, "Frame file type")->check(CLI::IsMember({"png", "exr"}));
     sub->callback([a, &ctx] { ctx.exitCode = runFly(*a, ctx); });
 }

@@ -1,4 +1,5 @@
 // vdbslab render: one frame of the exact reference ray caster (issue 4), RGBA + first-hit depth.
+#include "FrameRenderer.h"
 #include "RenderCli.h"
 
 #include <vdbslab/render/Image.h>
@@ -38,6 +39,23 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a)
     sub->add_option("--cpus", a.cpus, "Threads (0 = all)")->check(CLI::Range(0, 1024));
     sub->add_option("--tile", a.tile, "Tile size, pixels")->check(CLI::Range(1, 4096))->capture_default_str();
     sub->add_option("--up", a.up, "Up vector x,y,z (default: asset superior +z, or the path's frame)");
+    sub->add_option("--renderer", a.renderer, "reference (exact ray caster) | slab (slab renderer)")
+        ->check(CLI::IsMember({"reference", "slab"}))
+        ->capture_default_str();
+    sub->add_option("--warp", a.warp, "Slab image warp: plane | portal | mesh | mipmesh")
+        ->check(CLI::IsMember({"plane", "portal", "mesh", "mipmesh"}))
+        ->capture_default_str();
+    sub->add_option("--cache", a.cache, "Slab image caches: none | host | host+texture")
+        ->check(CLI::IsMember({"none", "host", "host+texture"}))
+        ->capture_default_str();
+    sub->add_option("--compositor", a.compositor, "auto | cpu | gl (auto: GL only on a hardware driver)")
+        ->check(CLI::IsMember({"auto", "cpu", "gl"}))
+        ->capture_default_str();
+    sub->add_option("--tolerance", a.tolerance, "Slab image reuse tolerance, degrees")
+        ->check(CLI::Range(0.5, 45.0))
+        ->capture_default_str();
+    sub->add_option("--thickness", a.thickness, "Slab thickness, voxels (0 = stored sets or 16)")
+        ->check(CLI::Range(0, 4096));
 }
 
 void parseResolution(const std::string& text, int& w, int& h)
@@ -172,36 +190,30 @@ int runRender(const RenderCommandArgs& a, const Context& ctx)
     const Camera cam = makeCamera(a, eye, dir, up);
 
     Progress progress(ctx);
-    const ReferenceRenderer renderer(asset.density, TransferFunction::preset(a.preset));
-    const ReferenceRenderOptions opt = renderOptions(a, &progress);
     const auto t0 = std::chrono::steady_clock::now();
-    if (!opt.exhaustive) renderer.skipStructure(); // built once per renderer; reported apart
+    FrameRenderer renderer(a, asset, &progress);
     const double buildMs = 1e3 * secondsSince(t0);
+    if (renderer.isSlab()) note(ctx, "compositor: " + renderer.compositorReason());
     Image img;
-    ReferenceRenderStats stats;
-    double best = INFINITY, total = 0.0;
+    double best = INFINITY, total = 0.0, first = 0.0;
     for (int i = 0; i < a.repeat; ++i) {
         const auto t1 = std::chrono::steady_clock::now();
-        img = renderer.render(cam, opt, &stats);
+        img = renderer.render(cam);
         const double ms = 1e3 * secondsSince(t1);
+        if (i == 0) first = ms;
         best = std::min(best, ms), total += ms;
     }
     writeImage(img, a.output);
     if (!a.depth.empty()) writeDepth(img, a.depth);
     std::ostringstream s;
-    s << std::fixed << std::setprecision(1) << "render " << cam.width << "x" << cam.height << " step "
-      << a.step << " vox (" << a.step * renderer.voxelSizeMm() << " mm) preset " << a.preset
-      << (a.exhaustive ? " exhaustive" : " skipping") << ": " << total / a.repeat << " ms/frame (best "
-      << best << ", " << a.repeat << " frames)";
-    if (!a.exhaustive) s << ", skip structure " << buildMs << " ms";
+    s << std::fixed << std::setprecision(1) << "render " << cam.width << "x" << cam.height << " step " << a.step
+      << " vox preset " << a.preset << " " << renderer.describe() << ": " << total / a.repeat << " ms/frame (best "
+      << best << ", " << a.repeat << " frames";
+    if (renderer.isSlab()) s << ", first " << first << " fills the caches";
+    s << "), setup " << buildMs << " ms";
     std::cout << s.str() << "\n";
-    note(ctx,
-         "eye " + std::to_string(eye.x()) + "," + std::to_string(eye.y()) + "," + std::to_string(eye.z()) +
-             "  samples/ray " +
-             std::to_string(double(stats.samples) / double(std::max<std::uint64_t>(1, stats.rays))) +
-             "  shaded/ray " +
-             std::to_string(double(stats.shadedSamples) / double(std::max<std::uint64_t>(1, stats.rays))) +
-             "  terminated " + std::to_string(stats.terminatedRays));
+    note(ctx, "eye " + std::to_string(eye.x()) + "," + std::to_string(eye.y()) + "," + std::to_string(eye.z()) + "  " +
+                  renderer.lastFrameStats());
     return kOk;
 }
 
@@ -210,7 +222,7 @@ int runRender(const RenderCommandArgs& a, const Context& ctx)
 void addRenderCommand(CLI::App& app, Context& ctx)
 {
     auto a = std::make_shared<RenderCommandArgs>();
-    CLI::App* sub = app.add_subcommand("render", "Render one frame with the exact reference ray caster");
+    CLI::App* sub = app.add_subcommand("render", "Render one frame (exact reference ray caster, or --renderer slab)");
     addRenderOptions(sub, *a);
     sub->add_option("-o,--output", a->output, "Image (.png, .exr: RGBA + Z)")->required();
     sub->add_option("--depth", a->depth, "First-hit depth image (.exr float mm, or .png 16-bit)");

@@ -1,6 +1,9 @@
 find_package(OpenImageIO REQUIRED)
-target_sources(vdbslab PRIVATE Camera.cpp Image.cpp ReferenceRenderer.cpp SkipStructure.cpp TransferFunction.cpp)
-target_link_libraries(vdbslab PRIVATE OpenImageIO::OpenImageIO)
+find_package(OpenMesh REQUIRED)
+find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
+target_sources(vdbslab PRIVATE Camera.cpp Image.cpp ReferenceRenderer.cpp SkipStructure.cpp TransferFunction.cpp
+  ImageMetrics.cpp SlabImage.cpp WarpMesh.cpp MipMesh.cpp CpuCompositor.cpp GlCompositor.cpp SlabRenderer.cpp)
+target_link_libraries(vdbslab PRIVATE OpenImageIO::OpenImageIO OpenMeshTools OpenMeshCore OpenGL::OpenGL OpenGL::EGL)
 # The block store and the tree path of the reference ray caster must round identically (skipping
 # bit-identical to exhaustive): no fused multiply-add contraction in these files.
 set_source_files_properties(ReferenceRenderer.cpp SkipStructure.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)

@@ -41,6 +41,17 @@ bool clipToBox(const openvdb::Vec3d& o, const openvdb::Vec3d& d, const openvdb::
     return t0 < t1;
 }
 
+/// The camera's pinhole or orthographic rays.
+class CameraRays final : public ReferenceRenderer::RaySource
+{
+public:
+    explicit CameraRays(const Camera& camera) : mGen(camera) {}
+    CameraRay ray(int x, int y) const override { return mGen.generate(x + 0.5, y + 0.5); }
+
+private:
+    RayGenerator mGen;
+};
+
 } // namespace
 
 ReferenceRenderer::ReferenceRenderer(openvdb::FloatGrid::ConstPtr density, TransferFunction transferFunction,
@@ -96,23 +107,23 @@ std::size_t ReferenceRenderer::accelerationBytes() const
     return skipStructure().bytes();
 }
 
-void ReferenceRenderer::renderTile(const Camera& camera, const ReferenceRenderOptions& opt,
+void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderOptions& opt,
                                    const SkipStructure* skip, int tx0, int ty0, int tx1, int ty1,
                                    Image& image, ReferenceRenderStats& stats) const
 {
-    const RayGenerator gen(camera);
     TrilinearSampler sampler(mGrid->tree());
     const double step = opt.stepVoxels * mVoxelMm;
     for (int y = ty0; y < ty1; ++y) {
         for (int x = tx0; x < tx1; ++x) {
-            const CameraRay ray = gen.generate(x + 0.5, y + 0.5);
+            const CameraRay ray = rays.ray(x, y);
+            const double tLattice = std::isnan(ray.tLattice) ? ray.tMin : ray.tLattice;
             RayContext rc{*this,
                           sampler,
                           skip,
                           mWorldToIndex.transform(ray.origin),
                           mWorldToIndex.transform3x3(ray.direction),
                           ray.direction,
-                          ray.tMin,
+                          tLattice,
                           step,
                           ray.tMin,
                           float(opt.stepVoxels / mTf.referenceStepVoxels()),
@@ -145,6 +156,14 @@ Image ReferenceRenderer::render(const Camera& camera, const ReferenceRenderOptio
                                 ReferenceRenderStats* stats) const
 {
     camera.validate();
+    return renderRays(camera.width, camera.height, CameraRays(camera), opt, stats);
+}
+
+Image ReferenceRenderer::renderRays(int width, int height, const RaySource& rays,
+                                    const ReferenceRenderOptions& opt, ReferenceRenderStats* stats) const
+{
+    if (width < 1 || height < 1 || width > 65536 || height > 65536)
+        throw Error("reference renderer: image size must be in 1..65536");
     if (!(opt.stepVoxels > 0.0) || !std::isfinite(opt.stepVoxels) || opt.stepVoxels > 1e3)
         throw Error("reference renderer: step must be in (0, 1000] voxels");
     if (opt.tileSize < 1) throw Error("reference renderer: tile size must be >= 1");
@@ -153,9 +172,9 @@ Image ReferenceRenderer::render(const Camera& camera, const ReferenceRenderOptio
     const SkipStructure* skip = opt.exhaustive || mIndexBounds.empty() ? nullptr : &skipStructure();
     checkInterrupt(opt.interrupter);
 
-    Image image(camera.width, camera.height);
+    Image image(width, height);
     const int ts = opt.tileSize;
-    const int ntx = (camera.width + ts - 1) / ts, nty = (camera.height + ts - 1) / ts;
+    const int ntx = (width + ts - 1) / ts, nty = (height + ts - 1) / ts;
     const int ntiles = ntx * nty;
     // Per-tile statistics summed in tile order afterwards: nothing depends on scheduling.
     std::vector<ReferenceRenderStats> tileStats(static_cast<std::size_t>(ntiles));
@@ -166,8 +185,8 @@ Image ReferenceRenderer::render(const Camera& camera, const ReferenceRenderOptio
             checkInterrupt(opt.interrupter);
         }
         const int tx = tile % ntx, ty = tile / ntx;
-        renderTile(camera, opt, skip, tx * ts, ty * ts, std::min(camera.width, (tx + 1) * ts),
-                   std::min(camera.height, (ty + 1) * ts), image, tileStats[std::size_t(tile)]);
+        renderTile(rays, opt, skip, tx * ts, ty * ts, std::min(width, (tx + 1) * ts),
+                   std::min(height, (ty + 1) * ts), image, tileStats[std::size_t(tile)]);
     };
     if (opt.threaded) {
         tbb::parallel_for(tbb::blocked_range<int>(0, ntiles, 1), [&](const tbb::blocked_range<int>& r) {

@@ -172,4 +172,28 @@ CenterlineComparison compareCenterlines(const Centerline& centerline, const std:
     return r;
 }
 
+std::vector<CameraPathPoint> resamplePath(const std::vector<CameraPathPoint>& path, int count)
+{
+    std::vector<CameraPathPoint> out;
+    if (path.empty() || count < 1) return out;
+    const double length = path.back().arcLengthMm;
+    std::size_t j = 0;
+    for (int f = 0; f < count; ++f) {
+        const double s = count == 1 ? 0.5 * length : length * f / (count - 1);
+        while (j + 1 < path.size() && path[j + 1].arcLengthMm < s) ++j;
+        const CameraPathPoint& a = path[j];
+        const CameraPathPoint& b = path[std::min(j + 1, path.size() - 1)];
+        const double span = b.arcLengthMm - a.arcLengthMm;
+        const double w = span > 0.0 ? std::clamp((s - a.arcLengthMm) / span, 0.0, 1.0) : 0.0;
+        CameraPathPoint p;
+        p.position = a.position + w * (b.position - a.position);
+        p.direction = (a.direction + w * (b.direction - a.direction)).unitSafe();
+        p.up = (a.up + w * (b.up - a.up)).unitSafe();
+        p.arcLengthMm = s;
+        p.radiusMm = a.radiusMm + w * (b.radiusMm - a.radiusMm);
+        out.push_back(p);
+    }
+    return out;
+}
+
 } // namespace vdbslab

@@ -26,6 +26,9 @@ struct CameraRay
     openvdb::math::Vec3d direction;
     double tMin = 0.0;
     double tMax = INFINITY;
+    /// Origin of the ray's sample lattice (t_k = tLattice + k * step); NaN: tMin. Lets a caller
+    /// clip a ray to a box without moving its samples (the slab renderer's slab images).
+    double tLattice = NAN;
 };
 
 struct Camera

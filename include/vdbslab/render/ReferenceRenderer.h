@@ -80,6 +80,19 @@ public:
     Image render(const Camera& camera, const ReferenceRenderOptions& options = {},
                  ReferenceRenderStats* stats = nullptr) const;
 
+    /// One world ray per pixel, from any projection (the slab renderer's oblique parallel
+    /// projections onto slab faces). `ray` must be thread-safe; directions must be unit length.
+    class RaySource
+    {
+    public:
+        virtual ~RaySource() = default;
+        virtual CameraRay ray(int x, int y) const = 0;
+    };
+    /// Renders `width` x `height` rays of `rays` with the same march as render() (same lattice
+    /// rule, skipping, shading with the ray direction as headlight, termination). Deterministic.
+    Image renderRays(int width, int height, const RaySource& rays, const ReferenceRenderOptions& options = {},
+                     ReferenceRenderStats* stats = nullptr) const;
+
     const openvdb::FloatGrid& grid() const { return *mGrid; }
     const TransferFunction& transferFunction() const { return mTf; }
     /// Smallest voxel spacing (mm): the unit of `stepVoxels`.
@@ -98,7 +111,7 @@ public:
 
 private:
     struct RayContext;
-    void renderTile(const Camera& camera, const ReferenceRenderOptions& options, const SkipStructure* skip,
+    void renderTile(const RaySource& rays, const ReferenceRenderOptions& options, const SkipStructure* skip,
                     int tx0, int ty0, int tx1, int ty1, Image& image, ReferenceRenderStats& stats) const;
 
     openvdb::FloatGrid::ConstPtr mGrid;

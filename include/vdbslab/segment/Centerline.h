@@ -94,4 +94,8 @@ CenterlineComparison compareCenterlines(const Centerline& centerline,
                                         const std::vector<openvdb::Vec3d>& reference,
                                         double toleranceMm = 5.0);
 
+/// `count` camera poses evenly spaced in arc length along `path` (positions, directions and ups
+/// interpolated linearly, directions and ups renormalised): the frames of a fly-through.
+std::vector<CameraPathPoint> resamplePath(const std::vector<CameraPathPoint>& path, int count);
+
 } // namespace vdbslab

@@ -1,0 +1,80 @@
+// vdbslab command: reference or slab renderer behind one call (see FrameRenderer.h).
+#include "FrameRenderer.h"
+
+#include <vdbslab/asset/Asset.h>
+
+#include <iomanip>
+#include <sstream>
+
+namespace vdbslab::cli {
+
+FrameRenderer::FrameRenderer(const RenderArgs& a, const Asset& asset, Interrupter* interrupter) : mArgs(a)
+{
+    const TransferFunction tf = TransferFunction::preset(a.preset);
+    if (a.renderer == "reference") {
+        mReference = std::make_unique<ReferenceRenderer>(asset.density, tf);
+        mReferenceOptions = renderOptions(a, interrupter);
+        if (!mReferenceOptions.exhaustive) mReference->skipStructure(); // built once, not per frame
+        return;
+    }
+    SlabRenderOptions o;
+    o.warp = parseWarpMode(a.warp);
+    o.cache = parseCacheMode(a.cache);
+    o.compositor = parseCompositor(a.compositor);
+    o.toleranceDeg = a.tolerance;
+    o.stepVoxels = a.step;
+    std::shared_ptr<const SlabSets> sets;
+    if (std::optional<SlabSets> stored = loadSlabSets(asset);
+        stored && (a.thickness == 0 || stored->thickness == a.thickness))
+        sets = std::make_shared<const SlabSets>(std::move(*stored));
+    else {
+        SlabOptions so;
+        so.thickness = a.thickness == 0 ? kDefaultSlabThickness : a.thickness;
+        so.interrupter = interrupter;
+        sets = std::make_shared<const SlabSets>(buildSlabSets(*asset.lumen, so));
+    }
+    mSlab = std::make_unique<SlabRenderer>(asset.density, asset.lumen, std::move(sets), tf, o);
+}
+
+Image FrameRenderer::render(const Camera& camera)
+{
+    if (mSlab) return mSlab->render(camera, &mSlabStats);
+    return mReference->render(camera, mReferenceOptions, &mReferenceStats);
+}
+
+std::string FrameRenderer::describe() const
+{
+    if (!mSlab) return std::string("reference (") + (mArgs.exhaustive ? "exhaustive" : "skipping") + ")";
+    const SlabRenderOptions& o = mSlab->options();
+    return std::string("slab (warp ") + toString(o.warp) + ", cache " + toString(o.cache) + ", thickness " +
+           std::to_string(mSlab->slabSets().thickness) + ", " + mSlab->compositorName() + " compositor)";
+}
+
+std::string FrameRenderer::compositorReason() const
+{
+    return mSlab ? mSlab->compositorReason() : std::string();
+}
+
+std::string FrameRenderer::lastFrameStats() const
+{
+    std::ostringstream s;
+    s << std::fixed << std::setprecision(2);
+    if (!mSlab) {
+        const ReferenceRenderStats& r = mReferenceStats;
+        s << "samples/ray " << double(r.samples) / double(std::max<std::uint64_t>(1, r.rays))
+          << "  shaded/ray " << double(r.shadedSamples) / double(std::max<std::uint64_t>(1, r.rays))
+          << "  terminated " << r.terminatedRays;
+        return s.str();
+    }
+    const SlabFrameStats& t = mSlabStats;
+    s << "axis "
+      << "xyz"[std::max(0, t.axis)] << "  slabs visible " << t.slabsVisible << " rendered " << t.slabsRendered
+      << " reused " << t.slabsReused << "  ms: visibility " << t.msVisibility << " slabs " << t.msSlabRender
+      << " warp " << t.msWarp << " composite " << t.msComposite << "  triangles " << t.triangles
+      << "  fragments " << t.fragments << "  L2 hits " << t.hostHits << " misses " << t.hostMisses
+      << "  L1 hits " << t.textureHits << " misses " << t.textureMisses << "  uploaded " << t.bytesUploaded
+      << " B";
+    return s.str();
+}
+
+} // namespace vdbslab::cli

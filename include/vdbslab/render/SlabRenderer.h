@@ -1,0 +1,153 @@
+// vdbslab: the slab-based renderer (Li, Kaufman, Kreeger 2001, sections 5-6; docs/slab-renderer.md).
+//
+// Per frame: choose the slab set whose axis is closest to the view direction and cull it with the
+// portals (slab/Visibility.h); give every visible slab an image: from the cache when one exists for
+// a quantized projection direction within the tolerance, else a parallel (oblique, shear-warp
+// style) projection of the slab's sub-volume onto its front face, ray cast by the exact reference
+// caster (ReferenceRenderer::renderRays) at 0.5-voxel pixel spacing, with its depth image; warp
+// each image in perspective onto a plane, the portal model or a depth mesh (regular or the
+// decimated "mipmesh"), and composite the slabs front to back. The compositing runs on OpenGL
+// (EGL, headless) or on a tiled multithreaded CPU rasterizer; both draw the same triangles in the
+// same order.
+//
+// Uses the same Camera and Image as ReferenceRenderer, so the two are interchangeable.
+#pragma once
+
+#include <vdbslab/render/Camera.h>
+#include <vdbslab/render/Image.h>
+#include <vdbslab/render/ReferenceRenderer.h>
+#include <vdbslab/render/TransferFunction.h>
+#include <vdbslab/slab/SlabSet.h>
+#include <vdbslab/slab/Visibility.h>
+
+#include <openvdb/openvdb.h>
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+namespace vdbslab {
+
+struct Asset;
+
+/// How a slab image is mapped into the perspective frame (paper Fig. 3, Fig. 4, Fig. 8, sec. 6).
+enum class WarpMode {
+    Plane,  ///< a textured rectangle at the slab's middle plane
+    Portal, ///< the portal model: outer border on the front face, the back portals on the back face
+    Mesh,   ///< a regular triangle mesh lifted by the slab's depth image
+    MipMesh ///< a pyramid of decimated depth meshes, the level picked by projected screen error
+};
+
+/// Which slab-image caches are used (the paper's Table 1).
+enum class CacheMode {
+    None,          ///< every visible slab is ray cast every frame
+    Host,          ///< L2: slab images in host memory
+    HostAndTexture ///< L2 + L1: warp-ready resources (GL textures and meshes; CPU meshes)
+};
+
+enum class CompositorKind {
+    Auto, ///< GL when a hardware driver is present, else CPU (see docs/slab-renderer.md)
+    Cpu,
+    Gl
+};
+
+WarpMode parseWarpMode(const std::string& name);         ///< "plane", "portal", "mesh", "mipmesh"
+CacheMode parseCacheMode(const std::string& name);       ///< "none", "host", "host+texture"
+CompositorKind parseCompositor(const std::string& name); ///< "auto", "cpu", "gl"
+const char* toString(WarpMode mode);
+const char* toString(CacheMode mode);
+
+struct SlabRenderOptions
+{
+    WarpMode warp = WarpMode::Mesh;
+    CacheMode cache = CacheMode::HostAndTexture;
+    CompositorKind compositor = CompositorKind::Auto;
+    /// Projection directions are quantized to this angular step (degrees, per in-plane slope
+    /// angle); a cached image is reused while the wanted direction quantizes to the same cell.
+    double toleranceDeg = 3.0;
+    /// Project each slab along the direction from the eye to the slab (true) or along the view
+    /// direction for all slabs (false: the paper's choice). See docs/slab-renderer.md.
+    bool perSlabDirection = true;
+    /// The slabs of the `exactLayers` layers nearest the eye (0: none, 1: the eye's own layer)
+    /// are ray cast exactly in perspective every frame (the reference caster's own rays, clipped
+    /// to them) instead of warping parallel images of them: the knob between the paper's method
+    /// (0) and the exact image (all layers). See docs/slab-renderer.md for what each costs.
+    int exactLayers = 1;
+    double pixelSpacingVoxels = 0.5;   ///< slab image pixel spacing (paper: 0.5 voxel)
+    double stepVoxels = 0.5;           ///< sample distance of the slab ray casts
+    int marginVoxels = 2;              ///< slab boxes grow by this much (the wall beyond the lumen)
+    int meshGridPixels = 4;            ///< Mesh: vertex spacing in slab image pixels (4 = 2 voxels)
+    int mipmeshBaseGridPixels = 2;     ///< MipMesh: level 0 vertex spacing (2 = 1 voxel, the 1x1 grid)
+    double mipmeshScreenErrorPx = 1.0; ///< MipMesh: largest projected geometric error allowed
+    std::size_t hostCacheBytes = std::size_t(512) << 20;
+    std::size_t textureCacheBytes = std::size_t(256) << 20;
+    float terminationAlpha = 0.99f; ///< slab ray casts and the CPU compositor stop here
+    bool shading = true;
+    bool threaded = true;
+    VisibilityOptions visibility;
+};
+
+/// What one frame did (all times in milliseconds).
+struct SlabFrameStats
+{
+    int axis = -1;
+    double msVisibility = 0, msEyeLayer = 0, msSlabRender = 0, msWarp = 0, msComposite = 0, msTotal = 0;
+    std::uint32_t slabsVisible = 0, slabsRendered = 0, slabsReused = 0;
+    std::uint32_t slabsExact = 0; ///< slabs of the eye's layer cast in perspective (exactEyeLayer)
+    std::uint64_t hostHits = 0, hostMisses = 0, hostEvictions = 0;
+    std::uint64_t textureHits = 0, textureMisses = 0, textureEvictions = 0;
+    std::uint64_t triangles = 0;     ///< triangles handed to the compositor
+    std::uint64_t fragments = 0;     ///< pixel-slab blends done (CPU path)
+    std::uint64_t bytesUploaded = 0; ///< texture + geometry bytes sent to GL (GL path)
+    std::string compositor;          ///< "cpu" or "gl (<renderer string>)"
+};
+
+/// A camera in the visibility module's terms.
+ViewFrustum toViewFrustum(const Camera& camera);
+
+class SlabRenderer
+{
+public:
+    /// `density` (HU) and `lumen` must share one affine transform; `sets` are the lumen's slab
+    /// sets (buildSlabSets or loadSlabSets). Throws Error on inconsistent inputs.
+    SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGrid::ConstPtr lumen,
+                 std::shared_ptr<const SlabSets> sets, TransferFunction transferFunction,
+                 const SlabRenderOptions& options = {}, ShadingParameters shading = {});
+    /// From an asset: its stored slab sets when present (and of the asked thickness), else built.
+    static std::unique_ptr<SlabRenderer> fromAsset(const Asset& asset, TransferFunction transferFunction,
+                                                   const SlabRenderOptions& options = {});
+    ~SlabRenderer();
+    SlabRenderer(const SlabRenderer&) = delete;
+    SlabRenderer& operator=(const SlabRenderer&) = delete;
+
+    /// Renders one frame into memory. Not thread-safe (the caches are state); one renderer per
+    /// thread. Deterministic for a given sequence of frames, independent of the thread count.
+    Image render(const Camera& camera, SlabFrameStats* stats = nullptr);
+
+    /// Embedding: composites into the caller's framebuffer object `fbo` of the GL context that is
+    /// current on this thread (viewport = camera size, y up as GL expects), blending over what is
+    /// there with premultiplied alpha. Needs a GL 3.3 core context; throws Error otherwise.
+    void renderToFramebuffer(const Camera& camera, unsigned int fbo, SlabFrameStats* stats = nullptr);
+
+    /// Drops every cached slab image and resource (e.g. after changing the transfer function).
+    void clearCaches();
+    const SlabRenderOptions& options() const { return mOptions; }
+    /// "cpu" or "gl (...)": the compositor this renderer uses.
+    std::string compositorName() const;
+    /// Why Auto chose what it chose (for the CLI to print).
+    std::string compositorReason() const;
+    const ReferenceRenderer& caster() const;
+    const SlabSets& slabSets() const { return *mSets; }
+
+    struct Impl;
+
+private:
+    void frame(const Camera& camera, Image* out, unsigned int fbo, SlabFrameStats* stats);
+
+    std::unique_ptr<Impl> mImpl;
+    std::shared_ptr<const SlabSets> mSets;
+    SlabRenderOptions mOptions;
+};
+
+} // namespace vdbslab

@@ -1,0 +1,245 @@
+// The slab renderer against the exact reference on phantom views (every warp mode, both
+// compositors), cache correctness, determinism across thread counts, and hard cameras.
+// Thresholds are the values measured when the test was written (printed by each test) minus a
+// small margin; docs/slab-renderer.md lists them. Never loosen one to make a change pass.
+#include "TestSupport.h"
+
+#include <vdbslab/asset/Asset.h>
+#include <vdbslab/phantom/Phantom.h>
+#include <vdbslab/render/ImageMetrics.h>
+#include <vdbslab/render/SlabRenderer.h>
+#include <vdbslab/segment/Centerline.h>
+#include <vdbslab/segment/LumenSegmentation.h>
+
+#include <gtest/gtest.h>
+#include <openvdb/openvdb.h>
+#include <tbb/global_control.h>
+
+#include <cstdio>
+#include <memory>
+
+using namespace vdbslab;
+
+namespace {
+
+struct Scene
+{
+    Asset asset;
+    std::shared_ptr<const SlabSets> sets;
+    std::vector<Camera> cameras;
+    std::vector<Image> reference;
+};
+
+/// The 128^3 phantom, its slab sets, six cameras along its centerline and their exact frames.
+const Scene& scene()
+{
+    static const std::unique_ptr<Scene> s = [] {
+        openvdb::initialize();
+        auto sc = std::make_unique<Scene>();
+        PhantomOptions po;
+        po.dims = openvdb::Coord(128);
+        const Phantom ph = makePhantom(po);
+        sc->asset = buildAsset(ph.volume, segmentLumen(ph.volume));
+        SlabOptions so;
+        so.thickness = 8;
+        sc->sets = std::make_shared<const SlabSets>(buildSlabSets(*sc->asset.lumen, so));
+        const Centerline cl = computeCenterline(*sc->asset.lumen);
+        const std::vector<CameraPathPoint> path = cl.paths.at(0);
+        // Skip the path's very ends (the camera would face the closing wall from 1 mm).
+        std::vector<CameraPathPoint> inner(path.begin() + std::ptrdiff_t(path.size() / 10),
+                                           path.end() - std::ptrdiff_t(path.size() / 10));
+        for (const CameraPathPoint& p : resamplePath(inner, 6))
+            sc->cameras.push_back(Camera::lookAt(p.position, p.position + p.direction, p.up, 60.0, 128, 128));
+        ReferenceRenderer ref(sc->asset.density, TransferFunction::preset("ctc"));
+        for (const Camera& c : sc->cameras) sc->reference.push_back(ref.render(c));
+        return sc;
+    }();
+    return *s;
+}
+
+SlabRenderOptions cpuOptions(WarpMode warp)
+{
+    SlabRenderOptions o;
+    o.warp = warp;
+    o.compositor = CompositorKind::Cpu;
+    return o;
+}
+
+std::unique_ptr<SlabRenderer> makeRenderer(const SlabRenderOptions& o)
+{
+    const Scene& s = scene();
+    return std::make_unique<SlabRenderer>(s.asset.density, s.asset.lumen, s.sets,
+                                          TransferFunction::preset("ctc"), o);
+}
+
+/// Worst PSNR and SSIM over the scene's cameras.
+ImageError worstError(SlabRenderer& r, const char* name)
+{
+    const Scene& s = scene();
+    ImageError worst{INFINITY, 1.0, 0.0, 0.0};
+    for (std::size_t i = 0; i < s.cameras.size(); ++i) {
+        const Image img = r.render(s.cameras[i]);
+        EXPECT_FALSE(hasNaN(img));
+        const ImageError e = compareImages(img, s.reference[i]);
+        worst.psnrDb = std::min(worst.psnrDb, e.psnrDb);
+        worst.ssim = std::min(worst.ssim, e.ssim);
+        worst.maxAbs = std::max(worst.maxAbs, e.maxAbs);
+        worst.fractionOff4 = std::max(worst.fractionOff4, e.fractionOff4);
+    }
+    std::printf("[ measured ] %-8s worst PSNR %.2f dB, worst SSIM %.4f, max |d| %.3f, off>4/255 %.1f %%\n",
+                name, worst.psnrDb, worst.ssim, worst.maxAbs, 100.0 * worst.fractionOff4);
+    return worst;
+}
+
+} // namespace
+
+TEST(SlabRenderer, EveryWarpModeApproximatesTheReference)
+{
+    struct Expect
+    {
+        WarpMode mode;
+        double minPsnr, minSsim;
+    };
+    // Measured 2026-12-15 (worst of six views, 128^3 phantom, thickness 8): plane 10.58 dB /
+    // 0.316, portal 11.77 / 0.289, mesh 12.02 / 0.335, mipmesh 12.33 / 0.364.
+    double planePsnr = 0.0;
+    for (const Expect& x : {Expect{WarpMode::Plane, 10.3, 0.30}, Expect{WarpMode::Portal, 11.5, 0.27},
+                            Expect{WarpMode::Mesh, 11.7, 0.32}, Expect{WarpMode::MipMesh, 12.0, 0.35}}) {
+        auto r = makeRenderer(cpuOptions(x.mode));
+        const ImageError e = worstError(*r, toString(x.mode));
+        EXPECT_GE(e.psnrDb, x.minPsnr) << toString(x.mode);
+        EXPECT_GE(e.ssim, x.minSsim) << toString(x.mode);
+        if (x.mode == WarpMode::Plane)
+            planePsnr = e.psnrDb;
+        else
+            EXPECT_GT(e.psnrDb, planePsnr)
+                << toString(x.mode) << " must warp better than a plane (paper Fig. 9)";
+    }
+}
+
+TEST(SlabRenderer, ReusedImagesEqualFreshlyRenderedOnes)
+{
+    // Frame 2 with warm caches (frames 0 and 1 rendered before) must equal frame 2 rendered by a
+    // renderer without any cache: a cached slab image is the image of the same quantized view.
+    const Scene& s = scene();
+    SlabRenderOptions warmOpt = cpuOptions(WarpMode::Mesh);
+    auto warm = makeRenderer(warmOpt);
+    SlabRenderOptions coldOpt = warmOpt;
+    coldOpt.cache = CacheMode::None;
+    auto cold = makeRenderer(coldOpt);
+    SlabFrameStats st;
+    for (int i = 0; i < 3; ++i) warm->render(s.cameras[2], &st);
+    EXPECT_EQ(st.slabsRendered, 0u) << "the same view again must reuse every slab image";
+    EXPECT_EQ(st.slabsReused, st.slabsVisible);
+    EXPECT_GT(st.hostHits, 0u);
+    const Image a = warm->render(s.cameras[2]);
+    SlabFrameStats coldStats;
+    const Image b = cold->render(s.cameras[2], &coldStats);
+    EXPECT_EQ(coldStats.slabsRendered, coldStats.slabsVisible);
+    EXPECT_EQ(maxRgbaDifference(a, b), 0.0f);
+}
+
+TEST(SlabRenderer, DeterministicAcrossThreadCounts)
+{
+    const Scene& s = scene();
+    for (WarpMode mode : {WarpMode::Portal, WarpMode::MipMesh}) {
+        SlabRenderOptions o = cpuOptions(mode);
+        auto threaded = makeRenderer(o);
+        o.threaded = false;
+        auto serial = makeRenderer(o);
+        Image one;
+        {
+            tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+            one = serial->render(s.cameras[3]);
+        }
+        const Image many = threaded->render(s.cameras[3]);
+        EXPECT_EQ(maxRgbaDifference(one, many), 0.0f) << toString(mode);
+    }
+}
+
+TEST(SlabRenderer, GlAndCpuCompositorsAgree)
+{
+    const Scene& s = scene();
+    for (WarpMode mode : {WarpMode::Plane, WarpMode::Portal, WarpMode::Mesh, WarpMode::MipMesh}) {
+        SlabRenderOptions o = cpuOptions(mode);
+        auto cpu = makeRenderer(o);
+        o.compositor = CompositorKind::Gl;
+        std::unique_ptr<SlabRenderer> gl;
+        try {
+            gl = makeRenderer(o);
+        } catch (const Error& e) {
+            GTEST_SKIP() << "no OpenGL 3.3 context here: " << e.what();
+        }
+        ASSERT_NE(gl->compositorName().find("gl"), std::string::npos);
+        double worstPsnr = INFINITY, worstMean = 0;
+        for (std::size_t i = 0; i < s.cameras.size(); ++i) {
+            SlabFrameStats st;
+            const Image a = cpu->render(s.cameras[i]);
+            const Image b = gl->render(s.cameras[i], &st);
+            EXPECT_FALSE(hasNaN(b));
+            EXPECT_GT(st.bytesUploaded, 0u);
+            worstPsnr = std::min(worstPsnr, compareImages(b, a).psnrDb);
+            worstMean = std::max(worstMean, meanRgbaDifference(a, b));
+        }
+        std::printf("[ measured ] %-8s GL vs CPU worst PSNR %.2f dB, worst mean |d| %.5f\n", toString(mode),
+                    worstPsnr, worstMean);
+        // Rasterization rules differ only on exact edge ties and in the CPU's early stop at
+        // alpha 0.99 (<= 0.01 per pixel): documented tolerance, docs/slab-renderer.md.
+        EXPECT_GE(worstPsnr, 40.0) << toString(mode);
+        EXPECT_LE(worstMean, 2.0 / 255.0) << toString(mode);
+    }
+}
+
+TEST(SlabRenderer, TextureCacheKeepsGlUploadsDown)
+{
+    const Scene& s = scene();
+    SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
+    o.compositor = CompositorKind::Gl;
+    std::unique_ptr<SlabRenderer> withL1, hostOnly;
+    try {
+        withL1 = makeRenderer(o);
+        o.cache = CacheMode::Host;
+        hostOnly = makeRenderer(o);
+    } catch (const Error& e) {
+        GTEST_SKIP() << "no OpenGL 3.3 context here: " << e.what();
+    }
+    SlabFrameStats a, b;
+    for (int i = 0; i < 2; ++i) withL1->render(s.cameras[1], &a), hostOnly->render(s.cameras[1], &b);
+    EXPECT_EQ(a.textureMisses, 0u);
+    EXPECT_EQ(b.textureHits, 0u);
+    EXPECT_LT(a.bytesUploaded, b.bytesUploaded); // with L1 only the draw order is uploaded
+}
+
+TEST(SlabRenderer, HardCamerasGiveFiniteImages)
+{
+    const Scene& s = scene();
+    auto r = makeRenderer(cpuOptions(WarpMode::MipMesh));
+    const openvdb::Vec3d c = s.cameras[2].eye;
+    std::vector<Camera> hard;
+    hard.push_back(Camera::lookAt(c, c + openvdb::Vec3d(1, 1, 0), {0, 0, 1}, 60, 64, 48));  // 45 degrees
+    hard.push_back(Camera::lookAt(c, c + openvdb::Vec3d(1, 1, 1), {0, 0, 1}, 60, 64, 48));  // diagonal
+    hard.push_back(Camera::lookAt(c, c + openvdb::Vec3d(0, 0, 1), {0, 1, 0}, 10, 64, 48));  // narrow
+    hard.push_back(Camera::lookAt(c, c + openvdb::Vec3d(0, 1, 0), {0, 0, 1}, 120, 64, 48)); // wide
+    hard.push_back(Camera::lookAt({-1e4, 0, 0}, {0, 0, 0}, {0, 0, 1}, 60, 64, 48));         // far outside
+    Camera ortho = Camera::lookAt(c, c + openvdb::Vec3d(0, 0, 1), {0, 1, 0}, 60, 64, 48);
+    ortho.orthographic = true;
+    hard.push_back(ortho);
+    for (const Camera& cam : hard) {
+        SlabFrameStats st;
+        const Image img = r->render(cam, &st);
+        EXPECT_FALSE(hasNaN(img));
+        for (float v : img.rgba) ASSERT_TRUE(v >= 0.0f && v <= 1.0f + 1e-5f);
+    }
+}
+
+TEST(SlabRenderer, RejectsBadOptions)
+{
+    SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
+    o.toleranceDeg = 0.0;
+    EXPECT_THROW(makeRenderer(o), Error);
+    o = cpuOptions(WarpMode::Mesh);
+    o.pixelSpacingVoxels = -1;
+    EXPECT_THROW(makeRenderer(o), Error);
+    EXPECT_THROW(parseWarpMode("warp"), Error);
+    EXPECT_THROW(parseCacheMode("l3"), Error);
+}

@@ -1,0 +1,460 @@
+// vdbslab (internal): the OpenGL compositor (Li et al. 2001, sec. 6: slab images as textures
+// kept resident, texture-mapped onto warp meshes, blended). OpenGL 3.3 core on an EGL context that
+// needs no window system: the EGL device platform (NVIDIA and Mesa GPU drivers), else Mesa's
+// surfaceless platform (llvmpipe), else the default display. Front-to-back blending with
+// premultiplied alpha (glBlendFunc(ONE_MINUS_DST_ALPHA, ONE)), the same order and texture rules
+// as CpuCompositor.
+#include "render/Compositor.h"
+#include "render/LruCache.h"
+
+#include <vdbslab/util/Error.h>
+
+#define GL_GLEXT_PROTOTYPES 1
+#include <EGL/egl.h>
+#include <EGL/eglext.h>
+#include <GL/gl.h>
+#include <GL/glext.h>
+
+#include <cstring>
+#include <string>
+#include <vector>
+
+namespace vdbslab::render_detail {
+
+namespace {
+
+const char* kVertexShader = R"(#version 330 core
+uniform mat4 uIndexToClip;
+uniform vec2 uTexSize;
+layout(location = 0) in vec3 aPos;
+layout(location = 1) in vec2 aTexel;
+out vec2 vTex;
+void main() {
+    vTex = aTexel / uTexSize;
+    gl_Position = uIndexToClip * vec4(aPos, 1.0);
+})";
+
+const char* kFragmentShader = R"(#version 330 core
+uniform sampler2D uTex;
+in vec2 vTex;
+out vec4 color;
+void main() { color = texture(uTex, vTex); })";
+
+// Embedding: the finished frame goes over the caller's framebuffer with premultiplied "over".
+const char* kBlitVertexShader = R"(#version 330 core
+void main() {
+    vec2 p = vec2(float((gl_VertexID & 1) * 4 - 1), float((gl_VertexID & 2) * 2 - 1));
+    gl_Position = vec4(p, 0.0, 1.0);
+})";
+
+const char* kBlitFragmentShader = R"(#version 330 core
+uniform sampler2D uFrame;
+out vec4 color;
+void main() { color = texelFetch(uFrame, ivec2(gl_FragCoord.xy), 0); })";
+
+[[noreturn]] void fail(const std::string& what)
+{
+    throw Error("GL compositor: " + what);
+}
+
+GLuint compile(GLenum type, const char* src)
+{
+    const GLuint s = glCreateShader(type);
+    glShaderSource(s, 1, &src, nullptr);
+    glCompileShader(s);
+    GLint ok = 0;
+    glGetShaderiv(s, GL_COMPILE_STATUS, &ok);
+    if (!ok) {
+        char log[1024] = {0};
+        glGetShaderInfoLog(s, sizeof(log) - 1, nullptr, log);
+        fail(std::string("shader does not compile: ") + log);
+    }
+    return s;
+}
+
+struct GlTexture
+{
+    GLuint id = 0;
+    ~GlTexture()
+    {
+        if (id) glDeleteTextures(1, &id);
+    }
+};
+
+struct GlMeshBuffer
+{
+    GLuint vbo = 0;
+    std::uint64_t key = 0; ///< the full identity (the cache key is a hash of it)
+    std::uint32_t level = 0;
+    ~GlMeshBuffer()
+    {
+        if (vbo) glDeleteBuffers(1, &vbo);
+    }
+};
+
+} // namespace
+
+struct GlCompositor::Impl
+{
+    EGLDisplay display = EGL_NO_DISPLAY;
+    EGLContext context = EGL_NO_CONTEXT;
+    bool owned = false;
+    std::string renderer;
+    GLuint program = 0, blitProgram = 0, vao = 0, ibo = 0, fbo = 0, colour = 0;
+    GLint uMatrix = -1, uTexSize = -1, uTex = -1;
+    int fbW = 0, fbH = 0;
+    LruCache<GlTexture> textures{std::size_t(256) << 20};
+    LruCache<GlMeshBuffer> buffers{std::size_t(256) << 20};
+    std::vector<std::uint32_t> indices;
+    std::vector<float> readback;
+
+    static GLuint link(const char* vsSrc, const char* fsSrc)
+    {
+        const GLuint vs = compile(GL_VERTEX_SHADER, vsSrc), fs = compile(GL_FRAGMENT_SHADER, fsSrc);
+        const GLuint p = glCreateProgram();
+        glAttachShader(p, vs);
+        glAttachShader(p, fs);
+        glLinkProgram(p);
+        glDeleteShader(vs);
+        glDeleteShader(fs);
+        GLint ok = 0;
+        glGetProgramiv(p, GL_LINK_STATUS, &ok);
+        if (!ok) fail("shader program does not link");
+        return p;
+    }
+
+    void makeCurrent()
+    {
+        if (owned && eglGetCurrentContext() != context &&
+            !eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, context))
+            fail("eglMakeCurrent failed");
+    }
+
+    void init()
+    {
+        const char* r = reinterpret_cast<const char*>(glGetString(GL_RENDERER));
+        if (!r) fail("no current GL context");
+        renderer = r;
+        GLint major = 0, minor = 0;
+        glGetIntegerv(GL_MAJOR_VERSION, &major);
+        glGetIntegerv(GL_MINOR_VERSION, &minor);
+        if (major * 10 + minor < 33)
+            fail("OpenGL 3.3 core is required, the context has " + std::to_string(major) + "." +
+                 std::to_string(minor));
+        program = link(kVertexShader, kFragmentShader);
+        blitProgram = link(kBlitVertexShader, kBlitFragmentShader);
+        uMatrix = glGetUniformLocation(program, "uIndexToClip");
+        uTexSize = glGetUniformLocation(program, "uTexSize");
+        uTex = glGetUniformLocation(program, "uTex");
+        glGenVertexArrays(1, &vao);
+        glGenBuffers(1, &ibo);
+    }
+
+    void ensureFramebuffer(int w, int h)
+    {
+        if (fbo && w == fbW && h == fbH) return;
+        if (!fbo) glGenFramebuffers(1, &fbo);
+        if (colour) glDeleteTextures(1, &colour);
+        glGenTextures(1, &colour);
+        glBindTexture(GL_TEXTURE_2D, colour);
+        glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, w, h, 0, GL_RGBA, GL_FLOAT, nullptr);
+        glBindFramebuffer(GL_FRAMEBUFFER, fbo);
+        glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, colour, 0);
+        if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+            fail("the RGBA32F framebuffer is incomplete");
+        fbW = w, fbH = h;
+    }
+
+    void draw(const CameraMap& cam, const std::vector<DrawItem>& items, CompositeStats& stats);
+    /// Clears the own framebuffer, writes `front` into it (when given) and composites the items.
+    void drawOwn(const CameraMap& cam, const std::vector<DrawItem>& items, CompositeStats& stats, const Image* front)
+    {
+        ensureFramebuffer(cam.width, cam.height);
+        glBindFramebuffer(GL_FRAMEBUFFER, fbo);
+        glClearColor(0, 0, 0, 0);
+        glClear(GL_COLOR_BUFFER_BIT);
+        if (front) {
+            if (front->width != cam.width || front->height != cam.height) fail("front image size differs");
+            // GL rows start at the bottom.
+            const std::size_t row = std::size_t(cam.width) * 4;
+            readback.resize(row * cam.height);
+            for (int y = 0; y < cam.height; ++y)
+                std::memcpy(readback.data() + std::size_t(cam.height - 1 - y) * row, front->rgba.data() + std::size_t(y) * row,
+                            row * sizeof(float));
+            glBindTexture(GL_TEXTURE_2D, colour);
+            glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, cam.width, cam.height, GL_RGBA, GL_FLOAT, readback.data());
+            stats.bytesUploaded += row * cam.height * sizeof(float);
+        }
+        draw(cam, items, stats);
+    }
+
+    ~Impl()
+    {
+        // Embedded (not owned): the caller's context must be current when the renderer dies.
+        if (owned && context != EGL_NO_CONTEXT) makeCurrent();
+        textures.clear();
+        buffers.clear();
+        if (program) glDeleteProgram(program);
+        if (blitProgram) glDeleteProgram(blitProgram);
+        if (vao) glDeleteVertexArrays(1, &vao);
+        if (ibo) glDeleteBuffers(1, &ibo);
+        if (colour) glDeleteTextures(1, &colour);
+        if (fbo) glDeleteFramebuffers(1, &fbo);
+        if (owned && context != EGL_NO_CONTEXT) {
+            eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
+            eglDestroyContext(display, context);
+        }
+    }
+};
+
+namespace {
+
+/// Index space -> clip space: the camera map followed by the projection (GL: y up, z into [-1, 1]).
+void clipMatrix(const CameraMap& cam, float out[16])
+{
+    const double n = cam.zNear, f = std::max(cam.zNear * 1e7, 1e7);
+    double P[4][4] = {{0}};
+    P[0][0] = 1.0 / cam.halfW;
+    P[1][1] = 1.0 / cam.halfH;
+    if (cam.ortho) {
+        P[2][2] = 2.0 / (f - n), P[2][3] = -(f + n) / (f - n), P[3][3] = 1.0;
+    } else {
+        P[2][2] = (f + n) / (f - n), P[2][3] = -2.0 * f * n / (f - n), P[3][2] = 1.0;
+    }
+    const double M[4][4] = {{cam.A[0][0], cam.A[0][1], cam.A[0][2], cam.b[0]},
+                            {cam.A[1][0], cam.A[1][1], cam.A[1][2], cam.b[1]},
+                            {cam.A[2][0], cam.A[2][1], cam.A[2][2], cam.b[2]},
+                            {0, 0, 0, 1}};
+    for (int c = 0; c < 4; ++c)
+        for (int r = 0; r < 4; ++r) {
+            double s = 0;
+            for (int k = 0; k < 4; ++k) s += P[r][k] * M[k][c];
+            out[c * 4 + r] = float(s); // column-major
+        }
+}
+
+EGLDisplay tryDisplay(EGLDisplay d, EGLContext& ctx)
+{
+    if (d == EGL_NO_DISPLAY) return EGL_NO_DISPLAY;
+    EGLint major = 0, minor = 0;
+    if (!eglInitialize(d, &major, &minor)) return EGL_NO_DISPLAY;
+    if (!eglBindAPI(EGL_OPENGL_API)) return EGL_NO_DISPLAY;
+    const EGLint cfgAttr[] = {EGL_RENDERABLE_TYPE, EGL_OPENGL_BIT, EGL_NONE};
+    EGLConfig cfg = nullptr;
+    EGLint n = 0;
+    const char* ext = eglQueryString(d, EGL_EXTENSIONS);
+    const bool noConfig = ext && std::strstr(ext, "EGL_KHR_no_config_context");
+    if (!noConfig && (!eglChooseConfig(d, cfgAttr, &cfg, 1, &n) || n < 1)) return EGL_NO_DISPLAY;
+    const EGLint ctxAttr[] = {EGL_CONTEXT_MAJOR_VERSION,
+                              3,
+                              EGL_CONTEXT_MINOR_VERSION,
+                              3,
+                              EGL_CONTEXT_OPENGL_PROFILE_MASK,
+                              EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT,
+                              EGL_NONE};
+    ctx = eglCreateContext(d, noConfig ? EGL_NO_CONFIG_KHR : cfg, EGL_NO_CONTEXT, ctxAttr);
+    if (ctx == EGL_NO_CONTEXT) return EGL_NO_DISPLAY;
+    if (!eglMakeCurrent(d, EGL_NO_SURFACE, EGL_NO_SURFACE, ctx)) {
+        eglDestroyContext(d, ctx);
+        ctx = EGL_NO_CONTEXT;
+        return EGL_NO_DISPLAY;
+    }
+    return d;
+}
+
+} // namespace
+
+void GlCompositor::Impl::draw(const CameraMap& cam, const std::vector<DrawItem>& items, CompositeStats& stats)
+{
+    float matrix[16];
+    clipMatrix(cam, matrix);
+    glViewport(0, 0, cam.width, cam.height);
+    glDisable(GL_DEPTH_TEST);
+    glDisable(GL_CULL_FACE);
+    glEnable(GL_BLEND);
+    glBlendFuncSeparate(GL_ONE_MINUS_DST_ALPHA, GL_ONE, GL_ONE_MINUS_DST_ALPHA, GL_ONE);
+    glUseProgram(program);
+    glUniformMatrix4fv(uMatrix, 1, GL_FALSE, matrix);
+    glUniform1i(uTex, 0);
+    glActiveTexture(GL_TEXTURE0);
+    glBindVertexArray(vao);
+    glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, ibo);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
+    // Per frame the draw order changes (it depends on the eye): all indices in one upload.
+    std::size_t total = 0;
+    for (const DrawItem& d : items) total += std::size_t(d.triangles) * 3;
+    indices.resize(total);
+    std::size_t at = 0;
+    for (const DrawItem& d : items)
+        for (std::uint32_t k = 0; k < d.triangles; ++k)
+            for (int c = 0; c < 3; ++c) indices[at++] = d.mesh->triangles[3 * d.order[k] + std::uint32_t(c)];
+    glBufferData(GL_ELEMENT_ARRAY_BUFFER, GLsizeiptr(total * 4), indices.data(), GL_STREAM_DRAW);
+    stats.bytesUploaded += total * 4;
+
+    std::vector<std::shared_ptr<const GlTexture>> holdT;
+    std::vector<std::shared_ptr<const GlMeshBuffer>> holdB;
+    at = 0;
+    for (const DrawItem& d : items) {
+        std::shared_ptr<const GlTexture> tex = textures.find(d.textureKey);
+        const int tw = d.image->proj.width, th = d.image->proj.height;
+        if (tex) {
+            ++stats.textureHits;
+        } else {
+            ++stats.textureMisses;
+            auto t = std::make_shared<GlTexture>();
+            glGenTextures(1, &t->id);
+            glBindTexture(GL_TEXTURE_2D, t->id);
+            glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+            glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+            glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+            glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+            glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, tw, th, 0, GL_RGBA, GL_UNSIGNED_BYTE,
+                         d.image->rgba.data());
+            const std::size_t bytes = std::size_t(tw) * th * 4;
+            stats.bytesUploaded += bytes;
+            const std::uint64_t ev = textures.evictions;
+            textures.insert(d.textureKey, t, bytes);
+            stats.textureEvictions += textures.evictions - ev;
+            tex = t;
+        }
+        holdT.push_back(tex);
+        const std::uint64_t meshKey = d.textureKey * 0x9E3779B97F4A7C15ull + d.meshLevel;
+        std::shared_ptr<const GlMeshBuffer> buf = buffers.find(meshKey);
+        if (buf && (buf->key != d.textureKey || buf->level != d.meshLevel)) buf = nullptr; // hash collision
+        if (!buf) {
+            auto b = std::make_shared<GlMeshBuffer>();
+            b->key = d.textureKey, b->level = d.meshLevel;
+            const WarpMesh& m = *d.mesh;
+            std::vector<float> v(m.position.size() * 5);
+            for (std::size_t i = 0; i < m.position.size(); ++i) {
+                v[5 * i] = m.position[i][0], v[5 * i + 1] = m.position[i][1], v[5 * i + 2] = m.position[i][2];
+                v[5 * i + 3] = m.texel[i][0], v[5 * i + 4] = m.texel[i][1];
+            }
+            glGenBuffers(1, &b->vbo);
+            glBindBuffer(GL_ARRAY_BUFFER, b->vbo);
+            glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(v.size() * 4), v.data(), GL_STATIC_DRAW);
+            stats.bytesUploaded += v.size() * 4;
+            buffers.insert(meshKey, b, v.size() * 4);
+            buf = b;
+        }
+        holdB.push_back(buf);
+        glBindTexture(GL_TEXTURE_2D, tex->id);
+        glBindBuffer(GL_ARRAY_BUFFER, buf->vbo);
+        glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 20, nullptr);
+        glVertexAttribPointer(1, 2, GL_FLOAT, GL_FALSE, 20, reinterpret_cast<const void*>(12));
+        glEnableVertexAttribArray(0);
+        glEnableVertexAttribArray(1);
+        glUniform2f(uTexSize, float(tw), float(th));
+        glDrawElements(GL_TRIANGLES, GLsizei(d.triangles) * 3, GL_UNSIGNED_INT,
+                       reinterpret_cast<const void*>(at * 4));
+        at += std::size_t(d.triangles) * 3;
+        stats.triangles += d.triangles;
+    }
+    glBindVertexArray(0);
+    const GLenum err = glGetError();
+    if (err != GL_NO_ERROR) fail("GL error " + std::to_string(err) + " while compositing");
+}
+
+GlCompositor::GlCompositor(std::unique_ptr<Impl> impl) : mImpl(std::move(impl)) {}
+GlCompositor::~GlCompositor() = default;
+
+std::unique_ptr<GlCompositor> GlCompositor::createHeadless()
+{
+    auto im = std::make_unique<Impl>();
+    EGLContext ctx = EGL_NO_CONTEXT;
+    EGLDisplay d = EGL_NO_DISPLAY;
+    auto getPlatformDisplay =
+        reinterpret_cast<PFNEGLGETPLATFORMDISPLAYEXTPROC>(eglGetProcAddress("eglGetPlatformDisplayEXT"));
+    auto queryDevices = reinterpret_cast<PFNEGLQUERYDEVICESEXTPROC>(eglGetProcAddress("eglQueryDevicesEXT"));
+    if (getPlatformDisplay && queryDevices) {
+        EGLDeviceEXT devices[16];
+        EGLint n = 0;
+        if (queryDevices(16, devices, &n))
+            for (EGLint i = 0; i < n && d == EGL_NO_DISPLAY; ++i)
+                d = tryDisplay(getPlatformDisplay(EGL_PLATFORM_DEVICE_EXT, devices[i], nullptr), ctx);
+    }
+    if (d == EGL_NO_DISPLAY && getPlatformDisplay)
+        d = tryDisplay(getPlatformDisplay(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY, nullptr), ctx);
+    if (d == EGL_NO_DISPLAY) d = tryDisplay(eglGetDisplay(EGL_DEFAULT_DISPLAY), ctx);
+    if (d == EGL_NO_DISPLAY)
+        fail("no EGL display gives an OpenGL 3.3 core context (device, surfaceless, default)");
+    im->display = d, im->context = ctx, im->owned = true;
+    im->init();
+    return std::unique_ptr<GlCompositor>(new GlCompositor(std::move(im)));
+}
+
+std::unique_ptr<GlCompositor> GlCompositor::createForCurrentContext()
+{
+    auto im = std::make_unique<Impl>();
+    im->init();
+    return std::unique_ptr<GlCompositor>(new GlCompositor(std::move(im)));
+}
+
+std::string GlCompositor::renderer() const
+{
+    return mImpl->renderer;
+}
+
+bool GlCompositor::isSoftware() const
+{
+    const std::string& r = mImpl->renderer;
+    return r.find("llvmpipe") != std::string::npos || r.find("softpipe") != std::string::npos ||
+           r.find("swrast") != std::string::npos || r.find("Software") != std::string::npos;
+}
+
+void GlCompositor::setCacheBudget(std::size_t bytes)
+{
+    mImpl->makeCurrent();
+    mImpl->textures = LruCache<GlTexture>(bytes);
+    mImpl->buffers = LruCache<GlMeshBuffer>(bytes);
+}
+
+void GlCompositor::clearCache()
+{
+    mImpl->makeCurrent();
+    mImpl->textures.clear();
+    mImpl->buffers.clear();
+}
+
+void GlCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>& items, Image& out,
+                             CompositeStats& stats, const Image* front)
+{
+    Impl& im = *mImpl;
+    im.makeCurrent();
+    im.drawOwn(cam, items, stats, front);
+    out = Image(cam.width, cam.height);
+    im.readback.resize(std::size_t(cam.width) * cam.height * 4);
+    glPixelStorei(GL_PACK_ALIGNMENT, 4);
+    glReadPixels(0, 0, cam.width, cam.height, GL_RGBA, GL_FLOAT, im.readback.data());
+    const std::size_t row = std::size_t(cam.width) * 4;
+    for (int y = 0; y < cam.height; ++y) // GL rows start at the bottom
+        std::memcpy(out.rgba.data() + std::size_t(y) * row,
+                    im.readback.data() + std::size_t(cam.height - 1 - y) * row, row * sizeof(float));
+}
+
+void GlCompositor::compositeInto(unsigned int fbo, const CameraMap& cam, const std::vector<DrawItem>& items,
+                                 CompositeStats& stats, const Image* front)
+{
+    Impl& im = *mImpl;
+    im.makeCurrent();
+    GLint previous = 0;
+    glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &previous);
+    im.drawOwn(cam, items, stats, front);
+    glBindFramebuffer(GL_FRAMEBUFFER, fbo);
+    glViewport(0, 0, cam.width, cam.height);
+    glEnable(GL_BLEND);
+    glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+    glUseProgram(im.blitProgram);
+    glActiveTexture(GL_TEXTURE0);
+    glBindTexture(GL_TEXTURE_2D, im.colour);
+    glUniform1i(glGetUniformLocation(im.blitProgram, "uFrame"), 0);
+    glBindVertexArray(im.vao);
+    glDrawArrays(GL_TRIANGLES, 0, 3);
+    glBindVertexArray(0);
+    glBindFramebuffer(GL_FRAMEBUFFER, GLuint(previous));
+    const GLenum err = glGetError();
+    if (err != GL_NO_ERROR)
+        fail("GL error " + std::to_string(err) + " while drawing into framebuffer " + std::to_string(fbo));
+}
+
+} // namespace vdbslab::render_detail

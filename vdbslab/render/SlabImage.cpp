@@ -1,0 +1,207 @@
+// vdbslab (internal): slab image projection and ray casting (see SlabImage.h).
+#include "render/SlabImage.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace vdbslab::render_detail {
+
+namespace {
+
+constexpr double kDegToRad = M_PI / 180.0;
+
+int quantizeSlope(double slope, double stepDeg)
+{
+    const double maxAngle = std::atan(kMaxSlabSlope) / kDegToRad;
+    const double angle = std::clamp(std::atan(slope) / kDegToRad, -maxAngle, maxAngle);
+    return int(std::lround(angle / stepDeg));
+}
+
+double slopeOf(int index, double stepDeg)
+{
+    return std::clamp(std::tan(index * stepDeg * kDegToRad), -kMaxSlabSlope, kMaxSlabSlope);
+}
+
+std::uint32_t toByte(float x)
+{
+    return std::uint32_t(std::lround(std::clamp(x, 0.0f, 1.0f) * 255.0f));
+}
+
+/// Rays of one slab image: origins on the front face, one direction, clipped to the sub-volume.
+class SlabRays final : public ReferenceRenderer::RaySource
+{
+public:
+    SlabRays(const SlabProjection& p, const openvdb::math::Transform& xf) : mP(p)
+    {
+        mOrigin = xf.indexToWorld(p.point(0, 0, 0));
+        mStepX = xf.indexToWorld(p.point(1, 0, 0)) - mOrigin;
+        mStepY = xf.indexToWorld(p.point(0, 1, 0)) - mOrigin;
+        const openvdb::Vec3d dw = xf.indexToWorld(p.point(0, 0, 1)) - mOrigin;
+        mMmPerLambda = dw.length();
+        mDir = dw / mMmPerLambda;
+    }
+
+    CameraRay ray(int x, int y) const override
+    {
+        CameraRay r;
+        r.origin = mOrigin + double(x) * mStepX + double(y) * mStepY;
+        r.direction = mDir;
+        r.tLattice = 0.0;
+        // Depth range inside the sub-volume: w gives [0, thickness]; u and v clip further.
+        double l0 = 0.0, l1 = mP.thickness;
+        const double pu = mP.u0 + x * mP.h, pv = mP.v0 + y * mP.h;
+        clipAxis(pu, mP.qu, mP.clip.min()[mP.u], mP.clip.max()[mP.u], l0, l1);
+        clipAxis(pv, mP.qv, mP.clip.min()[mP.v], mP.clip.max()[mP.v], l0, l1);
+        if (l0 >= l1) l0 = l1 = 0.0; // misses the sub-volume: an empty interval
+        r.tMin = l0 * mMmPerLambda;
+        r.tMax = l1 * mMmPerLambda;
+        return r;
+    }
+
+    double mmPerLambda() const { return mMmPerLambda; }
+
+private:
+    static void clipAxis(double p, double q, double lo, double hi, double& l0, double& l1)
+    {
+        if (q == 0.0) {
+            if (p < lo || p > hi) l1 = l0 - 1.0;
+            return;
+        }
+        double a = (lo - p) / q, b = (hi - p) / q;
+        if (a > b) std::swap(a, b);
+        l0 = std::max(l0, a), l1 = std::min(l1, b);
+    }
+
+    SlabProjection mP;
+    openvdb::Vec3d mOrigin, mStepX, mStepY, mDir;
+    double mMmPerLambda = 1.0;
+};
+
+/// Camera rays restricted to an index-space box; the lattice stays where the camera puts it.
+class ClippedCameraRays final : public ReferenceRenderer::RaySource
+{
+public:
+    ClippedCameraRays(const Camera& c, const openvdb::math::Transform& xf, const openvdb::BBoxd& clip)
+        : mGen(c), mXf(xf), mClip(clip)
+    {
+    }
+
+    CameraRay ray(int x, int y) const override
+    {
+        CameraRay r = mGen.generate(x + 0.5, y + 0.5);
+        r.tLattice = r.tMin;
+        const openvdb::Vec3d o = mXf.worldToIndex(r.origin);
+        const openvdb::Vec3d d = mXf.worldToIndex(r.origin + r.direction) - o; // affine: t is kept
+        double t0 = r.tMin, t1 = r.tMax;
+        for (int a = 0; a < 3 && t0 < t1; ++a) {
+            if (d[a] == 0.0) {
+                if (o[a] < mClip.min()[a] || o[a] > mClip.max()[a]) t1 = t0;
+                continue;
+            }
+            double ta = (mClip.min()[a] - o[a]) / d[a], tb = (mClip.max()[a] - o[a]) / d[a];
+            if (ta > tb) std::swap(ta, tb);
+            t0 = std::max(t0, ta), t1 = std::min(t1, tb);
+        }
+        r.tMin = t0;
+        r.tMax = std::max(t0, t1);
+        return r;
+    }
+
+private:
+    RayGenerator mGen;
+    const openvdb::math::Transform& mXf;
+    openvdb::BBoxd mClip;
+};
+
+} // namespace
+
+Image renderClipped(const ReferenceRenderer& caster, const Camera& camera, const openvdb::BBoxd& clip,
+                    const ReferenceRenderOptions& options)
+{
+    const ClippedCameraRays rays(camera, caster.grid().transform(), clip);
+    return caster.renderRays(camera.width, camera.height, rays, options);
+}
+
+SlabDirection quantizeDirection(const openvdb::Vec3d& d, int axis, double stepDeg)
+{
+    SlabDirection q;
+    const double dw = d[axis];
+    q.sigma = dw >= 0.0 ? 1 : -1;
+    // |dw| tiny: the slope clamps (a slab seen side-on), never divides by zero.
+    const double aw =
+        std::max(std::abs(dw), 1e-12 * (std::abs(d[0]) + std::abs(d[1]) + std::abs(d[2])) + 1e-300);
+    q.iu = quantizeSlope(d[slabAxisU(axis)] / aw, stepDeg);
+    q.iv = quantizeSlope(d[slabAxisV(axis)] / aw, stepDeg);
+    return q;
+}
+
+openvdb::BBoxd slabSubVolume(const SlabSet& set, const Slab& slab, int margin)
+{
+    const int w = set.axis, u = slabAxisU(w), v = slabAxisV(w);
+    openvdb::Vec3d lo = slab.box.min().asVec3d() - openvdb::Vec3d(0.5);
+    openvdb::Vec3d hi = slab.box.max().asVec3d() + openvdb::Vec3d(0.5);
+    lo[u] -= margin, lo[v] -= margin, hi[u] += margin, hi[v] += margin;
+    // Along w the layers tile space: grow only where the box stops inside its layer (a colon end,
+    // whose closing wall lies beyond the last lumen voxel).
+    const double layerLo = double(slab.layer) * set.thickness - 0.5, layerHi = layerLo + set.thickness;
+    if (lo[w] > layerLo + 0.25) lo[w] -= margin;
+    if (hi[w] < layerHi - 0.25) hi[w] += margin;
+    return openvdb::BBoxd(lo, hi);
+}
+
+SlabProjection makeProjection(const SlabSet& set, const Slab& slab, const SlabDirection& dir, double stepDeg,
+                              double pixelSpacing, int margin)
+{
+    SlabProjection p;
+    p.axis = set.axis, p.u = slabAxisU(set.axis), p.v = slabAxisV(set.axis);
+    p.sigma = dir.sigma;
+    p.qu = slopeOf(dir.iu, stepDeg), p.qv = slopeOf(dir.iv, stepDeg);
+    p.h = pixelSpacing;
+
+    const openvdb::BBoxd sub = slabSubVolume(set, slab, margin);
+    openvdb::Vec3d lo = sub.min(), hi = sub.max();
+    if (dir.front2 != SlabDirection::kNoFront) {
+        // Cut at the eye, keeping at least half a voxel so the image stays well defined.
+        const double front = 0.5 * dir.front2;
+        if (p.sigma > 0)
+            lo[p.axis] = std::min(std::max(lo[p.axis], front), hi[p.axis] - 0.5);
+        else
+            hi[p.axis] = std::max(std::min(hi[p.axis], front), lo[p.axis] + 0.5);
+    }
+    p.clip = openvdb::BBoxd(lo, hi);
+    p.thickness = hi[p.axis] - lo[p.axis];
+    p.wFront = p.sigma > 0 ? lo[p.axis] : hi[p.axis];
+
+    // The sub-volume's shadow on the front face: a point at depth lambda maps to u - lambda qu.
+    const double T = p.thickness;
+    const double fu0 = lo[p.u] - std::max(0.0, T * p.qu), fu1 = hi[p.u] - std::min(0.0, T * p.qu);
+    const double fv0 = lo[p.v] - std::max(0.0, T * p.qv), fv1 = hi[p.v] - std::min(0.0, T * p.qv);
+    p.width = std::max(1, int(std::ceil((fu1 - fu0) / p.h)));
+    p.height = std::max(1, int(std::ceil((fv1 - fv0) / p.h)));
+    p.u0 = fu0 + 0.5 * p.h, p.v0 = fv0 + 0.5 * p.h;
+    return p;
+}
+
+SlabImage renderSlabImage(const ReferenceRenderer& caster, const SlabProjection& proj,
+                          const ReferenceRenderOptions& options)
+{
+    const SlabRays rays(proj, caster.grid().transform());
+    ReferenceRenderStats stats;
+    const Image img = caster.renderRays(proj.width, proj.height, rays, options, &stats);
+    SlabImage out;
+    out.proj = proj;
+    out.samples = stats.samples;
+    const std::size_t n = std::size_t(proj.width) * proj.height;
+    out.rgba.resize(n);
+    out.depth.resize(n);
+    const double invMm = 1.0 / rays.mmPerLambda();
+    for (std::size_t i = 0; i < n; ++i) {
+        const float* px = img.rgba.data() + 4 * i;
+        out.rgba[i] = toByte(px[0]) | toByte(px[1]) << 8 | toByte(px[2]) << 16 | toByte(px[3]) << 24;
+        const float t = img.depth[i];
+        out.depth[i] = t == Image::kNoHit ? Image::kNoHit : float(double(t) * invMm);
+    }
+    return out;
+}
+
+} // namespace vdbslab::render_detail

@@ -1,0 +1,102 @@
+// vdbslab (internal): one slab image, a parallel projection of a slab's sub-volume onto its front
+// face (Li et al. 2001, sec. 5: "rendered with parallel projection"; the oblique projection onto
+// an axis-aligned plane is Lacroute & Levoy's shear-warp factorisation).
+//
+// Geometry, in the grid's index space (voxel centres at integers). The slab set's axis is w, the
+// in-plane axes u, v. The image lies on the front face w = wFront; the projection direction is
+// q = (qu, qv, sigma) (so q advances one unit of w per unit of depth). Pixel (i, j) has its centre
+// at (u, v) = (u0 + i h, v0 + j h) on the front face, and the index point at depth lambda (the
+// orthogonal distance from the front face, 0 <= lambda <= thickness) along its ray is
+//     P(i, j, lambda) = (u0 + i h + lambda qu, v0 + j h + lambda qv, wFront + sigma lambda).
+// The depth image holds, per pixel, lambda of the first non-transparent sample (kNoHit: none).
+#pragma once
+
+#include <vdbslab/render/ReferenceRenderer.h>
+#include <vdbslab/slab/SlabSet.h>
+
+#include <openvdb/openvdb.h>
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace vdbslab::render_detail {
+
+/// A quantized projection direction of one slab: the key of its cached images.
+struct SlabDirection
+{
+    int sigma = 1;      ///< +1: looking towards increasing w
+    int iu = 0, iv = 0; ///< slope angles in units of the tolerance
+    /// The slab holding the eye is cut at the eye: its front face moves to w = front2 / 2 (half
+    /// voxels, at or behind the eye). kNoFront: the slab's own face.
+    int front2 = kNoFront;
+    static constexpr int kNoFront = -(1 << 30);
+};
+
+/// Largest in-plane slope of a projection direction (63.4 degrees off the axis): steeper wanted
+/// directions are clamped (slabs seen side-on; the warp absorbs the rest).
+constexpr double kMaxSlabSlope = 2.0;
+
+/// Quantizes the index-space direction `d` for slabs of `axis` with angular step `stepDeg`.
+SlabDirection quantizeDirection(const openvdb::Vec3d& d, int axis, double stepDeg);
+
+struct SlabProjection
+{
+    int axis = 2, u = 0, v = 1;
+    int sigma = 1;
+    double wFront = 0, thickness = 1; ///< front face and orthogonal depth of the slab (index units)
+    double qu = 0, qv = 0;            ///< in-plane slopes of the direction
+    double u0 = 0, v0 = 0, h = 0.5;   ///< pixel (0, 0) centre and spacing on the front face
+    int width = 0, height = 0;
+    openvdb::BBoxd clip; ///< the sub-volume (index space) the rays are clipped to
+
+    /// Index point of image position (x, y) in pixel units (pixel centres at integers) at depth lambda.
+    openvdb::Vec3d point(double x, double y, double lambda) const
+    {
+        openvdb::Vec3d p;
+        p[u] = u0 + x * h + lambda * qu;
+        p[v] = v0 + y * h + lambda * qv;
+        p[axis] = wFront + sigma * lambda;
+        return p;
+    }
+    /// The direction q (index space, not unit).
+    openvdb::Vec3d direction() const
+    {
+        openvdb::Vec3d d;
+        d[u] = qu, d[v] = qv, d[axis] = sigma;
+        return d;
+    }
+};
+
+/// The sub-volume a slab stands for (index space): its box grown by `margin` voxels in u and v,
+/// and in w on sides where the box stops short of its layer's planes (the colon's closed ends,
+/// whose wall lies beyond the last lumen voxel).
+openvdb::BBoxd slabSubVolume(const SlabSet& set, const Slab& slab, int margin);
+
+/// Projection of slab `slab` of `set` for direction `dir`: the sub-volume is the slab box grown by
+/// `margin` voxels in u and v, and in w on sides where the box stops short of its layer's planes
+/// (the colon's ends), then cut at dir.front2; the image covers its shadow on the front face.
+SlabProjection makeProjection(const SlabSet& set, const Slab& slab, const SlabDirection& dir, double stepDeg,
+                              double pixelSpacing, int margin);
+
+/// A rendered slab image: premultiplied RGBA8 (row j = v index, x = u index) and depth lambda.
+struct SlabImage
+{
+    SlabProjection proj;
+    std::vector<std::uint32_t> rgba; ///< R | G << 8 | B << 16 | A << 24, premultiplied
+    std::vector<float> depth;        ///< lambda of the first non-transparent sample, or Image::kNoHit
+    std::uint64_t samples = 0;
+    std::size_t bytes() const { return rgba.size() * 4 + depth.size() * 4 + sizeof(*this); }
+};
+
+/// Ray casts one slab image with the reference caster (its march, skipping and shading).
+SlabImage renderSlabImage(const ReferenceRenderer& caster, const SlabProjection& proj,
+                          const ReferenceRenderOptions& options);
+
+/// The camera's own rays, clipped to the index-space box `clip` on the reference's sample lattice
+/// (samples at the same depths as a full reference frame): the exact image of what lies in the
+/// box, for the slabs around the eye where no parallel projection is adequate.
+Image renderClipped(const ReferenceRenderer& caster, const Camera& camera, const openvdb::BBoxd& clip,
+                    const ReferenceRenderOptions& options);
+
+} // namespace vdbslab::render_detail

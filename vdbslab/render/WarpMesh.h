@@ -1,0 +1,71 @@
+// vdbslab (internal): the geometry a slab image is warped with (Li et al. 2001, Fig. 3, Fig. 4,
+// Fig. 8 and sec. 6), and McMillan's occlusion-compatible drawing order.
+//
+// Every mesh is a height field over the slab image: a vertex is an image position (texel units,
+// texel centres at k + 0.5) lifted to a depth lambda along the projection direction. Because the
+// image is the parallel projection of the mesh along that direction, the texture coordinate of a
+// vertex is its image position and stays exact under linear interpolation (projective texture
+// mapping, sec. 6). Vertices are kept in index space; the compositors map them to the camera.
+#pragma once
+
+#include "render/SlabImage.h"
+
+#include <openvdb/openvdb.h>
+
+#include <cstdint>
+#include <vector>
+
+namespace vdbslab::render_detail {
+
+struct WarpMesh
+{
+    std::vector<openvdb::Vec3f> position; ///< index space
+    std::vector<openvdb::Vec2f> texel;    ///< image position in texels (also the texture coordinate)
+    std::vector<std::uint32_t> triangles; ///< three vertex indices each
+    double errorVoxels = 0.0;             ///< geometric error bound relative to the finest depth mesh
+
+    std::size_t triangleCount() const { return triangles.size() / 3; }
+    std::size_t bytes() const { return position.size() * 20 + triangles.size() * 4 + sizeof(*this); }
+};
+
+/// Plane (Fig. 3): the image on one rectangle at the slab's middle plane.
+WarpMesh planeMesh(const SlabImage& image);
+/// The portal model (Fig. 4) as a depth function over the image: 0 on the image border (the
+/// front face), the slab's thickness inside the bounding rectangle of the back portals projected
+/// along the direction, linear in between (the colon wall as a frustum from portal to portal).
+struct PortalFrame
+{
+    double xs[4] = {0, 0, 0, 0}, ys[4] = {0, 0, 0, 0}; ///< texel breaks: border, back portal, border
+    double thickness = 1.0;
+    bool open = true; ///< false: no back portal (a colon end), depth = thickness everywhere
+    double depth(double x, double y) const;
+};
+PortalFrame portalFrame(const SlabImage& image, const SlabSet& set, std::uint32_t slab);
+
+/// Portal model mesh: the 4 x 4 vertices of the frame (2 x 2 on the back face when closed).
+WarpMesh portalMesh(const SlabImage& image, const SlabSet& set, std::uint32_t slab);
+
+/// Depths below this (voxels) mean the ray was opaque from the slab face on.
+constexpr double kCutFaceDepth = 0.5;
+
+/// Depth mesh (Fig. 8): a regular grid every `gridPixels` texels lifted by the depth image (rays
+/// without a hit lie on the back face). With a `frame`, texels whose ray is opaque from the face
+/// on (the wall cut by the face, which parallel rays along a tube see instead of its inside) take
+/// the portal model's depth: the mesh refines the portal model wherever real surfaces are hit.
+WarpMesh depthMesh(const SlabImage& image, int gridPixels, const PortalFrame* frame = nullptr);
+/// Mipmesh: level 0 the depth mesh at `gridPixels`, then OpenMesh Decimater (quadric error,
+/// no image-plane flips, border locked) with the error bounds 0.25, 0.5, 1, 2, 4 voxels.
+std::vector<WarpMesh> mipMesh(const SlabImage& image, int gridPixels, const PortalFrame* frame = nullptr);
+
+/// The epipole: where the parallel projection through the eye (index space) meets the image,
+/// in texels.
+openvdb::Vec2d epipole(const SlabProjection& proj, const openvdb::Vec3d& eyeIndex);
+
+/// Triangles front to back for an eye whose epipole is `e` (McMillan 1997): along every line
+/// through the epipole a point nearer the eye projects nearer the epipole, so sorting by the
+/// distance of the triangle's centroid to the epipole is occlusion compatible for a height field.
+/// Counting sort (linear time, stable: deterministic).
+void occlusionOrder(const WarpMesh& mesh, const openvdb::Vec2d& e, std::vector<std::uint32_t>& order,
+                    std::vector<float>& key);
+
+} // namespace vdbslab::render_detail
