@@ -1,132 +1,34 @@
-// vdbslab Python module: the convert pipeline (io -> segment/LumenSegmentation.h -> asset), as
-// `vdbslab convert` composes it, from a file (convert), a numpy array (convert_array) or a
+// vdbslab Python module: the convert pipeline (asset/Convert.h convertVolume, which `vdbslab
+// convert` runs too), from a file (convert), a numpy array (convert_array) or a
 // FloatGrid of HU in a .vdb file, e.g. one a user made with pyopenvdb (convert_grid).
 #include "common.h"
 
-#include <vdbslab/asset/Asset.h>
+#include <vdbslab/asset/Convert.h>
 #include <vdbslab/io/VolumeIO.h>
-#include <vdbslab/segment/LumenSegmentation.h>
-#include <vdbslab/util/AtomicFile.h>
 
 #include <openvdb/io/File.h>
 #include <openvdb/tools/Dense.h>
 
-#include <nlohmann/json.hpp>
-
-#include <chrono>
 #include <filesystem>
-#include <functional>
-#include <sstream>
 
 namespace vdbslab::python {
 
 namespace {
 
-struct ConvertParams
+/// convertVolume with the progress callback told of its stages (GIL released: inside intr.run);
+/// without `read`, o.input is read with readVolume.
+ConvertResult convert(ConvertOptions o, PyInterrupter& intr, const VolumeReader& read = {})
 {
-    float airHU = -800.0f;
-    bool cleanse = false;
-    float fluidHU = 200.0f;
-    std::optional<openvdb::Vec3d> seed;
-    bool seedWorld = false;
-    std::string mask;
-    double minMl = 2.0;
-    double bandMm = 3.0;
-    double budgetGiB = 8.0;
-    bool fullFloat = false;
-
-    std::uint64_t budgetBytes() const { return std::uint64_t(budgetGiB * 1024.0 * 1024.0 * 1024.0); }
-};
-
-struct ConvertResult
-{
-    std::string input, output;
-    AssetStats stats;
-    std::vector<SegmentInfo> kept, rejected;
-    std::uint64_t fluidVoxels = 0;
-    double tRead = 0.0, tSegment = 0.0, tBuild = 0.0, tWrite = 0.0, tTotal = 0.0;
-};
-
-double since(std::chrono::steady_clock::time_point t)
-{
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+    o.interrupter = &intr;
+    o.onStage = [&intr](const char* stage, bool end) { end ? intr.done() : intr.stage(stage); };
+    return read ? convertVolume(o, read) : convertVolume(o);
 }
 
-/// The CLI's convert with the GIL released: `read` produces the volume (stage "reading").
-ConvertResult pipeline(const std::string& input, const std::string& dst, const ConvertParams& p,
-                       PyInterrupter& intr, const std::function<CtVolume()>& read)
-{
-    const auto t0 = std::chrono::steady_clock::now();
-    ConvertResult r;
-    r.input = input;
-    r.output = dst;
-    checkWritable(dst); // fail before the expensive work
-
-    intr.stage("reading");
-    const CtVolume volume = read();
-    intr.done();
-    r.tRead = since(t0);
-
-    SegmentOptions so;
-    so.airThresholdHU = p.airHU;
-    so.cleanseFluid = p.cleanse;
-    so.fluidThresholdHU = p.fluidHU;
-    so.maskPath = p.mask;
-    so.minSegmentMl = p.minMl;
-    so.seed = p.seed;
-    so.seedIsWorld = p.seedWorld;
-    so.interrupter = &intr;
-    auto t = std::chrono::steady_clock::now();
-    intr.stage("segmenting");
-    const LumenSegmentation seg = segmentLumen(volume, so);
-    intr.done();
-    r.tSegment = since(t);
-
-    AssetOptions ao;
-    ao.wallBandMm = p.bandMm;
-    ao.saveFloatAsHalf = !p.fullFloat;
-    ao.interrupter = &intr;
-    std::string seedText;
-    if (p.seed) {
-        std::ostringstream s;
-        s << (*p.seed)[0] << "," << (*p.seed)[1] << "," << (*p.seed)[2];
-        seedText = s.str();
-    }
-    const nlohmann::json params = {{"air_threshold_hu", p.airHU},
-                                   {"cleanse_fluid", p.cleanse},
-                                   {"fluid_threshold_hu", p.fluidHU},
-                                   {"mask", p.mask},
-                                   {"seed", seedText},
-                                   {"seed_is_world", p.seedWorld},
-                                   {"min_segment_ml", p.minMl},
-                                   {"wall_band_mm", p.bandMm},
-                                   {"density_half_float", !p.fullFloat}};
-    ao.parametersJson = params.dump();
-    t = std::chrono::steady_clock::now();
-    intr.stage("building asset");
-    Asset asset = buildAsset(volume, seg, ao);
-    intr.done();
-    r.tBuild = since(t);
-
-    t = std::chrono::steady_clock::now();
-    intr.stage("writing");
-    writeAsset(asset, dst);
-    intr.done();
-    r.tWrite = since(t);
-
-    r.stats = computeStats(asset);
-    r.kept = seg.kept;
-    r.rejected = seg.rejected;
-    r.fluidVoxels = seg.fluidVoxels;
-    r.tTotal = since(t0);
-    return r;
-}
-
-py::dict resultDict(const ConvertResult& r)
+py::dict resultDict(const ConvertOptions& o, const ConvertResult& r)
 {
     py::dict d;
-    d["input"] = r.input;
-    d["output"] = r.output;
+    d["input"] = o.input;
+    d["output"] = o.output;
     d["dims"] = fromCoord(r.stats.dims);
     d["spacing_mm"] = fromVec3(r.stats.spacing);
     d["total_voxels"] = r.stats.totalVoxels;
@@ -134,7 +36,7 @@ py::dict resultDict(const ConvertResult& r)
     d["density_active_voxels"] = r.stats.densityActiveVoxels;
     d["memory_bytes"] = r.stats.memoryBytes;
     std::error_code ec;
-    d["file_bytes"] = std::uint64_t(std::filesystem::file_size(r.output, ec));
+    d["file_bytes"] = std::uint64_t(std::filesystem::file_size(o.output, ec));
     py::list kept, rejected;
     for (const auto& s : r.kept) kept.append(fromSegment(s));
     for (const auto& s : r.rejected) rejected.append(fromSegment(s));
@@ -142,32 +44,32 @@ py::dict resultDict(const ConvertResult& r)
     d["rejected"] = rejected;
     d["fluid_voxels"] = r.fluidVoxels;
     py::dict sec;
-    sec["read"] = r.tRead;
-    sec["segment"] = r.tSegment;
-    sec["build"] = r.tBuild;
-    sec["write"] = r.tWrite;
-    sec["total"] = r.tTotal;
+    sec["read"] = r.readSeconds;
+    sec["segment"] = r.segmentSeconds;
+    sec["build"] = r.buildSeconds;
+    sec["write"] = r.writeSeconds;
+    sec["total"] = r.totalSeconds;
     d["seconds"] = sec;
     return d;
 }
 
-ConvertParams makeParams(float air, bool cleanse, float fluid, const py::object& seed, bool seedMm,
-                         const py::object& mask, double minMl, double band, double budget, bool fullFloat)
+ConvertOptions makeOptions(float air, bool cleanse, float fluid, const py::object& seed, bool seedMm,
+                           const py::object& mask, double minMl, double band, double budget, bool fullFloat)
 {
-    ConvertParams p;
-    p.airHU = air;
-    p.cleanse = cleanse;
-    p.fluidHU = fluid;
-    if (!seed.is_none()) p.seed = toVec3(seed, "seed");
-    p.seedWorld = seedMm;
-    if (!mask.is_none()) p.mask = py::str(mask).cast<std::string>();
-    p.minMl = minMl;
+    ConvertOptions o;
+    o.airThresholdHU = air;
+    o.cleanseFluid = cleanse;
+    o.fluidThresholdHU = fluid;
+    if (!seed.is_none()) o.seed = toVec3(seed, "seed");
+    o.seedIsWorld = seedMm;
+    if (!mask.is_none()) o.maskPath = py::str(mask).cast<std::string>();
+    o.minSegmentMl = minMl;
     if (!(band >= 0.0 && band <= 100.0)) throw py::value_error("wall_band must be in [0, 100] mm");
-    p.bandMm = band;
+    o.wallBandMm = band;
     if (!(budget > 0.0)) throw py::value_error("memory_budget_gib must be positive");
-    p.budgetGiB = budget;
-    p.fullFloat = fullFloat;
-    return p;
+    o.memoryBudgetBytes = std::uint64_t(budget * 1024.0 * 1024.0 * 1024.0);
+    o.densityHalfFloat = !fullFloat;
+    return o;
 }
 
 std::string pathText(const py::object& p)
@@ -248,19 +150,13 @@ void bindSegment(py::module_& m)
         "convert",
         [](py::object src, py::object dst, float air, bool cleanse, float fluid, py::object seed, bool seedMm,
            py::object mask, double minMl, double band, double budget, bool fullFloat, py::object progress) {
-            const ConvertParams p =
-                makeParams(air, cleanse, fluid, seed, seedMm, mask, minMl, band, budget, fullFloat);
-            const std::string in = pathText(src), out = pathText(dst);
+            ConvertOptions o =
+                makeOptions(air, cleanse, fluid, seed, seedMm, mask, minMl, band, budget, fullFloat);
+            o.input = pathText(src);
+            o.output = pathText(dst);
             PyInterrupter intr(std::move(progress));
-            const ConvertResult r = intr.run([&] {
-                return pipeline(in, out, p, intr, [&] {
-                    ReadOptions ro;
-                    ro.memoryBudgetBytes = p.budgetBytes();
-                    ro.interrupter = &intr;
-                    return readVolume(in, ro);
-                });
-            });
-            return resultDict(r);
+            const ConvertResult r = intr.run([&] { return convert(o, intr); });
+            return resultDict(o, r);
         },
         py::arg("src"), py::arg("dst"), VDBSLAB_CONVERT_ARGS,
         (std::string(
@@ -275,18 +171,19 @@ void bindSegment(py::module_& m)
            py::object origin, const std::string& source, float air, bool cleanse, float fluid,
            py::object seed, bool seedMm, py::object mask, double minMl, double band, double budget,
            bool fullFloat, py::object progress) {
-            const ConvertParams p =
-                makeParams(air, cleanse, fluid, seed, seedMm, mask, minMl, band, budget, fullFloat);
-            const std::string out = pathText(dst);
+            ConvertOptions o =
+                makeOptions(air, cleanse, fluid, seed, seedMm, mask, minMl, band, budget, fullFloat);
+            o.input = source;
+            o.output = pathText(dst);
             CtVolume v = volumeFromArray(hu, indexToWorldFrom(indexToWorld, spacing, origin), source);
             PyInterrupter intr(std::move(progress));
             const ConvertResult r = intr.run([&] {
                 ReadOptions ro;
-                ro.memoryBudgetBytes = p.budgetBytes();
+                ro.memoryBudgetBytes = o.memoryBudgetBytes;
                 checkMemoryBudget(v.voxelCount(), ro, source);
-                return pipeline(source, out, p, intr, [&] { return std::move(v); });
+                return convert(o, intr, [&] { return std::move(v); });
             });
-            return resultDict(r);
+            return resultDict(o, r);
         },
         py::arg("hu"), py::arg("dst"), py::arg("index_to_world") = py::none(),
         py::arg("spacing") = py::none(), py::arg("origin") = py::none(), py::arg("source") = "array",
@@ -302,15 +199,16 @@ void bindSegment(py::module_& m)
         [](py::object vdbPath, py::object dst, py::object gridName, float air, bool cleanse, float fluid,
            py::object seed, bool seedMm, py::object mask, double minMl, double band, double budget,
            bool fullFloat, py::object progress) {
-            const ConvertParams p =
-                makeParams(air, cleanse, fluid, seed, seedMm, mask, minMl, band, budget, fullFloat);
-            const std::string in = pathText(vdbPath), out = pathText(dst);
+            ConvertOptions o =
+                makeOptions(air, cleanse, fluid, seed, seedMm, mask, minMl, band, budget, fullFloat);
+            o.input = pathText(vdbPath);
+            o.output = pathText(dst);
             const std::string name = gridName.is_none() ? std::string() : gridName.cast<std::string>();
             PyInterrupter intr(std::move(progress));
             const ConvertResult r = intr.run([&] {
-                return pipeline(in, out, p, intr, [&] { return densifyGrid(in, name, p.budgetBytes()); });
+                return convert(o, intr, [&] { return densifyGrid(o.input, name, o.memoryBudgetBytes); });
             });
-            return resultDict(r);
+            return resultDict(o, r);
         },
         py::arg("vdb_path"), py::arg("dst"), py::arg("grid") = py::none(), VDBSLAB_CONVERT_ARGS,
         (std::string(
