@@ -3,7 +3,7 @@
 
 #include <vdbslab/asset/Asset.h>
 #include <vdbslab/asset/AssetInfo.h>
-#include <vdbslab/segment/Centerline.h>
+#include <vdbslab/render/DefaultView.h>
 
 #include <openvdb/tools/Dense.h>
 
@@ -22,52 +22,9 @@ openvdb::math::Mat4d assetMatrix(const Asset& a)
 }
 
 /// `vdbslab info --json`'s object.
-std::string infoJson(const PyAsset& pa) { return assetInfoJson(pa.asset, pa.path); }
-
-/// The CLI's default view (apps/vdbslab/RenderCli.h defaultView, which is not library API): the
-/// middle of the first stored centerline path, else the lumen voxel nearest the largest segment's
-/// centroid, looking along the principal axis of the lumen within 25 mm.
-void defaultView(const Asset& asset, openvdb::Vec3d& eye, openvdb::Vec3d& dir, openvdb::Vec3d& up)
+std::string infoJson(const PyAsset& pa)
 {
-    if (const std::optional<Centerline> cl = loadCenterline(asset);
-        cl && !cl->paths.empty() && !cl->paths[0].empty()) {
-        const CameraPathPoint& p = cl->paths[0][cl->paths[0].size() / 2];
-        eye = p.position, dir = p.direction, up = p.up;
-        return;
-    }
-    if (!asset.lumen || asset.lumen->activeVoxelCount() == 0)
-        throw EmptyResultError("asset has no lumen: give the camera's eye and lookat");
-    const openvdb::math::Transform& xf = asset.lumen->transform();
-    const openvdb::CoordBBox box =
-        asset.segments.empty() ? asset.lumen->evalActiveVoxelBoundingBox() : asset.segments[0].bbox;
-    openvdb::Vec3d sum(0.0);
-    double n = 0.0;
-    for (auto it = asset.lumen->cbeginValueOn(); it; ++it)
-        if (box.isInside(it.getCoord())) sum += it.getCoord().asVec3d(), n += 1.0;
-    if (n == 0.0) throw EmptyResultError("asset's largest segment has no lumen voxels: give the eye");
-    const openvdb::Vec3d centroid = sum / n;
-    openvdb::Coord best;
-    double bestD = INFINITY;
-    for (auto it = asset.lumen->cbeginValueOn(); it; ++it) {
-        if (!box.isInside(it.getCoord())) continue;
-        const double d = (xf.indexToWorld(it.getCoord()) - xf.indexToWorld(centroid)).lengthSqr();
-        if (d < bestD) bestD = d, best = it.getCoord();
-    }
-    eye = xf.indexToWorld(best);
-    openvdb::math::Mat3d cov(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    for (auto it = asset.lumen->cbeginValueOn(); it; ++it) {
-        const openvdb::Vec3d w = xf.indexToWorld(it.getCoord()) - eye;
-        if (w.lengthSqr() > 25.0 * 25.0) continue;
-        for (int r = 0; r < 3; ++r)
-            for (int c = 0; c < 3; ++c) cov(r, c) += w[r] * w[c];
-    }
-    dir = openvdb::Vec3d(0.3, 0.2, 1.0);
-    for (int i = 0; i < 50; ++i) {
-        const openvdb::Vec3d next = cov * dir;
-        if (next.length() < 1e-12) break;
-        dir = next.unitSafe();
-    }
-    up = std::abs(dir.z()) < 0.9 ? openvdb::Vec3d(0, 0, 1) : openvdb::Vec3d(0, 1, 0);
+    return assetInfoJson(pa.asset, pa.path);
 }
 
 } // namespace
@@ -198,15 +155,17 @@ arrays returned by this class are indexed [k, j, i] = [z, y, x] with shape (dims
         .def(
             "default_view",
             [](const PyAsset& pa) {
-                openvdb::Vec3d eye, dir, up;
-                {
+                CameraView view;
+                try {
                     py::gil_scoped_release nogil;
-                    defaultView(pa.asset, eye, dir, up);
+                    view = defaultView(pa.asset);
+                } catch (const EmptyResultError& e) {
+                    throw EmptyResultError(std::string(e.what()) + ": give the camera's eye and lookat");
                 }
                 py::dict v;
-                v["eye"] = fromVec3(eye);
-                v["direction"] = fromVec3(dir);
-                v["up"] = fromVec3(up);
+                v["eye"] = fromVec3(view.eye);
+                v["direction"] = fromVec3(view.direction);
+                v["up"] = fromVec3(view.up);
                 return v;
             },
             "The view `vdbslab render` uses without --eye: dict eye, direction, up (world mm), for "

@@ -1,4 +1,4 @@
-// vdbslab command: what `render` and `flythrough` share (camera options, default view, timing).
+// vdbslab command: what `render` and `flythrough` share (camera options, timing).
 #pragma once
 
 #include "CliCommon.h"
@@ -37,10 +37,6 @@ openvdb::Vec3d parseVec(const std::string& text, const char* what);
 /// Camera from the common options and a position/direction.
 Camera makeCamera(const RenderArgs& a, const openvdb::Vec3d& eye, const openvdb::Vec3d& dir,
                   const openvdb::Vec3d& up);
-/// A sensible view when none is given: the middle of the first centerline path if the asset has
-/// one, else inside the largest lumen segment (the lumen voxel nearest its centroid) looking
-/// along the principal axis of the nearby lumen.
-void defaultView(const Asset& asset, openvdb::Vec3d& eye, openvdb::Vec3d& dir, openvdb::Vec3d& up);
 /// Limits TBB to `cpus` threads for the lifetime of the returned object (0 = no limit).
 std::shared_ptr<void> limitThreads(int cpus);
 ReferenceRenderOptions renderOptions(const RenderArgs& a, Interrupter* interrupter);

@@ -1,9 +1,9 @@
 // vdbslab render: one frame of the exact reference ray caster (issue 4), RGBA + first-hit depth.
 #include "RenderCli.h"
 
+#include <vdbslab/render/DefaultView.h>
 #include <vdbslab/render/Image.h>
 #include <vdbslab/render/TransferFunction.h>
-#include <vdbslab/segment/Centerline.h>
 #include <vdbslab/util/AtomicFile.h>
 
 #include <tbb/global_control.h>
@@ -79,52 +79,6 @@ Camera makeCamera(const RenderArgs& a, const openvdb::Vec3d& eye, const openvdb:
     return c;
 }
 
-void defaultView(const Asset& asset, openvdb::Vec3d& eye, openvdb::Vec3d& dir, openvdb::Vec3d& up)
-{
-    if (const std::optional<Centerline> cl = loadCenterline(asset);
-        cl && !cl->paths.empty() && !cl->paths[0].empty()) {
-        const CameraPathPoint& p = cl->paths[0][cl->paths[0].size() / 2];
-        eye = p.position, dir = p.direction, up = p.up;
-        return;
-    }
-    if (!asset.lumen || asset.lumen->activeVoxelCount() == 0)
-        throw EmptyResultError("asset has no lumen: give --eye and --lookat");
-    const openvdb::math::Transform& xf = asset.lumen->transform();
-    openvdb::CoordBBox box =
-        asset.segments.empty() ? asset.lumen->evalActiveVoxelBoundingBox() : asset.segments[0].bbox;
-    // Centroid of the segment's lumen, then the lumen voxel nearest to it (a curved colon's
-    // centroid is usually outside the lumen).
-    openvdb::Vec3d sum(0.0);
-    double n = 0.0;
-    for (auto it = asset.lumen->cbeginValueOn(); it; ++it)
-        if (box.isInside(it.getCoord())) sum += it.getCoord().asVec3d(), n += 1.0;
-    if (n == 0.0) throw EmptyResultError("asset's largest segment has no lumen voxels: give --eye");
-    const openvdb::Vec3d centroid = sum / n;
-    openvdb::Coord best;
-    double bestD = INFINITY;
-    for (auto it = asset.lumen->cbeginValueOn(); it; ++it) {
-        if (!box.isInside(it.getCoord())) continue;
-        const double d = (xf.indexToWorld(it.getCoord()) - xf.indexToWorld(centroid)).lengthSqr();
-        if (d < bestD) bestD = d, best = it.getCoord();
-    }
-    eye = xf.indexToWorld(best);
-    // Principal axis (power iteration on the covariance) of the lumen within 25 mm.
-    openvdb::math::Mat3d cov(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    for (auto it = asset.lumen->cbeginValueOn(); it; ++it) {
-        const openvdb::Vec3d w = xf.indexToWorld(it.getCoord()) - eye;
-        if (w.lengthSqr() > 25.0 * 25.0) continue;
-        for (int r = 0; r < 3; ++r)
-            for (int c = 0; c < 3; ++c) cov(r, c) += w[r] * w[c];
-    }
-    dir = openvdb::Vec3d(0.3, 0.2, 1.0);
-    for (int i = 0; i < 50; ++i) {
-        const openvdb::Vec3d next = cov * dir;
-        if (next.length() < 1e-12) break;
-        dir = next.unitSafe();
-    }
-    up = std::abs(dir.z()) < 0.9 ? openvdb::Vec3d(0, 0, 1) : openvdb::Vec3d(0, 1, 0);
-}
-
 std::shared_ptr<void> limitThreads(int cpus)
 {
     if (cpus <= 0) return nullptr;
@@ -160,7 +114,13 @@ int runRender(const RenderCommandArgs& a, const Context& ctx)
     if (!a.depth.empty()) checkWritable(a.depth);
     openvdb::Vec3d eye, dir, up;
     if (a.eye.empty()) {
-        defaultView(asset, eye, dir, up);
+        CameraView view;
+        try {
+            view = defaultView(asset);
+        } catch (const EmptyResultError& e) {
+            throw EmptyResultError(std::string(e.what()) + ": give --eye and --lookat");
+        }
+        eye = view.eye, dir = view.direction, up = view.up;
         if (!a.lookat.empty()) dir = parseVec(a.lookat, "--lookat") - eye;
     } else {
         eye = parseVec(a.eye, "--eye");

@@ -1,5 +1,5 @@
 find_package(OpenImageIO REQUIRED)
-target_sources(vdbslab PRIVATE Camera.cpp Image.cpp ReferenceRenderer.cpp SkipStructure.cpp TransferFunction.cpp)
+target_sources(vdbslab PRIVATE Camera.cpp DefaultView.cpp Image.cpp ReferenceRenderer.cpp SkipStructure.cpp TransferFunction.cpp)
 target_link_libraries(vdbslab PRIVATE OpenImageIO::OpenImageIO)
 # The block store and the tree path of the reference ray caster must round identically (skipping
 # bit-identical to exhaustive): no fused multiply-add contraction in these files.
