@@ -22,14 +22,32 @@ if(VDBSLAB_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
-# Debian ships OpenVDB's FindOpenVDB module in its cmake/OpenVDB folder.
-list(APPEND CMAKE_MODULE_PATH "/usr/lib/x86_64-linux-gnu/cmake/OpenVDB" "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+# libvdbslab is shared unless -DBUILD_SHARED_LIBS=OFF. FindOpenVDB sets BUILD_SHARED_LIBS ON in
+# our scope (for Boost), so the choice is kept aside and restored after it.
+option(BUILD_SHARED_LIBS "Build libvdbslab as a shared library (OFF: static)" ON)
+set(_vdbslab_build_shared ${BUILD_SHARED_LIBS})
+
+# Debian ships OpenVDB's FindOpenVDB module (and the FindTBB it uses) in its cmake/OpenVDB folder;
+# the installed vdbslabConfig.cmake puts the same folder on CMAKE_MODULE_PATH.
+find_path(VDBSLAB_OPENVDB_MODULE_DIR FindOpenVDB.cmake
+  PATHS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB /usr/local/lib/cmake/OpenVDB /usr/lib/cmake/OpenVDB
+  NO_DEFAULT_PATH DOC "Folder with OpenVDB's FindOpenVDB.cmake (Debian: /usr/lib/<arch>/cmake/OpenVDB)")
+if(VDBSLAB_OPENVDB_MODULE_DIR)
+  list(APPEND CMAKE_MODULE_PATH "${VDBSLAB_OPENVDB_MODULE_DIR}")
+endif()
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 find_package(OpenVDB REQUIRED COMPONENTS openvdb)
+set(BUILD_SHARED_LIBS ${_vdbslab_build_shared})
 find_package(TBB REQUIRED)
 find_package(GDCM REQUIRED)
-find_package(ITK REQUIRED COMPONENTS ITKCommon ITKIOImageBase ITKIONIFTI ITKIOMeta ITKIONRRD)
+# The ITK modules the library links (also in vdbslabConfig.cmake for a static libvdbslab).
+set(VDBSLAB_ITK_COMPONENTS ITKCommon ITKIOImageBase ITKIONIFTI ITKIOMeta ITKIONRRD)
+find_package(ITK REQUIRED COMPONENTS ${VDBSLAB_ITK_COMPONENTS})
 find_package(nlohmann_json 3 REQUIRED)
 find_package(ZLIB REQUIRED)
+
+# Before the subdirectories: their install() rules use CMAKE_INSTALL_{LIB,BIN,INCLUDE}DIR.
+include(GNUInstallDirs)
 
 set(VDBSLAB_SHARED_DATA "${CMAKE_CURRENT_SOURCE_DIR}/../shared/data" CACHE PATH
     "Folder with the shared real data sets (ct-dicom-j2k, colon-gca60)")
@@ -49,14 +67,23 @@ if(VDBSLAB_BUILD_PYTHON)
   add_subdirectory(python_bindings)
 endif()
 
-# Exported package: find_package(vdbslab) + target vdbslab::vdbslab.
+# Exported package: find_package(vdbslab) + target vdbslab::vdbslab (see docs/embedding.md).
+# Install components: Development (headers, library, CMake package), Runtime (the vdbslab
+# command), Python (the module); `cmake --install build --prefix P` installs all three.
 include(CMakePackageConfigHelpers)
-include(GNUInstallDirs)
-install(DIRECTORY include/vdbslab DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(EXPORT vdbslabTargets NAMESPACE vdbslab:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/vdbslab)
+install(DIRECTORY include/vdbslab DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT Development)
+install(EXPORT vdbslabTargets NAMESPACE vdbslab:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/vdbslab
+  COMPONENT Development)
+# What vdbslabConfig.cmake must find again: a static libvdbslab also needs its private libraries.
+get_target_property(_vdbslab_type vdbslab TYPE)
+if(_vdbslab_type STREQUAL "STATIC_LIBRARY")
+  set(VDBSLAB_STATIC_LIBRARY ON)
+else()
+  set(VDBSLAB_STATIC_LIBRARY OFF)
+endif()
 configure_package_config_file(cmake/vdbslabConfig.cmake.in
   ${CMAKE_CURRENT_BINARY_DIR}/vdbslabConfig.cmake INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/vdbslab)
 write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/vdbslabConfigVersion.cmake
   COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/vdbslabConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/vdbslabConfigVersion.cmake
-  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/vdbslab)
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/vdbslab COMPONENT Development)

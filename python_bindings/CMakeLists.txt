@@ -43,7 +43,7 @@ else()
 endif()
 set(VDBSLAB_PYTHON_INSTALL_DIR "${_vdbslab_py_dir}" CACHE STRING
     "Where `make install` puts the vdbslab Python module (relative to CMAKE_INSTALL_PREFIX or absolute)")
-install(TARGETS vdbslab_python LIBRARY DESTINATION ${VDBSLAB_PYTHON_INSTALL_DIR})
+install(TARGETS vdbslab_python LIBRARY DESTINATION ${VDBSLAB_PYTHON_INSTALL_DIR} COMPONENT Python)
 
 # pytest on the bindings. VDBSLAB_REQUIRE_BINDINGS makes a module that fails to import an error
 # (the same file is skipped by the python_interop test, which runs without the module); pytest's

@@ -4,4 +4,6 @@ add_executable(vdbslab_cli main.cpp CliCommon.cpp cmd_convert.cpp cmd_info.cpp c
 set_target_properties(vdbslab_cli PROPERTIES OUTPUT_NAME vdbslab)
 target_link_libraries(vdbslab_cli PRIVATE vdbslab CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_options(vdbslab_cli PRIVATE -Wall -Wextra)
-install(TARGETS vdbslab_cli EXPORT vdbslabTargets RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# Installed next to lib/ of the same prefix: finds a shared libvdbslab there.
+set_target_properties(vdbslab_cli PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+install(TARGETS vdbslab_cli EXPORT vdbslabTargets RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT Runtime)
