@@ -42,3 +42,16 @@ vdbslab_unit_test(test_camera unit/test_Camera.cpp)
 vdbslab_unit_test(test_transfer_function unit/test_TransferFunction.cpp)
 vdbslab_unit_test(test_reference_renderer unit/test_ReferenceRenderer.cpp)
 vdbslab_unit_test(test_default_view unit/test_DefaultView.cpp)
+
+# The installed package from another CMake project: installs this build into a prefix under the
+# build folder, builds tests/embedding against it and runs it (docs/embedding.md).
+add_test(NAME embedding_package
+  COMMAND ${CMAKE_COMMAND}
+    "-DVDBSLAB_BUILD_DIR=${PROJECT_BINARY_DIR}"
+    "-DEMBEDDING_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/embedding"
+    "-DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/embedding"
+    "-DCONFIG=$<CONFIG>"
+    "-DGENERATOR=${CMAKE_GENERATOR}"
+    "-DCXX_COMPILER=${CMAKE_CXX_COMPILER}"
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/embedding/run_embedding_test.cmake)
+set_tests_properties(embedding_package PROPERTIES TIMEOUT 900)
