@@ -62,4 +62,5 @@ if(NOT EXISTS "${program}" AND EXISTS "${build}/${CONFIG}/vdbslab_embedding")
   set(program "${build}/${CONFIG}/vdbslab_embedding") # multi-configuration generators
 endif()
 run("run vdbslab_embedding" "${program}")
+string(STRIP "${last_output}" last_output)
 message(STATUS "embedding: ${last_output}")
