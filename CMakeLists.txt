@@ -74,6 +74,11 @@ include(CMakePackageConfigHelpers)
 install(DIRECTORY include/vdbslab DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT Development)
 install(EXPORT vdbslabTargets NAMESPACE vdbslab:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/vdbslab
   COMPONENT Development)
+# The command's imported target comes with the command (vdbslabConfig.cmake includes it if there).
+if(TARGET vdbslab_cli)
+  install(EXPORT vdbslabCliTargets NAMESPACE vdbslab:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/vdbslab
+    COMPONENT Runtime)
+endif()
 # What vdbslabConfig.cmake must find again: a static libvdbslab also needs its private libraries.
 get_target_property(_vdbslab_type vdbslab TYPE)
 if(_vdbslab_type STREQUAL "STATIC_LIBRARY")

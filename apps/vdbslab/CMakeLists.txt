@@ -6,4 +6,4 @@ target_link_libraries(vdbslab_cli PRIVATE vdbslab CLI11::CLI11 nlohmann_json::nl
 target_compile_options(vdbslab_cli PRIVATE -Wall -Wextra)
 # Installed next to lib/ of the same prefix: finds a shared libvdbslab there.
 set_target_properties(vdbslab_cli PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
-install(TARGETS vdbslab_cli EXPORT vdbslabTargets RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT Runtime)
+install(TARGETS vdbslab_cli EXPORT vdbslabCliTargets RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT Runtime)

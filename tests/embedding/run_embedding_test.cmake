@@ -28,12 +28,9 @@ function(run step)
   set(last_output "${out}" PARENT_SCOPE)
 endfunction()
 
-# The library, headers and package files, and the command (its imported target is in the same
-# export set, so find_package checks that its file is there too).
-foreach(component Development Runtime)
-  run("install ${component} into ${prefix}" "${CMAKE_COMMAND}" --install "${VDBSLAB_BUILD_DIR}"
-      --prefix "${prefix}" --config "${CONFIG}" --component ${component})
-endforeach()
+# The library, its headers and package files: all a C++ user needs (not the command or Python).
+run("install Development into ${prefix}" "${CMAKE_COMMAND}" --install "${VDBSLAB_BUILD_DIR}"
+    --prefix "${prefix}" --config "${CONFIG}" --component Development)
 
 set(configure_args -S "${EMBEDDING_SOURCE_DIR}" -B "${build}" "-DCMAKE_PREFIX_PATH=${prefix}"
     "-DCMAKE_BUILD_TYPE=${CONFIG}" -DCMAKE_FIND_USE_PACKAGE_REGISTRY=OFF)
