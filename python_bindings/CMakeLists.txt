@@ -13,7 +13,7 @@ pybind11_add_module(vdbslab_python MODULE
   asset.cpp
   slab.cpp
   centerline.cpp
-  render.cpp)
+  render.cpp slab_renderer.cpp)
 set_target_properties(vdbslab_python PROPERTIES
   OUTPUT_NAME vdbslab
   LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})

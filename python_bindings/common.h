@@ -140,5 +140,6 @@ AssetClass bindAsset(py::module_& m);
 void bindSlabs(AssetClass& cls);
 void bindCenterline(AssetClass& cls);
 void bindRender(py::module_& m);
+void bindSlabRenderer(py::module_& m);
 
 } // namespace vdbslab::python

@@ -219,4 +219,5 @@ PYBIND11_MODULE(vdbslab, m)
     bindSlabs(asset);
     bindCenterline(asset);
     bindRender(m);
+    bindSlabRenderer(m);
 }

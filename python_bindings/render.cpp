@@ -1,5 +1,5 @@
 // vdbslab Python module: render/Camera.h, render/ReferenceRenderer.h, render/Image.h.
-// (The slab renderer does not exist yet; only the exact reference ray caster is bound.)
+// The slab renderer is in slab_renderer.cpp.
 #include "common.h"
 
 #include <vdbslab/render/Camera.h>

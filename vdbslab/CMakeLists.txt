@@ -11,7 +11,7 @@ target_compile_definitions(vdbslab PRIVATE VDBSLAB_VERSION_STRING="${PROJECT_VER
 target_link_libraries(vdbslab PUBLIC OpenVDB::openvdb TBB::tbb
   PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB)
 
-foreach(stage util io segment asset phantom slab render)
+foreach(stage util io segment asset phantom slab render bench)
   add_subdirectory(${stage})
 endforeach()
 

@@ -1,6 +1,6 @@
 # The vdbslab command: one file per subcommand.
 find_package(CLI11 REQUIRED)
-add_executable(vdbslab_cli main.cpp CliCommon.cpp cmd_convert.cpp cmd_info.cpp cmd_phantom.cpp cmd_centerline.cpp cmd_slabs.cpp cmd_render.cpp cmd_flythrough.cpp FrameRenderer.cpp)
+add_executable(vdbslab_cli main.cpp CliCommon.cpp cmd_convert.cpp cmd_info.cpp cmd_phantom.cpp cmd_centerline.cpp cmd_slabs.cpp cmd_render.cpp cmd_flythrough.cpp cmd_bench.cpp FrameRenderer.cpp)
 set_target_properties(vdbslab_cli PROPERTIES OUTPUT_NAME vdbslab)
 target_link_libraries(vdbslab_cli PRIVATE vdbslab CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_options(vdbslab_cli PRIVATE -Wall -Wextra)

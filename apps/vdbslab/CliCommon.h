@@ -40,6 +40,7 @@ void addCenterlineCommand(CLI::App& app, Context& ctx);
 void addSlabsCommand(CLI::App& app, Context& ctx);
 void addRenderCommand(CLI::App& app, Context& ctx);
 void addFlythroughCommand(CLI::App& app, Context& ctx);
+void addBenchCommand(CLI::App& app, Context& ctx);
 
 /// Progress on stderr (only when stderr is a terminal and not --quiet); stops on Ctrl-C.
 class Progress : public Interrupter

@@ -48,7 +48,8 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a)
     sub->add_option("--cache", a.cache, "Slab image caches: none | host | host+texture")
         ->check(CLI::IsMember({"none", "host", "host+texture"}))
         ->capture_default_str();
-    sub->add_option("--compositor", a.compositor, "auto | cpu | gl (auto: GL only on a hardware driver)")
+    sub->add_option("--compositor", a.compositor,
+                    "auto | cpu | gl (auto: GL when an OpenGL 3.3 context opens, else cpu)")
         ->check(CLI::IsMember({"auto", "cpu", "gl"}))
         ->capture_default_str();
     sub->add_option("--tolerance", a.tolerance, "Slab image reuse tolerance, degrees")
@@ -166,14 +167,14 @@ int runRender(const RenderCommandArgs& a, const Context& ctx)
     writeImage(img, a.output);
     if (!a.depth.empty()) writeDepth(img, a.depth);
     std::ostringstream s;
-    s << std::fixed << std::setprecision(1) << "render " << cam.width << "x" << cam.height << " step " << a.step
-      << " vox preset " << a.preset << " " << renderer.describe() << ": " << total / a.repeat << " ms/frame (best "
-      << best << ", " << a.repeat << " frames";
+    s << std::fixed << std::setprecision(1) << "render " << cam.width << "x" << cam.height << " step "
+      << a.step << " vox preset " << a.preset << " " << renderer.describe() << ": " << total / a.repeat
+      << " ms/frame (best " << best << ", " << a.repeat << " frames";
     if (renderer.isSlab()) s << ", first " << first << " fills the caches";
     s << "), setup " << buildMs << " ms";
     std::cout << s.str() << "\n";
-    note(ctx, "eye " + std::to_string(eye.x()) + "," + std::to_string(eye.y()) + "," + std::to_string(eye.z()) + "  " +
-                  renderer.lastFrameStats());
+    note(ctx, "eye " + std::to_string(eye.x()) + "," + std::to_string(eye.y()) + "," +
+                  std::to_string(eye.z()) + "  " + renderer.lastFrameStats());
     return kOk;
 }
 
@@ -182,7 +183,8 @@ int runRender(const RenderCommandArgs& a, const Context& ctx)
 void addRenderCommand(CLI::App& app, Context& ctx)
 {
     auto a = std::make_shared<RenderCommandArgs>();
-    CLI::App* sub = app.add_subcommand("render", "Render one frame (exact reference ray caster, or --renderer slab)");
+    CLI::App* sub =
+        app.add_subcommand("render", "Render one frame (exact reference ray caster, or --renderer slab)");
     addRenderOptions(sub, *a);
     sub->add_option("-o,--output", a->output, "Image (.png, .exr: RGBA + Z)")->required();
     sub->add_option("--depth", a->depth, "First-hit depth image (.exr float mm, or .png 16-bit)");

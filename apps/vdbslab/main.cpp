@@ -30,7 +30,7 @@ int main(int argc, char** argv)
                "6 nothing found (e.g. empty lumen), 130 interrupted, 1 internal error.");
     for (cli::CommandFactory add :
          {&cli::addPhantomCommand, &cli::addConvertCommand, &cli::addInfoCommand, &cli::addCenterlineCommand,
-          &cli::addSlabsCommand, &cli::addRenderCommand, &cli::addFlythroughCommand})
+          &cli::addSlabsCommand, &cli::addRenderCommand, &cli::addFlythroughCommand, &cli::addBenchCommand})
         add(app, ctx);
 
     try {

@@ -101,3 +101,33 @@ TEST(Cli, InterruptLeavesNoPartialOutput)
     EXPECT_FALSE(fs::exists(vdb));
     EXPECT_EQ(countFilesContaining(dir, ".tmp"), 0);
 }
+
+TEST(Cli, SlabRenderFlythroughAndBench)
+{
+    const std::string nii = outputPath("slab-phantom.nii.gz"), vdb = outputPath("slab-phantom.vdb");
+    ASSERT_EQ(runCli("-q phantom " + quote(nii) + " --size 64").exitCode, 0);
+    ASSERT_EQ(runCli("-q convert " + quote(nii) + " " + quote(vdb)).exitCode, 0);
+    ASSERT_EQ(runCli("-q centerline " + quote(vdb) + " --store").exitCode, 0);
+    for (const char* warp : {"plane", "portal", "mesh", "mipmesh"}) {
+        const std::string png = outputPath(std::string("slab-") + warp + ".png");
+        const CommandResult r = runCli("render " + quote(vdb) + " -o " + quote(png) +
+                                       " --res 48x48 --renderer slab --compositor cpu --warp " + warp);
+        ASSERT_EQ(r.exitCode, 0) << r.output;
+        EXPECT_NE(r.output.find("ms/frame"), std::string::npos) << r.output;
+        EXPECT_NE(r.output.find(std::string("warp ") + warp), std::string::npos) << r.output;
+        EXPECT_TRUE(fs::exists(png));
+    }
+    CommandResult r = runCli("flythrough " + quote(vdb) + " -o " + quote(outputPath("slab-fly")) +
+                             " --frames 5 --res 32x32 --renderer slab --no-write");
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    EXPECT_NE(r.output.find("fps"), std::string::npos) << r.output;
+    const std::string dir = outputPath("bench");
+    r = runCli("-q bench " + quote(vdb) + " --frames 2 --res 32x32 -o " + quote(dir));
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    for (const char* f : {"bench.csv", "bench.json", "bench.md", "speed-vs-error.png"})
+        EXPECT_TRUE(fs::exists(fs::path(dir) / f)) << f;
+    EXPECT_NE(r.output.find("| configuration |"), std::string::npos) << r.output;
+    // Bad input: neither asset nor --phantom, and a missing asset.
+    EXPECT_EQ(runCli("-q bench -o " + quote(dir)).exitCode, 2);
+    EXPECT_EQ(runCli("-q bench /nonexistent.vdb -o " + quote(dir)).exitCode, 3);
+}

@@ -13,10 +13,8 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 
-# The GL-framebuffer render (a frame drawn by the slab renderer into an OpenGL framebuffer) is
-# not written yet: the slab renderer has no GL output so far. It goes in main.cpp's marked
-# section; this option will then find and link OpenGL (and a context library).
-option(EMBEDDING_WITH_GL "Also render into an OpenGL framebuffer (not available yet)" OFF)
+# The GL-framebuffer render: the slab renderer drawing into this program's own OpenGL framebuffer.
+option(EMBEDDING_WITH_GL "Also render into an OpenGL framebuffer (needs EGL and OpenGL)" ON)
 
 find_package(vdbslab REQUIRED)
 
@@ -25,8 +23,7 @@ target_link_libraries(vdbslab_embedding PRIVATE vdbslab::vdbslab)
 target_compile_options(vdbslab_embedding PRIVATE -Wall -Wextra)
 
 if(EMBEDDING_WITH_GL)
-  # ---- GL framebuffer render: to be added with the slab renderer's GL output ----------------
-  # (find_package(OpenGL), a context library, EMBEDDING_WITH_GL=1 for main.cpp's GL section)
-  message(FATAL_ERROR "EMBEDDING_WITH_GL: the GL-framebuffer render is not written yet "
-                      "(the slab renderer has no GL output so far); configure with it OFF")
+  find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
+  target_link_libraries(vdbslab_embedding PRIVATE OpenGL::OpenGL OpenGL::EGL)
+  target_compile_definitions(vdbslab_embedding PRIVATE EMBEDDING_WITH_GL=1)
 endif()

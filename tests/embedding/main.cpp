@@ -1,5 +1,7 @@
 // Embedding vdbslab: a program that makes its own OpenVDB grid in code (no file, no conversion)
-// and renders it in memory with vdbslab's exact reference ray caster. The grid is what a colon
+// and renders it in memory with vdbslab's exact reference ray caster and, with EMBEDDING_WITH_GL,
+// with the slab renderer both in memory and into the program's own OpenGL framebuffer (its own
+// headless EGL context, as a host application's GL view would be). The grid is what a colon
 // asset's density grid looks like (docs/asset-format.md): HU, a hollow tube of air (-1000 HU)
 // inside a +40 HU tissue wall, 0.7 mm voxels, background 0 HU outside the wall.
 //
@@ -17,6 +19,20 @@
 #include <cmath>
 #include <cstdio>
 #include <exception>
+
+#ifdef EMBEDDING_WITH_GL
+#define GL_GLEXT_PROTOTYPES 1
+#include <EGL/egl.h>
+#include <EGL/eglext.h>
+#include <GL/gl.h>
+#include <GL/glext.h>
+#include <vdbslab/render/SlabRenderer.h>
+#include <vdbslab/slab/SlabSet.h>
+
+#include <memory>
+#include <stdexcept>
+#include <vector>
+#endif
 
 namespace {
 
@@ -47,6 +63,89 @@ openvdb::FloatGrid::Ptr makeTube()
     return grid;
 }
 
+#ifdef EMBEDDING_WITH_GL
+/// The host application's side: a headless EGL context with an OpenGL 3.3 core profile.
+void makeHostContext()
+{
+    auto getPlatformDisplay =
+        reinterpret_cast<PFNEGLGETPLATFORMDISPLAYEXTPROC>(eglGetProcAddress("eglGetPlatformDisplayEXT"));
+    EGLDisplay d = getPlatformDisplay
+                       ? getPlatformDisplay(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY, nullptr)
+                       : eglGetDisplay(EGL_DEFAULT_DISPLAY);
+    if (d == EGL_NO_DISPLAY || !eglInitialize(d, nullptr, nullptr) || !eglBindAPI(EGL_OPENGL_API))
+        throw std::runtime_error("no EGL display");
+    const EGLint ctxAttr[] = {EGL_CONTEXT_MAJOR_VERSION,
+                              3,
+                              EGL_CONTEXT_MINOR_VERSION,
+                              3,
+                              EGL_CONTEXT_OPENGL_PROFILE_MASK,
+                              EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT,
+                              EGL_NONE};
+    EGLContext c = eglCreateContext(d, EGL_NO_CONFIG_KHR, EGL_NO_CONTEXT, ctxAttr);
+    if (c == EGL_NO_CONTEXT || !eglMakeCurrent(d, EGL_NO_SURFACE, EGL_NO_SURFACE, c))
+        throw std::runtime_error("no OpenGL 3.3 core context");
+}
+
+/// The lumen (air) of the tube as a BoolGrid: what the slab sets are built from.
+openvdb::BoolGrid::Ptr lumenOf(const openvdb::FloatGrid& density)
+{
+    openvdb::BoolGrid::Ptr lumen = openvdb::BoolGrid::create(false);
+    lumen->setTransform(density.transform().copy());
+    auto acc = lumen->getAccessor();
+    for (auto it = density.cbeginValueOn(); it; ++it)
+        if (*it < -500.0f) acc.setValue(it.getCoord(), true);
+    return lumen;
+}
+
+/// Slab frame into the program's own framebuffer, read back and compared with the same frame
+/// rendered into memory and put over the same background. Returns the mean |difference|.
+double renderIntoOwnFramebuffer(const openvdb::FloatGrid::Ptr& tube, const vdbslab::Camera& camera,
+                                int& covered)
+{
+    makeHostContext();
+    GLuint fbo = 0, tex = 0;
+    glGenTextures(1, &tex);
+    glBindTexture(GL_TEXTURE_2D, tex);
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, camera.width, camera.height, 0, GL_RGBA, GL_UNSIGNED_BYTE,
+                 nullptr);
+    glGenFramebuffers(1, &fbo);
+    glBindFramebuffer(GL_FRAMEBUFFER, fbo);
+    glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, tex, 0);
+    const float bg[3] = {0.1f, 0.2f, 0.3f};
+    glClearColor(bg[0], bg[1], bg[2], 1.0f);
+    glClear(GL_COLOR_BUFFER_BIT);
+
+    const openvdb::BoolGrid::Ptr lumen = lumenOf(*tube);
+    auto sets = std::make_shared<const vdbslab::SlabSets>(vdbslab::buildSlabSets(*lumen));
+    const vdbslab::TransferFunction tf = vdbslab::TransferFunction::preset("ctc");
+    vdbslab::SlabRenderOptions o;
+    o.useCurrentGlContext = true;
+    vdbslab::SlabRenderer inGl(tube, lumen, sets, tf, o);
+    inGl.renderToFramebuffer(camera, fbo);
+    std::vector<unsigned char> px(std::size_t(camera.width) * camera.height * 4);
+    glBindFramebuffer(GL_FRAMEBUFFER, fbo);
+    glReadPixels(0, 0, camera.width, camera.height, GL_RGBA, GL_UNSIGNED_BYTE, px.data());
+
+    o.useCurrentGlContext = false;
+    o.compositor = vdbslab::CompositorKind::Cpu;
+    vdbslab::SlabRenderer inMemory(tube, lumen, sets, tf, o);
+    const vdbslab::Image mem = inMemory.render(camera);
+    double diff = 0.0;
+    covered = 0;
+    for (int y = 0; y < camera.height; ++y)
+        for (int x = 0; x < camera.width; ++x) {
+            const float* m = mem.pixel(x, y);
+            const unsigned char* g =
+                px.data() + 4 * (std::size_t(camera.height - 1 - y) * camera.width + x); // GL: y up
+            covered += m[3] > 0.5f ? 1 : 0;
+            for (int c = 0; c < 3; ++c) diff += std::abs((m[c] + (1.0f - m[3]) * bg[c]) - g[c] / 255.0f);
+        }
+    glDeleteFramebuffers(1, &fbo);
+    glDeleteTextures(1, &tex);
+    return diff / (3.0 * camera.width * camera.height);
+}
+#endif
+
 } // namespace
 
 int main()
@@ -64,9 +163,15 @@ int main()
         vdbslab::ReferenceRenderStats stats;
         const vdbslab::Image image = renderer.render(camera, {}, &stats);
 
-        // ---- GL framebuffer render (CMake option EMBEDDING_WITH_GL): to be added -------------
-        // The same view drawn by the slab renderer into an OpenGL framebuffer, read back and
-        // checked like `image` below, goes here once the slab renderer has a GL output.
+        bool glOk = true;
+#ifdef EMBEDDING_WITH_GL
+        int covered = 0;
+        const double glDiff = renderIntoOwnFramebuffer(tube, camera, covered);
+        glOk = covered > 0 && glDiff <= 3.0 / 255.0;
+        std::printf("slab renderer into the program's GL framebuffer: %d pixels covered, mean |GL - memory| "
+                    "%.5f: %s\n",
+                    covered, glDiff, glOk ? "ok" : "FAILED");
+#endif
 
         int hit = 0;
         double alphaSum = 0.0;
@@ -84,7 +189,7 @@ int main()
                     vdbslab::version(), image.width, image.height,
                     static_cast<unsigned long long>(tube->activeVoxelCount()), hit, pixels, alphaSum / pixels,
                     static_cast<unsigned long long>(stats.samples), nan ? "yes" : "no", ok ? "ok" : "FAILED");
-        return ok ? 0 : 1;
+        return ok && glOk ? 0 : 1;
     } catch (const std::exception& e) {
         std::fprintf(stderr, "vdbslab embedding: %s\n", e.what());
         return 1;

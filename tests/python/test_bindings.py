@@ -186,6 +186,38 @@ def test_render_small_frame(asset):
     assert np.array_equal(ex, img)
 
 
+def test_slab_renderer_frame(asset):
+    view = asset.default_view()
+    cam = vdbslab.Camera(eye=view["eye"], direction=view["direction"], up=view["up"], fov=70,
+                         width=64, height=64)
+    ref = vdbslab.ReferenceRenderer(asset).render(cam)
+    for warp in ("plane", "portal", "mesh", "mipmesh"):
+        r = vdbslab.SlabRenderer(asset, warp=warp, compositor="cpu")
+        img = r.render(cam)
+        assert img.shape == (64, 64, 4) and img.dtype == np.float32
+        assert np.isfinite(img).all()
+        assert img[..., 3].max() > 0.5
+        st = r.stats
+        assert st["compositor"] == "cpu" and st["slabs_visible"] >= 1
+        again = r.render(cam)
+        assert r.stats["slabs_rendered"] == 0  # every slab image reused from the cache
+        assert np.array_equal(again, img)
+    # Every layer cast exactly: the slab renderer reproduces the reference frame.
+    exact = vdbslab.SlabRenderer(asset, exact_layers=1000, compositor="cpu").render(cam)
+    assert np.abs(exact - ref).max() < 1e-6
+    with pytest.raises(vdbslab.Error):
+        vdbslab.SlabRenderer(asset, warp="nope")
+
+
+def test_bench_report(asset):
+    rep = vdbslab.bench(asset, frames=2, width=24, height=24)
+    assert rep["frames"] == 2 and rep["reference_median_ms"] > 0
+    names = [c["config"] for c in rep["configs"]]
+    assert "reference exhaustive" in names and any("mipmesh" in n for n in names)
+    for c in rep["configs"]:
+        assert len(c["ms"]) == 2 and c["median_ms"] > 0
+
+
 def test_camera_in_world_mm():
     cam = vdbslab.Camera(eye=(0, 0, 0), lookat=(0, 10, 0), up=(0, 0, 1), width=32, height=16)
     fwd, right, up = cam.basis()

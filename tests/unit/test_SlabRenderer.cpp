@@ -100,11 +100,12 @@ TEST(SlabRenderer, EveryWarpModeApproximatesTheReference)
         WarpMode mode;
         double minPsnr, minSsim;
     };
-    // Measured 2026-12-15 (worst of six views, 128^3 phantom, thickness 8): plane 10.58 dB /
-    // 0.316, portal 11.77 / 0.289, mesh 12.02 / 0.335, mipmesh 12.33 / 0.364.
+    // Measured 2026-12-15 (worst of six views, 128^3 phantom, thickness 8, view-direction
+    // projection): plane 12.42 dB / SSIM 0.325, portal 13.41 / 0.387, mesh 13.49 / 0.394, mipmesh
+    // 13.49 / 0.394 (its level 0 is the mesh; at 128^2 no slab is far enough for a decimated level).
     double planePsnr = 0.0;
-    for (const Expect& x : {Expect{WarpMode::Plane, 10.3, 0.30}, Expect{WarpMode::Portal, 11.5, 0.27},
-                            Expect{WarpMode::Mesh, 11.7, 0.32}, Expect{WarpMode::MipMesh, 12.0, 0.35}}) {
+    for (const Expect& x : {Expect{WarpMode::Plane, 12.1, 0.31}, Expect{WarpMode::Portal, 13.1, 0.37},
+                            Expect{WarpMode::Mesh, 13.2, 0.38}, Expect{WarpMode::MipMesh, 13.2, 0.38}}) {
         auto r = makeRenderer(cpuOptions(x.mode));
         const ImageError e = worstError(*r, toString(x.mode));
         EXPECT_GE(e.psnrDb, x.minPsnr) << toString(x.mode);
@@ -130,12 +131,12 @@ TEST(SlabRenderer, ReusedImagesEqualFreshlyRenderedOnes)
     SlabFrameStats st;
     for (int i = 0; i < 3; ++i) warm->render(s.cameras[2], &st);
     EXPECT_EQ(st.slabsRendered, 0u) << "the same view again must reuse every slab image";
-    EXPECT_EQ(st.slabsReused, st.slabsVisible);
+    EXPECT_EQ(st.slabsReused + st.slabsExact, st.slabsVisible); // exact ones are cast every frame
     EXPECT_GT(st.hostHits, 0u);
     const Image a = warm->render(s.cameras[2]);
     SlabFrameStats coldStats;
     const Image b = cold->render(s.cameras[2], &coldStats);
-    EXPECT_EQ(coldStats.slabsRendered, coldStats.slabsVisible);
+    EXPECT_EQ(coldStats.slabsRendered + coldStats.slabsExact, coldStats.slabsVisible);
     EXPECT_EQ(maxRgbaDifference(a, b), 0.0f);
 }
 

@@ -158,6 +158,9 @@ struct GlCompositor::Impl
         glGenTextures(1, &colour);
         glBindTexture(GL_TEXTURE_2D, colour);
         glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, w, h, 0, GL_RGBA, GL_FLOAT, nullptr);
+        // No mipmaps: without these the texture is incomplete and the embedding blit reads zeros.
+        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
         glBindFramebuffer(GL_FRAMEBUFFER, fbo);
         glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, colour, 0);
         if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
@@ -167,7 +170,8 @@ struct GlCompositor::Impl
 
     void draw(const CameraMap& cam, const std::vector<DrawItem>& items, CompositeStats& stats);
     /// Clears the own framebuffer, writes `front` into it (when given) and composites the items.
-    void drawOwn(const CameraMap& cam, const std::vector<DrawItem>& items, CompositeStats& stats, const Image* front)
+    void drawOwn(const CameraMap& cam, const std::vector<DrawItem>& items, CompositeStats& stats,
+                 const Image* front)
     {
         ensureFramebuffer(cam.width, cam.height);
         glBindFramebuffer(GL_FRAMEBUFFER, fbo);
@@ -179,10 +183,11 @@ struct GlCompositor::Impl
             const std::size_t row = std::size_t(cam.width) * 4;
             readback.resize(row * cam.height);
             for (int y = 0; y < cam.height; ++y)
-                std::memcpy(readback.data() + std::size_t(cam.height - 1 - y) * row, front->rgba.data() + std::size_t(y) * row,
-                            row * sizeof(float));
+                std::memcpy(readback.data() + std::size_t(cam.height - 1 - y) * row,
+                            front->rgba.data() + std::size_t(y) * row, row * sizeof(float));
             glBindTexture(GL_TEXTURE_2D, colour);
-            glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, cam.width, cam.height, GL_RGBA, GL_FLOAT, readback.data());
+            glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, cam.width, cam.height, GL_RGBA, GL_FLOAT,
+                            readback.data());
             stats.bytesUploaded += row * cam.height * sizeof(float);
         }
         draw(cam, items, stats);

@@ -79,7 +79,8 @@ WarpMesh snapshot(const TriMesh& tm, const WarpMesh& base, OpenMesh::VPropHandle
 
 } // namespace
 
-std::vector<WarpMesh> mipMesh(const SlabImage& image, int gridPixels, const PortalFrame* frame)
+std::vector<WarpMesh> mipMesh(const SlabImage& image, int gridPixels, const PortalFrame* frame,
+                              double maxErrorVoxels)
 {
     std::vector<WarpMesh> levels;
     levels.reserve(6); // `base` refers into it: no reallocation (level 0 + at most five bounds)
@@ -106,13 +107,14 @@ std::vector<WarpMesh> mipMesh(const SlabImage& image, int gridPixels, const Port
         if (a == b || b == c || a == c) continue;
         tm.add_face(a, b, c);
     }
-    if (tm.n_faces() == 0) return levels;
+    if (tm.n_faces() == 0 || maxErrorVoxels < 2.0 * 0.25) return levels; // no coarser level wanted
     for (auto v : tm.vertices())
         if (tm.is_boundary(v)) tm.status(v).set_locked(true);
     tm.request_face_normals();
     tm.update_face_normals();
 
     for (const double e : {0.25, 0.5, 1.0, 2.0, 4.0}) {
+        if (2.0 * e > maxErrorVoxels) break; // coarser than any level this slab may draw
         OpenMesh::Decimater::DecimaterT<TriMesh> dec(tm);
         OpenMesh::Decimater::ModQuadricT<TriMesh>::Handle quadric;
         ModHeightFieldT<TriMesh>::Handle heightField;

@@ -1,11 +1,9 @@
 // vdbslab: the slab-based renderer's frame loop (Li, Kaufman, Kreeger 2001, sec. 5-6; the design
 // and its measurements are in docs/slab-renderer.md).
 //
-// One departure from the paper, measured there: by default every slab is projected along the
-// direction from the eye to the slab's centre (quantized), not along the view direction. The
-// parallel-projection error of a slab grows with the angle between its projection direction and
-// the eye's rays through it, which that choice minimises; and turning the head in place changes
-// no slab's direction, so every cached image stays valid (the warp does the rest).
+// By default every slab is projected along the (quantized) view direction, as in the paper; the
+// alternative, along the direction from the eye to each slab, keeps images valid while the head
+// turns in place but measured less accurate along fly-throughs (docs/slab-renderer.md).
 #include <vdbslab/render/SlabRenderer.h>
 
 #include <vdbslab/asset/Asset.h>
@@ -168,21 +166,23 @@ SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGr
     mImpl->meshCache = LruCache<WarpSet>(o.cache == CacheMode::HostAndTexture ? o.textureCacheBytes : 0);
 
     const std::size_t glBudget = o.cache == CacheMode::HostAndTexture ? o.textureCacheBytes : 0;
-    if (o.compositor == CompositorKind::Cpu) {
+    if (o.useCurrentGlContext) {
+        mImpl->gl = GlCompositor::createForCurrentContext();
+        mImpl->gl->setCacheBudget(glBudget);
+        mImpl->compositorReason = "the caller's GL context (" + mImpl->gl->renderer() + ")";
+    } else if (o.compositor == CompositorKind::Cpu) {
         mImpl->compositorReason = "cpu compositor requested";
     } else {
         try {
             auto gl = GlCompositor::createHeadless();
-            if (o.compositor == CompositorKind::Gl || !gl->isSoftware()) {
-                gl->setCacheBudget(glBudget);
-                mImpl->compositorReason =
-                    "GL renderer " + gl->renderer() +
-                    (o.compositor == CompositorKind::Gl ? " (requested)" : " (hardware)");
-                mImpl->gl = std::move(gl);
-            } else {
-                mImpl->compositorReason = "software GL (" + gl->renderer() +
-                                          ") is slower at triangles than the CPU compositor: using cpu";
-            }
+            gl->setCacheBudget(glBudget);
+            mImpl->compositorReason =
+                "GL renderer " + gl->renderer() +
+                (o.compositor == CompositorKind::Gl ? " (requested)"
+                 : gl->isSoftware()                 ? " (software, still faster than the CPU compositor "
+                                                      "in our measurements: docs/slab-renderer.md)"
+                                                    : " (hardware)");
+            mImpl->gl = std::move(gl);
         } catch (const Error& e) {
             if (o.compositor == CompositorKind::Gl) throw;
             mImpl->compositorReason = std::string("no usable GL (") + e.what() + "): using cpu";
@@ -386,6 +386,16 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
         plan.meshes[i] = im.meshCache.find(entries[i].key);
         if (!plan.meshes[i]) toBuild.push_back(i);
     }
+    // Projected size of a voxel at slab i's nearest point, for the mipmesh's screen error.
+    const double pxPerMm = camera.orthographic
+                               ? camera.height / camera.orthoHeightMm
+                               : 0.5 * camera.height / std::tan(0.5 * camera.fovYDegrees * M_PI / 180.0);
+    const double voxelMm = im.caster->voxelSizeMm();
+    const double zNear = std::max(camera.nearMm, 1e-3 * voxelMm);
+    auto pxPerVoxel = [&](std::size_t i) {
+        return camera.orthographic ? pxPerMm * voxelMm
+                                   : pxPerMm * voxelMm / std::max(entries[i].boxDist * voxelMm, zNear);
+    };
     auto buildOne = [&](std::size_t k) {
         const std::size_t i = toBuild[k];
         auto ws = std::make_shared<WarpSet>();
@@ -404,7 +414,9 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
         }
         case WarpMode::MipMesh: {
             const PortalFrame frame = portalFrame(img, set, entries[i].slab);
-            ws->levels = mipMesh(img, o.mipmeshBaseGridPixels, &frame);
+            // Levels this slab can draw from here (a later, farther use keeps what was built).
+            ws->levels =
+                mipMesh(img, o.mipmeshBaseGridPixels, &frame, o.mipmeshScreenErrorPx / pxPerVoxel(i));
             break;
         }
         }
@@ -421,23 +433,14 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
     st.textureEvictions = im.meshCache.evictions - meshEvictionsBefore;
 
     const CameraMap cam = makeCameraMap(camera, xf, im.caster->voxelSizeMm());
-    // Pixels per voxel at unit distance, for the mipmesh's projected error.
-    const double pxPerMm = camera.orthographic
-                               ? camera.height / camera.orthoHeightMm
-                               : 0.5 * camera.height / std::tan(0.5 * camera.fovYDegrees * M_PI / 180.0);
-    const double voxelMm = im.caster->voxelSizeMm();
     im.orders.resize(entries.size());
     plan.items.resize(entries.size());
     for (std::size_t i = 0; i < entries.size(); ++i) {
         const WarpSet& ws = *plan.meshes[i];
         std::size_t level = 0;
-        if (ws.levels.size() > 1) {
-            const double distMm = std::max(entries[i].boxDist * voxelMm, cam.zNear);
-            const double pxPerVoxel = camera.orthographic ? pxPerMm * voxelMm : pxPerMm * voxelMm / distMm;
-            while (level + 1 < ws.levels.size() &&
-                   ws.levels[level + 1].errorVoxels * pxPerVoxel <= o.mipmeshScreenErrorPx)
-                ++level;
-        }
+        while (level + 1 < ws.levels.size() &&
+               ws.levels[level + 1].errorVoxels * pxPerVoxel(i) <= o.mipmeshScreenErrorPx)
+            ++level;
         const WarpMesh& mesh = ws.levels[level];
         occlusionOrder(mesh, epipole(plan.images[i]->proj, eye), im.orders[i], im.orderScratch);
         DrawItem& d = plan.items[i];

@@ -54,8 +54,11 @@ constexpr double kCutFaceDepth = 0.5;
 /// the portal model's depth: the mesh refines the portal model wherever real surfaces are hit.
 WarpMesh depthMesh(const SlabImage& image, int gridPixels, const PortalFrame* frame = nullptr);
 /// Mipmesh: level 0 the depth mesh at `gridPixels`, then OpenMesh Decimater (quadric error,
-/// no image-plane flips, border locked) with the error bounds 0.25, 0.5, 1, 2, 4 voxels.
-std::vector<WarpMesh> mipMesh(const SlabImage& image, int gridPixels, const PortalFrame* frame = nullptr);
+/// no image-plane flips, border locked) with the error bounds 0.25, 0.5, 1, 2, 4 voxels, as far
+/// as the levels' bounds (2 e) stay within `maxErrorVoxels` (decimation is the costly part: no
+/// level is built that the slab could not draw).
+std::vector<WarpMesh> mipMesh(const SlabImage& image, int gridPixels, const PortalFrame* frame = nullptr,
+                              double maxErrorVoxels = 8.0);
 
 /// The epipole: where the parallel projection through the eye (index space) meets the image,
 /// in texels.

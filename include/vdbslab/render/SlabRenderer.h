@@ -47,7 +47,7 @@ enum class CacheMode {
 };
 
 enum class CompositorKind {
-    Auto, ///< GL when a hardware driver is present, else CPU (see docs/slab-renderer.md)
+    Auto, ///< GL when an OpenGL 3.3 context opens (measured faster, even on llvmpipe), else CPU
     Cpu,
     Gl
 };
@@ -63,22 +63,26 @@ struct SlabRenderOptions
     WarpMode warp = WarpMode::Mesh;
     CacheMode cache = CacheMode::HostAndTexture;
     CompositorKind compositor = CompositorKind::Auto;
+    /// Embedding: composite with the GL context current on the constructing thread (a host
+    /// application's) instead of opening a headless one; implies the GL compositor.
+    bool useCurrentGlContext = false;
     /// Projection directions are quantized to this angular step (degrees, per in-plane slope
     /// angle); a cached image is reused while the wanted direction quantizes to the same cell.
     double toleranceDeg = 3.0;
-    /// Project each slab along the direction from the eye to the slab (true) or along the view
-    /// direction for all slabs (false: the paper's choice). See docs/slab-renderer.md.
-    bool perSlabDirection = true;
+    /// Project every slab along the view direction (false: the paper's choice, and the more
+    /// accurate one measured) or each along the direction from the eye to its centre (true: no
+    /// slab image goes stale when the head turns in place). See docs/slab-renderer.md.
+    bool perSlabDirection = false;
     /// The slabs of the `exactLayers` layers nearest the eye (0: none, 1: the eye's own layer)
     /// are ray cast exactly in perspective every frame (the reference caster's own rays, clipped
     /// to them) instead of warping parallel images of them: the knob between the paper's method
     /// (0) and the exact image (all layers). See docs/slab-renderer.md for what each costs.
-    int exactLayers = 1;
+    int exactLayers = 0;
     double pixelSpacingVoxels = 0.5;   ///< slab image pixel spacing (paper: 0.5 voxel)
     double stepVoxels = 0.5;           ///< sample distance of the slab ray casts
     int marginVoxels = 2;              ///< slab boxes grow by this much (the wall beyond the lumen)
     int meshGridPixels = 4;            ///< Mesh: vertex spacing in slab image pixels (4 = 2 voxels)
-    int mipmeshBaseGridPixels = 2;     ///< MipMesh: level 0 vertex spacing (2 = 1 voxel, the 1x1 grid)
+    int mipmeshBaseGridPixels = 4;     ///< MipMesh: level 0 vertex spacing (as Mesh), then decimated
     double mipmeshScreenErrorPx = 1.0; ///< MipMesh: largest projected geometric error allowed
     std::size_t hostCacheBytes = std::size_t(512) << 20;
     std::size_t textureCacheBytes = std::size_t(256) << 20;

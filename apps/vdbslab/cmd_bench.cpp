@@ -1,0 +1,111 @@
+// vdbslab bench: speed against error along a fly-through (issue 6): every frame by the exact
+// reference and by each configuration; CSV, JSON and a markdown summary in the output folder.
+#include "CliCommon.h"
+#include "RenderCli.h"
+
+#include <vdbslab/asset/Asset.h>
+#include <vdbslab/bench/FlythroughBench.h>
+#include <vdbslab/phantom/Phantom.h>
+#include <vdbslab/segment/Centerline.h>
+#include <vdbslab/segment/LumenSegmentation.h>
+#include <vdbslab/util/AtomicFile.h>
+
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+
+namespace vdbslab::cli {
+
+namespace {
+
+struct BenchArgs
+{
+    std::string asset;
+    int phantom = 0;
+    int frames = 300;
+    std::string res = "512x512";
+    double fov = 60.0;
+    std::string outDir = "bench";
+    int cpus = 0;
+};
+
+int runBench(const BenchArgs& a, const Context& ctx)
+{
+    const auto threads = limitThreads(a.cpus);
+    if (a.asset.empty() == (a.phantom == 0))
+        throw CLI::ValidationError("ASSET/--phantom", "give an asset or --phantom N");
+    std::error_code ec;
+    std::filesystem::create_directories(a.outDir, ec);
+    if (!std::filesystem::is_directory(a.outDir)) throw OutputError(a.outDir, "cannot create the folder");
+    Asset asset;
+    std::string source = a.asset;
+    if (a.phantom > 0) {
+        PhantomOptions po;
+        po.dims = openvdb::Coord(a.phantom);
+        const Phantom ph = makePhantom(po);
+        asset = buildAsset(ph.volume, segmentLumen(ph.volume));
+        source = "the built-in phantom " + std::to_string(a.phantom) + "^3";
+    } else {
+        asset = readAsset(a.asset);
+    }
+    std::optional<Centerline> cl = loadCenterline(asset);
+    if (!cl) cl = computeCenterline(*asset.lumen);
+    std::optional<SlabSets> stored = loadSlabSets(asset);
+    auto sets = std::make_shared<const SlabSets>(stored ? std::move(*stored) : buildSlabSets(*asset.lumen));
+
+    BenchOptions o;
+    o.frames = a.frames;
+    parseResolution(a.res, o.width, o.height);
+    o.fovDeg = a.fov;
+    Progress interrupt(ctx);
+    o.interrupter = &interrupt;
+    const bool bar = !ctx.quiet && errIsTerminal();
+    o.progress = [&](std::size_t done, std::size_t total) {
+        if (bar && (done % 8 == 0 || done == total))
+            err() << "\rbench: " << done << " / " << total << " frames rendered"
+                  << (done == total ? "\n" : "") << std::flush;
+    };
+    BenchReport rep = runFlythroughBench(asset, sets, cl->paths.at(0), o);
+    rep.source = source;
+    const std::filesystem::path dir(a.outDir);
+    const std::string md = benchMarkdown(rep);
+    for (const auto& [name, text] : {std::pair{"bench.csv", benchCsv(rep)},
+                                     std::pair{"bench.json", benchJson(rep)}, std::pair{"bench.md", md}}) {
+        const std::string path = (dir / name).string();
+        writeAtomically(path, [&](const std::string& tmp) {
+            std::ofstream f(tmp, std::ios::binary);
+            f << text;
+            if (!f.flush()) throw OutputError(path, "cannot write");
+        });
+    }
+    writeSpeedErrorPlot(rep, (dir / "speed-vs-error.png").string());
+    std::cout << md;
+    note(ctx, "wrote " + (dir / "bench.csv").string() + ", bench.json, bench.md, speed-vs-error.png");
+    return kOk;
+}
+
+} // namespace
+
+void addBenchCommand(CLI::App& app, Context& ctx)
+{
+    auto a = std::make_shared<BenchArgs>();
+    CLI::App* sub =
+        app.add_subcommand("bench", "Speed against error along a fly-through (reference vs slab renderer)");
+    sub->add_option("asset", a->asset, "Asset (.vdb); or --phantom N");
+    sub->add_option("--phantom", a->phantom, "Make the built-in phantom at N^3 instead")
+        ->check(CLI::Range(32, 1024));
+    sub->add_option("--frames", a->frames, "Frames along the centerline")
+        ->check(CLI::Range(1, 100000))
+        ->capture_default_str();
+    sub->add_option("--res", a->res, "Image size WxH")->capture_default_str();
+    sub->add_option("--fov", a->fov, "Vertical field of view, degrees")
+        ->check(CLI::Range(1.0, 170.0))
+        ->capture_default_str();
+    sub->add_option("-o,--output", a->outDir,
+                    "Output folder (bench.csv, bench.json, bench.md, speed-vs-error.png)")
+        ->capture_default_str();
+    sub->add_option("--cpus", a->cpus, "Threads (0 = all)")->check(CLI::Range(0, 1024));
+    sub->callback([a, &ctx] { ctx.exitCode = runBench(*a, ctx); });
+}
+
+} // namespace vdbslab::cli

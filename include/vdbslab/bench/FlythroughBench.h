@@ -1,0 +1,80 @@
+// vdbslab: speed against error along a fly-through (issue 6). Every frame of the camera path is
+// rendered by the exact reference and by each configuration under test; each configuration gets
+// its time per frame and its error against the reference frame, measured side by side in one run.
+#pragma once
+
+#include <vdbslab/render/ImageMetrics.h>
+#include <vdbslab/render/SlabRenderer.h>
+#include <vdbslab/segment/Centerline.h>
+#include <vdbslab/util/Interrupt.h>
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace vdbslab {
+
+struct Asset;
+
+/// One renderer setting under test.
+struct BenchConfig
+{
+    std::string name;
+    bool reference = false;  ///< the reference caster itself (with `exhaustive`), else the slab renderer
+    bool exhaustive = false; ///< reference without empty-space skipping
+    SlabRenderOptions slab;  ///< the slab renderer's settings (reference == false)
+    double stepVoxels = 0.5; ///< sample distance of this configuration
+};
+
+/// The default sweep: reference exhaustive / skipping; slab renderer Table 1 (none, host,
+/// host+texture caches) and Table 2 (plane, portal, mesh, mipmesh), exact layers 0 / 1 / 2.
+std::vector<BenchConfig> defaultBenchConfigs();
+
+struct BenchOptions
+{
+    int frames = 300;
+    int width = 512, height = 512;
+    double fovDeg = 60.0;
+    std::string preset = "ctc";
+    std::vector<BenchConfig> configs = defaultBenchConfigs();
+    /// Called after every rendered frame with (frames done, frames in all), e.g. a progress bar.
+    std::function<void(std::size_t, std::size_t)> progress;
+    Interrupter* interrupter = nullptr;
+};
+
+struct BenchResult
+{
+    std::string name;
+    std::vector<double> ms;         ///< per frame
+    std::vector<ImageError> errors; ///< per frame, against the reference frame
+    double medianMs = 0, p95Ms = 0, maxMs = 0, fps = 0, speedup = 0; ///< warm frames (after the first)
+    double firstMs = 0;                                              ///< the first frame (fills the caches)
+    double psnrMedian = 0, psnrWorst = 0, ssimMedian = 0, ssimWorst = 0, maxAbsWorst = 0;
+    double off4Median = 0, off4Worst = 0;
+    double slabsVisible = 0, slabsRendered = 0, hostHitRate = 0, textureHitRate = 0; ///< means
+    double triangles = 0, fragments = 0, compositeMs = 0;                            ///< means
+    std::string compositor;
+};
+
+struct BenchReport
+{
+    std::string source;
+    int frames = 0, width = 0, height = 0;
+    double referenceMedianMs = 0; ///< the reference with skipping, the speedup's unit
+    std::uint64_t peakRssBytes = 0;
+    std::vector<BenchResult> results;
+};
+
+/// Runs the sweep along `path` (resampled to options.frames poses). Throws Error on bad input.
+BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSets> sets,
+                               const std::vector<CameraPathPoint>& path, const BenchOptions& options);
+
+std::string benchCsv(const BenchReport& report);      ///< one row per configuration
+std::string benchJson(const BenchReport& report);     ///< summary and per-frame figures
+std::string benchMarkdown(const BenchReport& report); ///< the paper's Tables 1 and 2 plus error columns
+/// Speed-vs-error scatter plot (PNG) with the Pareto front marked; throws OutputError.
+void writeSpeedErrorPlot(const BenchReport& report, const std::string& path);
+
+} // namespace vdbslab

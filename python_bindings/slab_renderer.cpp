@@ -1,0 +1,172 @@
+// vdbslab Python module: render/SlabRenderer.h (the slab renderer, same Camera and image layout
+// as ReferenceRenderer).
+#include "common.h"
+
+#include <vdbslab/bench/FlythroughBench.h>
+#include <vdbslab/render/SlabRenderer.h>
+#include <vdbslab/segment/Centerline.h>
+
+#include <chrono>
+
+namespace vdbslab::python {
+
+namespace {
+
+struct PySlabRenderer
+{
+    std::shared_ptr<PyAsset> asset; ///< kept alive for the renderer's lifetime
+    std::unique_ptr<SlabRenderer> renderer;
+    SlabFrameStats stats;
+    double milliseconds = 0.0;
+};
+
+py::dict statsDict(const PySlabRenderer& r)
+{
+    const SlabFrameStats& s = r.stats;
+    py::dict d;
+    d["axis"] = s.axis;
+    d["milliseconds"] = r.milliseconds;
+    d["ms_visibility"] = s.msVisibility;
+    d["ms_eye_layer"] = s.msEyeLayer;
+    d["ms_slab_render"] = s.msSlabRender;
+    d["ms_warp"] = s.msWarp;
+    d["ms_composite"] = s.msComposite;
+    d["slabs_visible"] = s.slabsVisible;
+    d["slabs_exact"] = s.slabsExact;
+    d["slabs_rendered"] = s.slabsRendered;
+    d["slabs_reused"] = s.slabsReused;
+    d["host_hits"] = s.hostHits;
+    d["host_misses"] = s.hostMisses;
+    d["host_evictions"] = s.hostEvictions;
+    d["texture_hits"] = s.textureHits;
+    d["texture_misses"] = s.textureMisses;
+    d["texture_evictions"] = s.textureEvictions;
+    d["triangles"] = s.triangles;
+    d["fragments"] = s.fragments;
+    d["bytes_uploaded"] = s.bytesUploaded;
+    d["compositor"] = s.compositor;
+    return d;
+}
+
+} // namespace
+
+void bindSlabRenderer(py::module_& m)
+{
+    py::class_<PySlabRenderer>(m, "SlabRenderer",
+                               R"(The slab renderer (Li, Kaufman, Kreeger 2001; docs/slab-renderer.md).
+
+SlabRenderer(asset, warp='mesh', cache='host+texture', compositor='auto', tolerance=3.0,
+exact_layers=0, step=0.5, preset='ctc', per_slab_direction=False, threaded=True). warp: 'plane',
+'portal', 'mesh', 'mipmesh'; cache: 'none', 'host', 'host+texture'; compositor: 'auto' (GL when a
+context opens), 'cpu', 'gl'; tolerance: slab image reuse, degrees; exact_layers: layers
+nearest the eye ray cast exactly in perspective. Uses the asset's stored slab sets (or builds
+them). Keeps caches between frames: one renderer per thread.)")
+        .def(py::init([](std::shared_ptr<PyAsset> asset, const std::string& warp, const std::string& cache,
+                         const std::string& compositor, double tolerance, int exactLayers, double step,
+                         const std::string& preset, bool perSlabDirection, bool threaded) {
+                 if (!asset) throw py::type_error("SlabRenderer: asset must be a vdbslab.Asset");
+                 SlabRenderOptions o;
+                 o.warp = parseWarpMode(warp);
+                 o.cache = parseCacheMode(cache);
+                 o.compositor = parseCompositor(compositor);
+                 o.toleranceDeg = tolerance;
+                 o.exactLayers = exactLayers;
+                 o.stepVoxels = step;
+                 o.perSlabDirection = perSlabDirection;
+                 o.threaded = threaded;
+                 auto r = std::make_unique<PySlabRenderer>();
+                 r->asset = asset;
+                 const TransferFunction tf = TransferFunction::preset(preset);
+                 py::gil_scoped_release nogil;
+                 r->renderer = SlabRenderer::fromAsset(asset->asset, tf, o);
+                 return r;
+             }),
+             py::arg("asset"), py::arg("warp") = "mesh", py::arg("cache") = "host+texture",
+             py::arg("compositor") = "auto", py::arg("tolerance") = 3.0, py::arg("exact_layers") = 0,
+             py::arg("step") = 0.5, py::arg("preset") = "ctc", py::arg("per_slab_direction") = false,
+             py::arg("threaded") = true)
+        .def(
+            "render",
+            [](PySlabRenderer& self, const Camera& camera, bool withDepth) -> py::object {
+                Image img;
+                {
+                    py::gil_scoped_release nogil;
+                    const auto t0 = std::chrono::steady_clock::now();
+                    img = self.renderer->render(camera, &self.stats);
+                    self.milliseconds =
+                        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
+                            .count();
+                }
+                const py::ssize_t h = img.height, w = img.width;
+                py::array_t<float> rgba = adoptVector(std::move(img.rgba), {h, w, 4});
+                if (!withDepth) return rgba;
+                return py::make_tuple(rgba, adoptVector(std::move(img.depth), {h, w}));
+            },
+            py::arg("camera"), py::arg("depth") = false,
+            R"(Renders one frame: float32 (height, width, 4) premultiplied RGBA, row 0 = top, as
+ReferenceRenderer.render (depth=True: also the first-hit distance in mm, inf where none).)")
+        .def_property_readonly(
+            "stats", [](const PySlabRenderer& r) { return statsDict(r); },
+            "Of the last frame: slabs visible / exact / rendered / reused, cache hits and misses, "
+            "triangles, fragments, bytes uploaded, ms per stage, compositor.")
+        .def_property_readonly("compositor",
+                               [](const PySlabRenderer& r) { return r.renderer->compositorName(); })
+        .def_property_readonly("compositor_reason",
+                               [](const PySlabRenderer& r) { return r.renderer->compositorReason(); })
+        .def("clear_caches", [](PySlabRenderer& r) { r.renderer->clearCaches(); })
+        .def_property_readonly("asset", [](const PySlabRenderer& r) { return r.asset; });
+
+    m.def(
+        "bench",
+        [](std::shared_ptr<PyAsset> asset, int frames, int width, int height, double fov) {
+            if (!asset) throw py::type_error("bench: asset must be a vdbslab.Asset");
+            BenchOptions o;
+            o.frames = frames, o.width = width, o.height = height, o.fovDeg = fov;
+            PyInterrupter intr;
+            o.interrupter = &intr;
+            const BenchReport rep = intr.run([&] {
+                const Asset& a = asset->asset;
+                std::optional<Centerline> cl = loadCenterline(a);
+                if (!cl) cl = computeCenterline(*a.lumen);
+                std::optional<SlabSets> stored = loadSlabSets(a);
+                auto sets =
+                    std::make_shared<const SlabSets>(stored ? std::move(*stored) : buildSlabSets(*a.lumen));
+                return runFlythroughBench(a, sets, cl->paths.at(0), o);
+            });
+            py::list out;
+            for (const BenchResult& r : rep.results) {
+                py::dict d;
+                d["config"] = r.name;
+                d["median_ms"] = r.medianMs;
+                d["p95_ms"] = r.p95Ms;
+                d["max_ms"] = r.maxMs;
+                d["fps"] = r.fps;
+                d["speedup_vs_reference"] = r.speedup;
+                d["first_ms"] = r.firstMs;
+                d["psnr_median_db"] = r.psnrMedian;
+                d["psnr_worst_db"] = r.psnrWorst;
+                d["ssim_median"] = r.ssimMedian;
+                d["ssim_worst"] = r.ssimWorst;
+                d["slabs_visible"] = r.slabsVisible;
+                d["slabs_rendered"] = r.slabsRendered;
+                d["host_hit_rate"] = r.hostHitRate;
+                d["texture_hit_rate"] = r.textureHitRate;
+                d["compositor"] = r.compositor;
+                d["ms"] = r.ms;
+                out.append(d);
+            }
+            py::dict report;
+            report["reference_median_ms"] = rep.referenceMedianMs;
+            report["frames"] = rep.frames;
+            report["configs"] = out;
+            return report;
+        },
+        py::arg("asset"), py::arg("frames") = 300, py::arg("width") = 512, py::arg("height") = 512,
+        py::arg("fov") = 60.0,
+        R"(The fly-through benchmark (`vdbslab bench`): every frame along the centerline by the exact
+reference and by each configuration of the default sweep. Returns {'reference_median_ms', 'frames',
+'configs': [{'config', 'median_ms', 'fps', 'psnr_median_db', 'ssim_median', ..., 'ms': [...]}]}.
+The GIL is released while it runs; Ctrl-C raises KeyboardInterrupt.)");
+}
+
+} // namespace vdbslab::python

@@ -1,0 +1,100 @@
+// vdbslab: the speed-vs-error scatter plot of a bench report, drawn with OpenImageIO's
+// ImageBufAlgo (no plotting library needed): x = median ms per frame, y = median PSNR against the
+// exact reference (identical images, infinite PSNR, on a top line marked "exact"), the Pareto
+// front (no configuration both faster and more accurate) joined in red.
+#include <vdbslab/bench/FlythroughBench.h>
+
+#include <vdbslab/util/AtomicFile.h>
+#include <vdbslab/util/Error.h>
+
+#include <OpenImageIO/imagebuf.h>
+#include <OpenImageIO/imagebufalgo.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+namespace vdbslab {
+
+namespace OIIO_NS = OIIO;
+
+void writeSpeedErrorPlot(const BenchReport& rep, const std::string& path)
+{
+    constexpr int W = 1000, H = 640, left = 80, right = 300, top = 50, bottom = 70;
+    OIIO_NS::ImageBuf img(OIIO_NS::ImageSpec(W, H, 3, OIIO_NS::TypeDesc::FLOAT));
+    const float white[3] = {1, 1, 1}, black[3] = {0, 0, 0}, grey[3] = {0.85f, 0.85f, 0.85f};
+    const float blue[3] = {0.15f, 0.35f, 0.8f}, red[3] = {0.85f, 0.1f, 0.1f};
+    OIIO_NS::ImageBufAlgo::fill(img, white);
+
+    double maxMs = 1.0, minDb = INFINITY, maxDb = -INFINITY;
+    for (const BenchResult& r : rep.results) {
+        maxMs = std::max(maxMs, r.medianMs);
+        if (std::isfinite(r.psnrMedian))
+            minDb = std::min(minDb, r.psnrMedian), maxDb = std::max(maxDb, r.psnrMedian);
+    }
+    if (!std::isfinite(minDb)) minDb = 0.0, maxDb = 40.0;
+    minDb = std::floor(minDb / 5.0) * 5.0, maxDb = std::ceil(maxDb / 5.0) * 5.0 + 5.0; // top band: "exact"
+    maxMs = std::ceil(maxMs * 1.1 / 10.0) * 10.0;
+    auto px = [&](double ms) { return left + int((W - left - right) * ms / maxMs); };
+    auto py = [&](double db) {
+        const double d = std::isfinite(db) ? db : maxDb;
+        return H - bottom - int((H - top - bottom) * (d - minDb) / (maxDb - minDb));
+    };
+    // Grid, axes and labels (text needs a TrueType font; without one the plot keeps its marks).
+    for (double db = minDb; db <= maxDb + 1e-9; db += 5.0) {
+        OIIO_NS::ImageBufAlgo::render_line(img, left, py(db), W - right, py(db), grey);
+        char t[32];
+        std::snprintf(t, sizeof(t), db >= maxDb - 1e-9 ? "exact" : "%.0f", db);
+        OIIO_NS::ImageBufAlgo::render_text(img, left - 8, py(db) + 5, t, 14, "DejaVuSans", black,
+                                           OIIO_NS::ImageBufAlgo::TextAlignX::Right);
+    }
+    for (double ms = 0; ms <= maxMs + 1e-9; ms += maxMs / 5.0) {
+        OIIO_NS::ImageBufAlgo::render_line(img, px(ms), top, px(ms), H - bottom, grey);
+        char t[32];
+        std::snprintf(t, sizeof(t), "%.0f", ms);
+        OIIO_NS::ImageBufAlgo::render_text(img, px(ms), H - bottom + 20, t, 14, "DejaVuSans", black,
+                                           OIIO_NS::ImageBufAlgo::TextAlignX::Center);
+    }
+    OIIO_NS::ImageBufAlgo::render_box(img, left, top, W - right, H - bottom, black);
+    OIIO_NS::ImageBufAlgo::render_text(img, (left + W - right) / 2, H - 20,
+                                       "median ms per frame (lower is faster)", 16, "DejaVuSans", black,
+                                       OIIO_NS::ImageBufAlgo::TextAlignX::Center);
+    OIIO_NS::ImageBufAlgo::render_text(img, left, 30,
+                                       "median PSNR vs the exact reference, dB (higher is more accurate); " +
+                                           std::to_string(rep.frames) + " frames " +
+                                           std::to_string(rep.width) + "x" + std::to_string(rep.height),
+                                       16, "DejaVuSans", black);
+
+    // Pareto front: sorted by time, keep each configuration more accurate than all faster ones.
+    std::vector<std::size_t> order(rep.results.size());
+    for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+        return rep.results[a].medianMs < rep.results[b].medianMs;
+    });
+    std::vector<std::size_t> front;
+    double best = -INFINITY;
+    for (std::size_t i : order)
+        if (rep.results[i].psnrMedian > best) front.push_back(i), best = rep.results[i].psnrMedian;
+    for (std::size_t k = 1; k < front.size(); ++k) {
+        const BenchResult &a = rep.results[front[k - 1]], &b = rep.results[front[k]];
+        OIIO_NS::ImageBufAlgo::render_line(img, px(a.medianMs), py(a.psnrMedian), px(b.medianMs),
+                                           py(b.psnrMedian), red);
+    }
+    int legendY = top + 10;
+    for (std::size_t i = 0; i < rep.results.size(); ++i) {
+        const BenchResult& r = rep.results[i];
+        const bool onFront = std::find(front.begin(), front.end(), i) != front.end();
+        const int x = px(r.medianMs), y = py(r.psnrMedian);
+        OIIO_NS::ImageBufAlgo::render_box(img, x - 4, y - 4, x + 4, y + 4, onFront ? red : blue, true);
+        const std::string label = std::to_string(i + 1);
+        OIIO_NS::ImageBufAlgo::render_text(img, x + 7, y - 6, label, 13, "DejaVuSans", black);
+        OIIO_NS::ImageBufAlgo::render_text(img, W - right + 12, legendY, label + "  " + r.name, 13,
+                                           "DejaVuSans", onFront ? red : black);
+        legendY += 20;
+    }
+    writeAtomically(path, [&](const std::string& tmp) {
+        if (!img.write(tmp, OIIO_NS::TypeDesc::UINT8, "png")) throw OutputError(path, img.geterror());
+    });
+}
+
+} // namespace vdbslab
