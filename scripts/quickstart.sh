@@ -3,7 +3,9 @@
 # generate it, convert it into a sparse VDB colon asset, build and store its slab sets and
 # centerline (compared with the phantom's ground truth), render one frame from inside the colon
 # with the exact reference and with the slab renderer, fly through the colon with the slab
-# renderer (300 frames, prints ms/frame and fps), and print the asset's statistics.
+# renderer (300 frames, prints ms/frame and fps), run a short speed-against-error bench (30
+# frames, 256^2: tables, CSV, JSON and the speed-vs-error plot in out/bench/), and print the
+# asset's statistics.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/setup.sh
@@ -20,4 +22,5 @@ $vdbslab centerline "$out/phantom.vdb" --store --truth "$out/phantom.truth.json"
 $vdbslab render "$out/phantom.vdb" -o "$out/frame.png" --res 512x512
 $vdbslab render "$out/phantom.vdb" -o "$out/frame-slab.png" --res 512x512 --renderer slab
 $vdbslab flythrough "$out/phantom.vdb" -o "$out/flythrough" --frames 300 --res 512x512 --renderer slab --no-write
+$vdbslab bench "$out/phantom.vdb" --frames 30 --res 256x256 -o "$out/bench"
 $vdbslab info "$out/phantom.vdb"
