@@ -133,39 +133,16 @@ ReferenceRenderer.render (depth=True: also the first-hit distance in mm, inf whe
                     std::make_shared<const SlabSets>(stored ? std::move(*stored) : buildSlabSets(*a.lumen));
                 return runFlythroughBench(a, sets, cl->paths.at(0), o);
             });
-            py::list out;
-            for (const BenchResult& r : rep.results) {
-                py::dict d;
-                d["config"] = r.name;
-                d["median_ms"] = r.medianMs;
-                d["p95_ms"] = r.p95Ms;
-                d["max_ms"] = r.maxMs;
-                d["fps"] = r.fps;
-                d["speedup_vs_reference"] = r.speedup;
-                d["first_ms"] = r.firstMs;
-                d["psnr_median_db"] = r.psnrMedian;
-                d["psnr_worst_db"] = r.psnrWorst;
-                d["ssim_median"] = r.ssimMedian;
-                d["ssim_worst"] = r.ssimWorst;
-                d["slabs_visible"] = r.slabsVisible;
-                d["slabs_rendered"] = r.slabsRendered;
-                d["host_hit_rate"] = r.hostHitRate;
-                d["texture_hit_rate"] = r.textureHitRate;
-                d["compositor"] = r.compositor;
-                d["ms"] = r.ms;
-                out.append(d);
-            }
-            py::dict report;
-            report["reference_median_ms"] = rep.referenceMedianMs;
-            report["frames"] = rep.frames;
-            report["configs"] = out;
-            return report;
+            // The same dictionary as bench.json (one definition of the report's fields).
+            return py::module_::import("json").attr("loads")(benchJson(rep));
         },
         py::arg("asset"), py::arg("frames") = 300, py::arg("width") = 512, py::arg("height") = 512,
         py::arg("fov") = 60.0,
         R"(The fly-through benchmark (`vdbslab bench`): every frame along the centerline by the exact
-reference and by each configuration of the default sweep. Returns {'reference_median_ms', 'frames',
-'configs': [{'config', 'median_ms', 'fps', 'psnr_median_db', 'ssim_median', ..., 'ms': [...]}]}.
+reference and by each configuration of the default sweep. Returns the bench.json dictionary:
+{'reference_median_ms', 'frames', 'configs': [{'config', 'median_ms', 'fps', 'psnr_median_db'
+(None when identical to the reference), 'ssim_median', ..., 'per_frame': [{'ms', 'psnr_db',
+'ssim'}]}]}.
 The GIL is released while it runs; Ctrl-C raises KeyboardInterrupt.)");
 }
 

@@ -215,7 +215,9 @@ def test_bench_report(asset):
     names = [c["config"] for c in rep["configs"]]
     assert "reference exhaustive" in names and any("mipmesh" in n for n in names)
     for c in rep["configs"]:
-        assert len(c["ms"]) == 2 and c["median_ms"] > 0
+        assert len(c["per_frame"]) == 2 and c["median_ms"] > 0
+    exhaustive = next(c for c in rep["configs"] if c["config"] == "reference exhaustive")
+    assert exhaustive["psnr_worst_db"] is None  # identical to the reference: infinite PSNR
 
 
 def test_camera_in_world_mm():
