@@ -128,9 +128,7 @@ ReferenceRenderer.render (depth=True: also the first-hit distance in mm, inf whe
                 const Asset& a = asset->asset;
                 std::optional<Centerline> cl = loadCenterline(a);
                 if (!cl) cl = computeCenterline(*a.lumen);
-                std::optional<SlabSets> stored = loadSlabSets(a);
-                auto sets =
-                    std::make_shared<const SlabSets>(stored ? std::move(*stored) : buildSlabSets(*a.lumen));
+                auto sets = std::make_shared<const SlabSets>(slabSetsOf(a));
                 return runFlythroughBench(a, sets, cl->paths.at(0), o);
             });
             // The same dictionary as bench.json (one definition of the report's fields).

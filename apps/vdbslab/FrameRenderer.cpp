@@ -23,16 +23,7 @@ FrameRenderer::FrameRenderer(const RenderArgs& a, const Asset& asset, Interrupte
     o.compositor = parseCompositor(a.compositor);
     o.toleranceDeg = a.tolerance;
     o.stepVoxels = a.step;
-    std::shared_ptr<const SlabSets> sets;
-    if (std::optional<SlabSets> stored = loadSlabSets(asset);
-        stored && (a.thickness == 0 || stored->thickness == a.thickness))
-        sets = std::make_shared<const SlabSets>(std::move(*stored));
-    else {
-        SlabOptions so;
-        so.thickness = a.thickness == 0 ? kDefaultSlabThickness : a.thickness;
-        so.interrupter = interrupter;
-        sets = std::make_shared<const SlabSets>(buildSlabSets(*asset.lumen, so));
-    }
+    auto sets = std::make_shared<const SlabSets>(slabSetsOf(asset, a.thickness, interrupter));
     mSlab = std::make_unique<SlabRenderer>(asset.density, asset.lumen, std::move(sets), tf, o);
 }
 

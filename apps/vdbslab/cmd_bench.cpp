@@ -50,8 +50,7 @@ int runBench(const BenchArgs& a, const Context& ctx)
     }
     std::optional<Centerline> cl = loadCenterline(asset);
     if (!cl) cl = computeCenterline(*asset.lumen);
-    std::optional<SlabSets> stored = loadSlabSets(asset);
-    auto sets = std::make_shared<const SlabSets>(stored ? std::move(*stored) : buildSlabSets(*asset.lumen));
+    auto sets = std::make_shared<const SlabSets>(slabSetsOf(asset));
 
     BenchOptions o;
     o.frames = a.frames;

@@ -25,7 +25,7 @@ struct MeshTraits : public OpenMesh::DefaultTraits
     typedef OpenMesh::Vec3d Point;
     VertexAttributes(OpenMesh::Attributes::Status);
     EdgeAttributes(OpenMesh::Attributes::Status);
-    FaceAttributes(OpenMesh::Attributes::Status | OpenMesh::Attributes::Normal);
+    FaceAttributes(OpenMesh::Attributes::Status);
 };
 using TriMesh = OpenMesh::TriMesh_ArrayKernelT<MeshTraits>;
 
@@ -110,8 +110,6 @@ std::vector<WarpMesh> mipMesh(const SlabImage& image, int gridPixels, const Port
     if (tm.n_faces() == 0 || maxErrorVoxels < 2.0 * 0.25) return levels; // no coarser level wanted
     for (auto v : tm.vertices())
         if (tm.is_boundary(v)) tm.status(v).set_locked(true);
-    tm.request_face_normals();
-    tm.update_face_normals();
 
     for (const double e : {0.25, 0.5, 1.0, 2.0, 4.0}) {
         if (2.0 * e > maxErrorVoxels) break; // coarser than any level this slab may draw

@@ -194,13 +194,8 @@ std::unique_ptr<SlabRenderer> SlabRenderer::fromAsset(const Asset& asset, Transf
                                                       const SlabRenderOptions& options)
 {
     if (!asset.density || !asset.lumen) throw Error("slab renderer: asset has no density or lumen grid");
-    std::optional<SlabSets> stored = loadSlabSets(asset);
-    std::shared_ptr<const SlabSets> sets;
-    if (stored)
-        sets = std::make_shared<const SlabSets>(std::move(*stored));
-    else
-        sets = std::make_shared<const SlabSets>(buildSlabSets(*asset.lumen));
-    return std::make_unique<SlabRenderer>(asset.density, asset.lumen, std::move(sets), std::move(tf),
+    return std::make_unique<SlabRenderer>(asset.density, asset.lumen,
+                                          std::make_shared<const SlabSets>(slabSetsOf(asset)), std::move(tf),
                                           options);
 }
 
@@ -333,10 +328,11 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
     if (o.exactLayers > 0) {
         openvdb::BBoxd clip;
         std::size_t kept = 0;
-        const std::int64_t eyeLayer = std::int64_t(std::floor(eye[axis] / set.thickness));
+        // The layer whose continuous range [L d - 0.5, (L + 1) d - 0.5) holds the eye, as the boxes.
+        const std::int64_t eyeLayer = std::int64_t(std::floor((eye[axis] + 0.5) / set.thickness));
         for (const Entry& e : entries) {
             const std::int64_t dl = std::abs(std::int64_t(set.slabs[e.slab].layer) - eyeLayer);
-            if (e.layerDist == 0.0 || dl < o.exactLayers) {
+            if (dl < o.exactLayers) {
                 clip.expand(slabSubVolume(set, set.slabs[e.slab], o.marginVoxels));
                 ++st.slabsExact;
             } else {

@@ -312,4 +312,16 @@ std::optional<SlabSets> loadSlabSets(const Asset& asset)
     return out;
 }
 
+SlabSets slabSetsOf(const Asset& asset, int thickness, Interrupter* interrupter)
+{
+    if (!asset.lumen) throw Error("slab sets: the asset has no lumen grid");
+    if (std::optional<SlabSets> stored = loadSlabSets(asset);
+        stored && (thickness == 0 || stored->thickness == thickness))
+        return std::move(*stored);
+    SlabOptions o;
+    o.thickness = thickness == 0 ? kDefaultSlabThickness : thickness;
+    o.interrupter = interrupter;
+    return buildSlabSets(*asset.lumen, o);
+}
+
 } // namespace vdbslab

@@ -132,6 +132,9 @@ void storeSlabSets(Asset& asset, const SlabSets& sets);
 /// Reads them back; nullopt when the asset has none or they were built for another lumen
 /// (voxel count or bounding box differ). Throws InputError on corrupt tables.
 std::optional<SlabSets> loadSlabSets(const Asset& asset);
+/// The asset's stored sets when present and of `thickness` (0: any), else built from its lumen
+/// (thickness 0: the default). What every renderer and the bench start from.
+SlabSets slabSetsOf(const Asset& asset, int thickness = 0, Interrupter* interrupter = nullptr);
 
 /// One set's tables as bytes (zlib-compressed little-endian binary, base64) and back.
 std::string encodeSlabSet(const SlabSet& set);
