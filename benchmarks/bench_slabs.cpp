@@ -49,7 +49,8 @@ std::vector<ViewFrustum> pathCameras(const Data& data, int n, std::uint32_t seed
         c.eye = p[k];
         openvdb::Vec3d d = p[std::min(k + 3, p.size() - 1)] - p[k];
         d.normalize();
-        c.direction = d + openvdb::Vec3d(g(rng), g(rng), g(rng));
+        const double gz = g(rng), gy = g(rng), gx = g(rng); // sequenced (z, y, x as GCC drew them)
+        c.direction = d + openvdb::Vec3d(gx, gy, gz);
         c.up = openvdb::Vec3d(0, 0, 1);
         c.fovYDeg = 90;
         c.aspect = 1.0;

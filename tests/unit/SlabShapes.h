@@ -135,7 +135,8 @@ inline openvdb::BoolGrid::Ptr randomVoxels(std::uint32_t seed, int n, int extent
     std::uniform_int_distribution<int> c(-extent / 4, extent);
     std::uniform_real_distribution<double> u(0, 1);
     for (int i = 0; i < n; ++i) {
-        const openvdb::Coord base(c(rng), c(rng), c(rng));
+        const int bz = c(rng), by = c(rng), bx = c(rng); // sequenced (z, y, x as GCC drew them)
+        const openvdb::Coord base(bx, by, bz);
         for (int x = 0; x < 4; ++x)
             for (int y = 0; y < 4; ++y)
                 for (int z = 0; z < 4; ++z)

@@ -177,7 +177,8 @@ TEST(ReferenceRenderer, SamplerMatchesBoxSampler)
     auto acc = grid->getConstAccessor();
     std::uniform_real_distribution<double> p(-3.0, 33.0);
     for (int n = 0; n < 20000; ++n) {
-        const Vec3d x(p(rng), p(rng), p(rng));
+        const double xz = p(rng), xy = p(rng), xx = p(rng); // sequenced (z, y, x as GCC drew them)
+        const Vec3d x(xx, xy, xz);
         const float ref = openvdb::tools::BoxSampler::sample(acc, x);
         EXPECT_NEAR(sampler.sample(x[0], x[1], x[2]), ref, 1e-3f) << x;
     }

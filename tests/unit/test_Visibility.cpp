@@ -60,7 +60,8 @@ bool checkCamera(const SlabSets& sets, const openvdb::BoolGrid& lumen, SlabVisib
 Vec3d randomUnit(std::mt19937& rng)
 {
     std::normal_distribution<double> n;
-    Vec3d v(n(rng), n(rng), n(rng));
+    const double vz = n(rng), vy = n(rng), vx = n(rng); // sequenced (z, y, x as GCC drew them)
+    Vec3d v(vx, vy, vz);
     return v / std::max(1e-12, v.length());
 }
 
@@ -193,7 +194,8 @@ TEST(Visibility, EyeOutsideTheLumenFallsBackConservatively)
     auto acc = shape.lumen->getConstAccessor();
     for (int i = 0; i < 60; ++i) {
         ViewFrustum cam;
-        cam.eye = Vec3d(u(rng), u(rng), u(rng));
+        const double ez = u(rng), ey = u(rng), ex = u(rng); // sequenced (z, y, x as GCC drew them)
+        cam.eye = Vec3d(ex, ey, ez);
         if (acc.isValueOn(openvdb::Coord::round(cam.eye))) continue;
         cam.direction = Vec3d(45, 30, 30) - cam.eye; // towards the bend
         cam.fovYDeg = 60;

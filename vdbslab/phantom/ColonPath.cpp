@@ -227,7 +227,10 @@ ColonModel buildWithJitter(const ColonParams& params, double jitterScale)
             for (const ColonPolyp& q : m.polyps) ok = ok && std::abs(q.s - s) > 40.0;
             const ColonSample& smp = sampleAt(s);
             if (!ok || rp > 0.4 * smp.rl) continue;
-            Vec3d u(rng.normal(), rng.normal(), rng.normal());
+            // Drawn z, y, x: the order GCC evaluated the constructor's arguments in before the
+            // draws were sequenced, so every seed keeps its phantom (and the measured figures).
+            const double uz = rng.normal(), uy = rng.normal(), ux = rng.normal();
+            Vec3d u(ux, uy, uz);
             u -= smp.tangent * u.dot(smp.tangent);
             if (u.length() < 1e-3) continue;
             u.normalize();

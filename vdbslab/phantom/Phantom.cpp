@@ -128,7 +128,10 @@ Body makeBody(std::uint32_t seed)
     b.soft.push_back({{20.0, -45.0, 270.0}, {12.0, 10.0, 165.0}, 45.0f});  // inferior vena cava
     Rng rng(mixSeed(seed, 0xB0D7ull));
     for (int n = 0; n < 14; ++n) { // fluid-filled small bowel loops (no gas: it must not be picked)
-        const Vec3d c(rng.uniform(-60.0, 65.0), rng.uniform(-25.0, 55.0), rng.uniform(110.0, 200.0));
+        // Drawn z, y, x (see ColonPath.cpp: sequenced in the order GCC used, seeds keep their anatomy).
+        const double cz = rng.uniform(110.0, 200.0), cy = rng.uniform(-25.0, 55.0),
+                     cx = rng.uniform(-60.0, 65.0);
+        const Vec3d c(cx, cy, cz);
         const double r = rng.uniform(11.0, 16.0);
         b.soft.push_back({c, {r, r * rng.uniform(0.8, 1.0), r * rng.uniform(0.8, 1.2)}, 25.0f});
     }
