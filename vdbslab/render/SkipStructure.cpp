@@ -93,8 +93,8 @@ ReferenceRenderer::SkipStructure::SkipStructure(const openvdb::FloatTree& tree, 
     std::vector<std::uint8_t> leafBlock(std::size_t(count), 0);
     auto origin = [&](std::size_t index) {
         const int bx = int(index % dimX), by = int(index / dimX % dimY), bz = int(index / dimX / dimY);
-        return openvdb::Coord((mMin[0] + bx) << kBlockLog2, (mMin[1] + by) << kBlockLog2,
-                              (mMin[2] + bz) << kBlockLog2);
+        constexpr int kBlock = 1 << kBlockLog2; // multiply: shifting a negative block index is UB
+        return openvdb::Coord((mMin[0] + bx) * kBlock, (mMin[1] + by) * kBlock, (mMin[2] + bz) * kBlock);
     };
     tbb::parallel_for(tbb::blocked_range<int>(0, mDims[2] * dimY), [&](const tbb::blocked_range<int>& r) {
         openvdb::FloatGrid::ConstAccessor acc(tree);
