@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <unistd.h>
@@ -138,4 +139,41 @@ TEST(Asset, RejectsForeignAndNewerFiles)
     std::filesystem::resize_file(cut, std::filesystem::file_size(good) / 2);
     EXPECT_THROW(readAsset(cut), InputError);
     EXPECT_THROW(readAsset(test::outputPath("nothing.vdb")), InputError);
+}
+
+// Regression (fuzz_text, docs/reliability.md): malformed segment JSON threw nlohmann's exception
+// types instead of vdbslab::InputError.
+TEST(Asset, MalformedSegmentJsonIsAnInputError)
+{
+    for (const char* text : {"\n", "{}", "[{\"id\": 1}]", "[{\"id\": \"x\", \"role\": 3}]", "[1, 2]"})
+        EXPECT_THROW((void)segmentsFromJson(text), InputError) << text;
+    EXPECT_TRUE(segmentsFromJson("[]").empty());
+}
+
+// Regression (fuzz_asset): OpenVDB allocates whatever length a stream declares (a 72 KB file asked
+// for 1.6 GB strings). Lengths of the outer structure are now checked before OpenVDB reads.
+TEST(Asset, MetadataLengthBeyondTheFileIsAnInputError)
+{
+    const Built b = build();
+    const std::string path = test::outputPath("huge-string.vdb");
+    writeAsset(b.asset, path);
+    std::string bytes;
+    {
+        std::ifstream in(path, std::ios::binary);
+        bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    }
+    EXPECT_NO_THROW(readAsset(path)); // our own files pass the check
+    // The first string-typed metadata value: type name "string" (length 6), then its byte count.
+    const std::string typeName("\x06\x00\x00\x00string", 10);
+    const std::size_t at = bytes.find(typeName);
+    ASSERT_NE(at, std::string::npos);
+    const std::uint32_t huge = 0x60000000;
+    std::memcpy(&bytes[at + typeName.size()], &huge, 4);
+    std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
+    try {
+        (void)readAsset(path);
+        FAIL() << "a 1.5 GB metadata string in a small file was accepted";
+    } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("corrupt .vdb"), std::string::npos) << e.what();
+    }
 }

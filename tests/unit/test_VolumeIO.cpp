@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 
@@ -108,5 +109,102 @@ TEST(VolumeIO, MemoryBudgetRefusesBeforeAllocating)
         FAIL();
     } catch (const ResourceError& e) {
         EXPECT_NE(std::string(e.what()).find("--memory-budget"), std::string::npos);
+    }
+}
+
+// Regression (fuzz_dicom, docs/reliability.md): a 5-byte file made Debian's GDCM abort the process
+// on an internal assertion. It is now skipped as "not DICOM" before GDCM reads it.
+TEST(VolumeIO, TinyNonDicomFileInSeriesFolderIsAnErrorNotACrash)
+{
+    namespace fs = std::filesystem;
+    const fs::path dir = test::outputPath("tiny-dicom");
+    fs::create_directories(dir);
+    {
+        std::ofstream f(dir / "slice.dcm", std::ios::binary);
+        const unsigned char bytes[] = {0x00, 0x00, 0x10, 0x00, 0x0a};
+        f.write(reinterpret_cast<const char*>(bytes), sizeof bytes);
+    }
+    try {
+        (void)readVolume(dir.string());
+        FAIL() << "a folder without DICOM images was accepted";
+    } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("no DICOM images"), std::string::npos) << e.what();
+    }
+    // Next to a valid series the stray file is skipped and the series still loads.
+    const std::string real = test::sharedData("ct-dicom-j2k");
+    if (real.empty()) return;
+    const fs::path mixed = test::outputPath("tiny-dicom-mixed");
+    fs::create_directories(mixed);
+    for (const auto& e : fs::directory_iterator(real)) fs::copy_file(e.path(), mixed / e.path().filename());
+    fs::copy_file(dir / "slice.dcm", mixed / "zz-stray.dcm");
+    EXPECT_EQ(readVolume(mixed.string()).dims.z(), 20);
+}
+
+// Regression (fuzz_nifti, docs/reliability.md): a NaN in the sform made ITK's orientation SVD loop
+// forever. The header's geometry numbers are now checked before ITK reads them.
+TEST(VolumeIO, NiftiWithNaNOrientationIsAnErrorNotAHang)
+{
+    CtVolume v;
+    v.dims = openvdb::Coord(4, 4, 4);
+    v.hu.assign(64, -1000.0f);
+    v.indexToWorld = makeIndexToWorld(openvdb::Vec3d(1.0), openvdb::Vec3d(0.0), openvdb::Vec3d(1, 0, 0),
+                                      openvdb::Vec3d(0, 1, 0), openvdb::Vec3d(0, 0, 1));
+    const std::string path = test::outputPath("nan-sform.nii");
+    writeVolume(v, path);
+    std::fstream f(path, std::ios::binary | std::ios::in | std::ios::out);
+    const float nan = std::nanf("");
+    f.seekp(280); // srow_x[0]
+    f.write(reinterpret_cast<const char*>(&nan), 4);
+    f.close();
+    try {
+        (void)readVolume(path);
+        FAIL() << "a NaN sform was accepted";
+    } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("srow"), std::string::npos) << e.what();
+    }
+}
+
+// Regression (fuzz_dicom): GDCM trusts declared element lengths (a 1.8 KB file made it allocate
+// 3 GB). A length beyond the end of the file is now refused before GDCM reads the file.
+TEST(VolumeIO, DicomElementLongerThanTheFileIsAnError)
+{
+    namespace fs = std::filesystem;
+    const std::string real = test::sharedData("ct-dicom-j2k");
+    if (real.empty()) GTEST_SKIP();
+    const fs::path dir = test::outputPath("huge-item-dicom");
+    fs::create_directories(dir);
+    const fs::path src = fs::directory_iterator(real)->path();
+    std::ifstream in(src, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::size_t pixelData = bytes.rfind(std::string("\xe0\x7f\x10\x00", 4));
+    ASSERT_NE(pixelData, std::string::npos);
+    const std::string item("\xfe\xff\x00\xe0", 4);
+    const std::size_t offsetTable = bytes.find(item, pixelData);
+    const std::size_t fragment = bytes.find(item, offsetTable + 4);
+    ASSERT_NE(fragment, std::string::npos);
+    const std::uint32_t huge = 0x7fffffff;
+    std::memcpy(&bytes[fragment + 4], &huge, 4);
+    std::ofstream(dir / "slice.dcm", std::ios::binary) << bytes;
+    try {
+        (void)readVolume(dir.string());
+        FAIL() << "an item longer than its file was accepted";
+    } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("declares 2147483647 bytes"), std::string::npos) << e.what();
+    }
+}
+
+// Regression (fuzz_meta_nrrd): a MetaImage header without an element type made ITK throw through a
+// noexcept path (std::terminate) when asked for the data size.
+TEST(VolumeIO, MetaImageWithoutElementTypeIsAnErrorNotATerminate)
+{
+    const std::string path = test::outputPath("no-element-type.mha");
+    std::ofstream(path, std::ios::binary) << "ObjectType = Image\nNDims = 3\nDimSize = 4 4 4\n"
+                                             "ElementSpacing = 1 1 1\nElementDataFile = LOCAL\n"
+                                          << std::string(128, '\0');
+    try {
+        (void)readVolume(path);
+        FAIL() << "a header without ElementType was accepted";
+    } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("no-element-type.mha"), std::string::npos) << e.what();
     }
 }

@@ -10,6 +10,8 @@
 #include <openvdb/tools/Morphology.h>
 #include <openvdb/tree/LeafManager.h>
 
+#include "asset/VdbStreamCheck.h"
+
 #include <nlohmann/json.hpp>
 
 #include <tbb/parallel_for.h>
@@ -56,24 +58,29 @@ std::string segmentsToJson(const std::vector<SegmentInfo>& segments)
     return j.dump();
 }
 
-std::vector<SegmentInfo> segmentsFromJson(const std::string& text)
+std::vector<SegmentInfo> segmentsFromJson(const std::string& text, const std::string& what)
 {
     std::vector<SegmentInfo> out;
-    const nlohmann::json j = nlohmann::json::parse(text); // throws on malformed text
-    for (const auto& e : j) {
-        SegmentInfo s;
-        s.id = e.at("id").get<int>();
-        s.role = roleFromName(e.at("role").get<std::string>());
-        s.voxels = e.at("voxels").get<std::uint64_t>();
-        s.volumeMl = e.at("volume_ml").get<double>();
-        const auto& lo = e.at("bbox_min");
-        const auto& hi = e.at("bbox_max");
-        s.bbox =
-            openvdb::CoordBBox(openvdb::Coord(lo.at(0).get<int>(), lo.at(1).get<int>(), lo.at(2).get<int>()),
-                               openvdb::Coord(hi.at(0).get<int>(), hi.at(1).get<int>(), hi.at(2).get<int>()));
-        s.maxRadiusMm = e.value("max_radius_mm", 0.0);
-        s.elongation = e.value("elongation", 0.0);
-        out.push_back(s);
+    try {
+        const nlohmann::json j = nlohmann::json::parse(text);
+        if (!j.is_array()) throw InputError(what, "expected an array of segments");
+        for (const auto& e : j) {
+            SegmentInfo s;
+            s.id = e.at("id").get<int>();
+            s.role = roleFromName(e.at("role").get<std::string>());
+            s.voxels = e.at("voxels").get<std::uint64_t>();
+            s.volumeMl = e.at("volume_ml").get<double>();
+            const auto& lo = e.at("bbox_min");
+            const auto& hi = e.at("bbox_max");
+            s.bbox = openvdb::CoordBBox(
+                openvdb::Coord(lo.at(0).get<int>(), lo.at(1).get<int>(), lo.at(2).get<int>()),
+                openvdb::Coord(hi.at(0).get<int>(), hi.at(1).get<int>(), hi.at(2).get<int>()));
+            s.maxRadiusMm = e.value("max_radius_mm", 0.0);
+            s.elongation = e.value("elongation", 0.0);
+            out.push_back(s);
+        }
+    } catch (const nlohmann::json::exception& e) {
+        throw InputError(what, std::string("malformed segment table: ") + e.what());
     }
     return out;
 }
@@ -166,6 +173,7 @@ Asset readAsset(const std::string& path)
         throw InputError(path, "is a directory, expected a .vdb asset");
     Asset asset;
     try {
+        asset_detail::checkVdbStreamLengths(path);
         openvdb::io::File file(path);
         file.open(false); // no delayed loading: the file may be replaced while we render
         openvdb::MetaMap::Ptr meta = file.getMetadata();
@@ -201,7 +209,7 @@ Asset readAsset(const std::string& path)
             else if (key == kParamsKey)
                 asset.parametersJson = it->second->str();
             else if (key == kSegmentsKey)
-                asset.segments = segmentsFromJson(it->second->str());
+                asset.segments = segmentsFromJson(it->second->str(), path + " (segments metadata)");
             else if (key == kDimsKey) {
                 auto v = meta->metaValue<openvdb::Vec3i>(kDimsKey);
                 asset.dims = openvdb::Coord(v.x(), v.y(), v.z());

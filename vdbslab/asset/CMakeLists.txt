@@ -1,1 +1,1 @@
-target_sources(vdbslab PRIVATE Asset.cpp AssetInfo.cpp Convert.cpp)
+target_sources(vdbslab PRIVATE Asset.cpp AssetInfo.cpp Convert.cpp VdbStreamCheck.cpp)

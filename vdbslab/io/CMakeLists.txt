@@ -1,7 +1,12 @@
 target_sources(vdbslab PRIVATE VolumeIO.cpp FileChecks.cpp DicomSeriesReader.cpp ItkVolumeIO.cpp)
 # GDCM's headers break when included after OpenVDB's (bswap_32): GDCM lives alone in its own .cpp.
-set_property(SOURCE DicomSeriesReader.cpp APPEND PROPERTY INCLUDE_DIRECTORIES "${GDCM_INCLUDE_DIRS}")
+# Never merged into a unity-build batch either, for the same reason. (Source properties set in this
+# folder must name the target's folder to reach the target.)
+set_property(SOURCE DicomSeriesReader.cpp TARGET_DIRECTORY vdbslab PROPERTY SKIP_UNITY_BUILD_INCLUSION ON)
 target_link_libraries(vdbslab PRIVATE gdcmMSFF gdcmDSED gdcmCommon)
-# ITK only in ItkVolumeIO.cpp; its include folders must not leak into the public interface.
-set_property(SOURCE ItkVolumeIO.cpp APPEND PROPERTY INCLUDE_DIRECTORIES "${ITK_INCLUDE_DIRS}")
+# ITK only in ItkVolumeIO.cpp; linked privately, so its include folders stay out of the interface.
 target_link_libraries(vdbslab PRIVATE ${ITK_LIBRARIES})
+if(CMAKE_CXX_COMPILER_ID MATCHES "Clang") # Debian's ITK headers accept GCC only (see the header)
+  set_property(SOURCE ItkVolumeIO.cpp TARGET_DIRECTORY vdbslab APPEND PROPERTY COMPILE_OPTIONS
+    -include "${PROJECT_SOURCE_DIR}/cmake/clang/ItkCompilerDetection.h")
+endif()

@@ -5,6 +5,8 @@
 #include <zlib.h>
 
 #include <algorithm>
+#include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -79,6 +81,82 @@ void checkMetaImageData(const std::string& path, std::uint64_t bytes)
     if (available < bytes)
         throw InputError(where, "truncated voxel data: " + std::to_string(available) +
                                     " bytes where the header needs " + std::to_string(bytes));
+}
+
+void checkNiftiHeaderNumbers(const std::string& path)
+{
+    gzFile gz = gzopen(path.c_str(), "rb"); // reads uncompressed files as they are
+    if (!gz) throw InputError(path, "cannot open");
+    std::unique_ptr<gzFile_s, int (*)(gzFile)> closer(gz, gzclose);
+    unsigned char h[540] = {};
+    const int n = gzread(gz, h, sizeof h);
+    if (n < 348) return; // too short: ITK says so
+    // Recognised by magic, not sizeof_hdr: niftilib reads headers whose sizeof_hdr is wrong (the
+    // fuzzer's hang had 2396 there). Byte order from dim[0] in 1..7, as niftilib decides it.
+    const bool nifti2 = std::memcmp(h + 4, "n+2", 4) == 0 || std::memcmp(h + 4, "ni2", 4) == 0;
+    const bool nifti1 = std::memcmp(h + 344, "n+1", 4) == 0 || std::memcmp(h + 344, "ni1", 4) == 0;
+    if (nifti2 && n < 540) return;
+    std::uint16_t dim0;
+    std::memcpy(&dim0, h + (nifti2 ? 16 : 40), 2);
+    const bool swap = !(dim0 >= 1 && dim0 <= 7);
+    auto value = [&](int at, bool isDouble) {
+        if (isDouble) {
+            std::uint64_t u;
+            std::memcpy(&u, h + at, 8);
+            if (swap) u = __builtin_bswap64(u);
+            double d;
+            std::memcpy(&d, &u, 8);
+            return d;
+        }
+        std::uint32_t u;
+        std::memcpy(&u, h + at, 4);
+        if (swap) u = __builtin_bswap32(u);
+        float f;
+        std::memcpy(&f, &u, 4);
+        return double(f);
+    };
+    auto check = [&](const char* field, int at, int count, bool isDouble) {
+        for (int k = 0; k < count; ++k) {
+            const double v = value(at + k * (isDouble ? 8 : 4), isDouble);
+            if (!std::isfinite(v) || std::abs(v) > 1e12)
+                throw InputError(path, std::string("NIfTI header field ") + field + " holds " +
+                                           std::to_string(v) + ", not a usable number");
+        }
+    };
+    // ITK normalises the direction matrix's columns: a zero spacing (qform) or a zero sform column
+    // becomes NaN there, and vnl aborts the process on it.
+    auto checkNonZero = [&](const char* what, int at, int stride, bool isDouble) {
+        for (int c = 0; c < 3; ++c) {
+            double len2 = 0.0;
+            for (int r = 0; r < 3; ++r) {
+                const double v = value(at + (r * stride + c) * (isDouble ? 8 : 4), isDouble);
+                len2 += v * v;
+            }
+            if (!(len2 > 0.0))
+                throw InputError(path, std::string("NIfTI header: ") + what + " axis " + std::to_string(c) +
+                                           " has zero length (degenerate voxel geometry)");
+        }
+    };
+    const int pixdimAt = nifti2 ? 104 : 76;
+    const bool isDouble = nifti2;
+    check("pixdim", pixdimAt, 4, isDouble); // qfac and the three spacings
+    for (int a = 1; a <= 3; ++a)
+        if (value(pixdimAt + a * (isDouble ? 8 : 4), isDouble) == 0.0)
+            throw InputError(path, "NIfTI header: zero voxel spacing (pixdim[" + std::to_string(a) + "])");
+    if (!nifti1 && !nifti2) return; // Analyze 7.5 keeps other fields where NIfTI has its geometry
+    check("quatern/qoffset", nifti2 ? 352 : 256, 6, isDouble);
+    check("srow", nifti2 ? 400 : 280, 12, isDouble);
+    std::int32_t sformCode;
+    if (nifti2) {
+        std::memcpy(&sformCode, h + 348, 4);
+        if (swap) sformCode = std::int32_t(__builtin_bswap32(std::uint32_t(sformCode)));
+    } else {
+        std::uint16_t u;
+        std::memcpy(&u, h + 254, 2);
+        if (swap) u = __builtin_bswap16(u);
+        sformCode = std::int16_t(u);
+    }
+    if (sformCode > 0) checkNonZero("sform", nifti2 ? 400 : 280, 4, isDouble);
 }
 
 } // namespace vdbslab

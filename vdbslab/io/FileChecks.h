@@ -18,4 +18,10 @@ void checkGzipComplete(const std::string& path, std::uint64_t minBytes);
 /// (after the header in the same file, or in its ElementDataFile) is shorter than `bytes`.
 void checkMetaImageData(const std::string& path, std::uint64_t bytes);
 
+/// Checks the geometry numbers of a NIfTI-1/2 header (plain or gzip) before ITK reads it: pixdim,
+/// the quaternion, its offsets and the sform rows must be finite and below 1e12 in magnitude.
+/// ITK feeds them to a LINPACK SVD that never returns on NaN or overflow (fuzz_nifti found a header
+/// that hung the reader). Headers it cannot recognise are left to ITK's own checks.
+void checkNiftiHeaderNumbers(const std::string& path);
+
 } // namespace vdbslab

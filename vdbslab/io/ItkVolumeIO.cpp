@@ -71,6 +71,7 @@ CtVolume readImageFile(const std::string& path, const ReadOptions& options)
     itk::ImageIOBase::Pointer io = ioFor(path, format);
     if (!io) throw InputError(path, "unsupported file type");
     io->SetFileName(path);
+    if (format == "NIfTI") checkNiftiHeaderNumbers(path);
     if (!io->CanReadFile(path.c_str()))
         throw InputError(path, "not a readable " + format + " file (bad header or magic)");
     try {
@@ -110,6 +111,10 @@ CtVolume readImageFile(const std::string& path, const ReadOptions& options)
             throw InputError(path, "invalid voxel spacing " + std::to_string(spacing[a]) + " mm along axis " +
                                        std::to_string(a));
 
+    // GetImageSizeInBytes throws through a noexcept path on an unknown voxel type (the process
+    // terminates; fuzz_meta_nrrd found it), so the type is checked first.
+    if (io->GetComponentType() == itk::IOComponentEnum::UNKNOWNCOMPONENTTYPE)
+        throw InputError(path, "unknown or unsupported voxel type in the " + format + " header");
     const std::uint64_t dataBytes = io->GetImageSizeInBytes();
     const std::string lowerPath = lower(path);
     if (format == "MetaImage") checkMetaImageData(path, dataBytes);

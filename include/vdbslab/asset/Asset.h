@@ -70,6 +70,7 @@ AssetStats computeStats(const Asset& asset);
 
 /// JSON (nlohmann-compatible text) for segment lists, used by the asset metadata and `info`.
 std::string segmentsToJson(const std::vector<SegmentInfo>& segments);
-std::vector<SegmentInfo> segmentsFromJson(const std::string& json);
+/// InputError naming `what` on malformed text (found by fuzz_text: nlohmann's own exceptions escaped).
+std::vector<SegmentInfo> segmentsFromJson(const std::string& json, const std::string& what = "segments JSON");
 
 } // namespace vdbslab

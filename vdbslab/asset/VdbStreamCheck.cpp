@@ -1,0 +1,108 @@
+// Hand-written on purpose (see the header): OpenVDB has no validating reader, and this reads only
+// lengths and offsets, never values. Layout: openvdb/io/Archive.cc (readHeader, readGridCompression),
+// io/GridDescriptor.cc (read), MetaMap::readMeta and Metadata::read.
+#include "asset/VdbStreamCheck.h"
+
+#include <vdbslab/util/Error.h>
+
+#include <cstdint>
+#include <cstring>
+#include <fstream>
+#include <string>
+#include <vector>
+
+namespace vdbslab::asset_detail {
+
+namespace {
+
+class Cursor
+{
+public:
+    Cursor(std::vector<char> bytes, std::string path) : mBytes(std::move(bytes)), mPath(std::move(path)) {}
+    std::size_t size() const { return mBytes.size(); }
+    std::size_t pos() const { return mPos; }
+    void seek(std::uint64_t to, const char* what)
+    {
+        if (to > mBytes.size()) fail(what, to);
+        mPos = std::size_t(to);
+    }
+    void skip(std::uint64_t n, const char* what)
+    {
+        if (n > mBytes.size() - mPos) fail(what, n);
+        mPos += std::size_t(n);
+    }
+    template <class T> T read(const char* what)
+    {
+        T v;
+        if (sizeof v > mBytes.size() - mPos) fail(what, sizeof v);
+        std::memcpy(&v, mBytes.data() + mPos, sizeof v);
+        mPos += sizeof v;
+        return v;
+    }
+    void string(const char* what) { skip(read<std::uint32_t>(what), what); }
+    /// MetaMap::readMeta: count, then (name, type name, byte count + value) per entry.
+    void metaMap(const char* where)
+    {
+        const std::uint32_t count = read<std::uint32_t>(where);
+        if (count > size()) fail(where, count); // each entry takes at least 12 bytes
+        for (std::uint32_t i = 0; i < count; ++i) {
+            string(where);
+            string(where);
+            skip(read<std::uint32_t>(where), where);
+        }
+    }
+    [[noreturn]] void fail(const char* what, std::uint64_t n) const
+    {
+        throw InputError(mPath, std::string("corrupt .vdb: ") + what + " declares " + std::to_string(n) +
+                                    " bytes at offset " + std::to_string(mPos) + " of " +
+                                    std::to_string(mBytes.size()));
+    }
+
+private:
+    std::vector<char> mBytes;
+    std::string mPath;
+    std::size_t mPos = 0;
+};
+
+} // namespace
+
+void checkVdbStreamLengths(const std::string& path)
+{
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw InputError(path, "cannot open");
+    std::vector<char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    Cursor c(std::move(bytes), path);
+    constexpr std::int64_t kMagic = 0x56444220;                           // "VDB "
+    if (c.size() < 8 || c.read<std::int64_t>("header") != kMagic) return; // OpenVDB says "not a VDB file"
+    const std::uint32_t version = c.read<std::uint32_t>("header");
+    if (version < 211) return; // older layouts: OpenVDB alone
+    c.skip(8, "header");       // library major, minor
+    bool hasGridOffsets = true;
+    if (version >= 212) hasGridOffsets = c.read<char>("header") != 0;
+    if (version < 222) c.skip(1, "header");   // isCompressed
+    if (version >= 213) c.skip(36, "header"); // uuid
+    c.metaMap("file metadata");
+    if (!hasGridOffsets) return;
+    const std::uint32_t grids = c.read<std::uint32_t>("grid count");
+    if (grids > c.size()) c.fail("grid count", grids);
+    std::vector<std::int64_t> gridPos;
+    for (std::uint32_t g = 0; g < grids; ++g) {
+        c.string("grid name");
+        c.string("grid type");
+        if (version >= 221) c.string("grid instance parent"); // OPENVDB_FILE_VERSION_GRID_INSTANCING
+        const std::int64_t pos = c.read<std::int64_t>("grid offsets");
+        const std::int64_t block = c.read<std::int64_t>("grid offsets");
+        const std::int64_t end = c.read<std::int64_t>("grid offsets");
+        for (std::int64_t p : {pos, block, end})
+            if (p < 0 || std::uint64_t(p) > c.size()) c.fail("grid offset", std::uint64_t(p));
+        gridPos.push_back(pos);
+        c.seek(std::uint64_t(end), "grid end"); // the next descriptor follows the grid
+    }
+    for (std::int64_t pos : gridPos) {
+        c.seek(std::uint64_t(pos), "grid offset");
+        if (version >= 222) c.skip(4, "grid compression");
+        c.metaMap("grid metadata");
+    }
+}
+
+} // namespace vdbslab::asset_detail
