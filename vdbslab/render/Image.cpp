@@ -62,6 +62,21 @@ bool hasNaN(const Image& image)
     return false;
 }
 
+bool isValidFrame(const Image& image)
+{
+    for (std::size_t i = 0; i + 3 < image.rgba.size(); i += 4) {
+        const float a = image.rgba[i + 3];
+        if (!(a >= 0.0f && a <= 1.0f)) return false; // also false for NaN
+        for (int c = 0; c < 3; ++c) {
+            const float v = image.rgba[i + std::size_t(c)];
+            if (!(v >= 0.0f && v <= a + 1e-4f)) return false;
+        }
+    }
+    for (float d : image.depth)
+        if (!(d >= 0.0f)) return false; // NaN or negative; +inf (no hit) passes
+    return true;
+}
+
 void writeImage(const Image& image, const std::string& path)
 {
     const std::string ext = lowerExtension(path);

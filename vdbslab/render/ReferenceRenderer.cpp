@@ -7,6 +7,7 @@
 // provably classified zero, so the composited sums are the same floats as `exhaustive`.
 #include <vdbslab/render/ReferenceRenderer.h>
 
+#include "render/FrameCheck.h"
 #include "render/RayContext.h"
 #include "render/SkipStructure.h"
 
@@ -206,6 +207,7 @@ Image ReferenceRenderer::renderRays(int width, int height, const RaySource& rays
             stats->cellTests += s.cellTests;
         }
     }
+    render_detail::checkFrame(image, "reference renderer");
     return image;
 }
 

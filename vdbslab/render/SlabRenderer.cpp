@@ -9,6 +9,7 @@
 #include <vdbslab/asset/Asset.h>
 
 #include "render/Compositor.h"
+#include "render/FrameCheck.h"
 #include "render/LruCache.h"
 #include "render/SlabImage.h"
 #include "render/WarpMesh.h"
@@ -239,6 +240,7 @@ Image SlabRenderer::render(const Camera& camera, SlabFrameStats* stats)
 {
     Image out;
     frame(camera, &out, 0, stats);
+    render_detail::checkFrame(out, "slab renderer");
     return out;
 }
 

@@ -37,6 +37,9 @@ float maxRgbaDifference(const Image& a, const Image& b);
 double meanRgbaDifference(const Image& a, const Image& b);
 /// True when some RGBA value or depth is NaN.
 bool hasNaN(const Image& image);
+/// What every renderer guarantees: RGBA finite and in [0, 1] with alpha >= each premultiplied
+/// colour channel (up to 1e-4), depth not NaN and >= 0 (kNoHit allowed). False otherwise.
+bool isValidFrame(const Image& image);
 
 /// Writes RGBA by extension: 8-bit for PNG/JPEG/TIFF..., half float + a float "Z" depth channel
 /// for EXR. Atomic (temp file + rename); throws OutputError.

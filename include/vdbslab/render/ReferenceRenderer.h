@@ -76,7 +76,8 @@ public:
     ReferenceRenderer(const ReferenceRenderer&) = delete;
     ReferenceRenderer& operator=(const ReferenceRenderer&) = delete;
 
-    /// Renders one frame. Deterministic: the same bits for any thread count and tile order.
+    /// Renders one frame. Deterministic: the same bits for any thread count and tile order. May be
+    /// called from several threads at once on one renderer (tests/unit/test_Concurrency.cpp).
     Image render(const Camera& camera, const ReferenceRenderOptions& options = {},
                  ReferenceRenderStats* stats = nullptr) const;
 
