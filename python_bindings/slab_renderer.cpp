@@ -124,13 +124,7 @@ ReferenceRenderer.render (depth=True: also the first-hit distance in mm, inf whe
             o.frames = frames, o.width = width, o.height = height, o.fovDeg = fov;
             PyInterrupter intr;
             o.interrupter = &intr;
-            const BenchReport rep = intr.run([&] {
-                const Asset& a = asset->asset;
-                std::optional<Centerline> cl = loadCenterline(a);
-                if (!cl) cl = computeCenterline(*a.lumen);
-                auto sets = std::make_shared<const SlabSets>(slabSetsOf(a));
-                return runFlythroughBench(a, sets, cl->paths.at(0), o);
-            });
+            const BenchReport rep = intr.run([&] { return runFlythroughBench(asset->asset, o); });
             // The same dictionary as bench.json (one definition of the report's fields).
             return py::module_::import("json").attr("loads")(benchJson(rep));
         },

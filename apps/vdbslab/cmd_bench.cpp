@@ -6,7 +6,6 @@
 #include <vdbslab/asset/Asset.h>
 #include <vdbslab/bench/FlythroughBench.h>
 #include <vdbslab/phantom/Phantom.h>
-#include <vdbslab/segment/Centerline.h>
 #include <vdbslab/segment/LumenSegmentation.h>
 #include <vdbslab/util/AtomicFile.h>
 
@@ -48,9 +47,6 @@ int runBench(const BenchArgs& a, const Context& ctx)
     } else {
         asset = readAsset(a.asset);
     }
-    std::optional<Centerline> cl = loadCenterline(asset);
-    if (!cl) cl = computeCenterline(*asset.lumen);
-    auto sets = std::make_shared<const SlabSets>(slabSetsOf(asset));
 
     BenchOptions o;
     o.frames = a.frames;
@@ -64,16 +60,16 @@ int runBench(const BenchArgs& a, const Context& ctx)
             err() << "\rbench: " << done << " / " << total << " frames rendered"
                   << (done == total ? "\n" : "") << std::flush;
     };
-    BenchReport rep = runFlythroughBench(asset, sets, cl->paths.at(0), o);
+    BenchReport rep = runFlythroughBench(asset, o);
     rep.source = source;
     const std::filesystem::path dir(a.outDir);
     const std::string md = benchMarkdown(rep);
-    for (const auto& [name, text] : {std::pair{"bench.csv", benchCsv(rep)},
-                                     std::pair{"bench.json", benchJson(rep)}, std::pair{"bench.md", md}}) {
-        const std::string path = (dir / name).string();
+    for (const auto& file : {std::pair{"bench.csv", benchCsv(rep)}, std::pair{"bench.json", benchJson(rep)},
+                             std::pair{"bench.md", md}}) {
+        const std::string path = (dir / file.first).string();
         writeAtomically(path, [&](const std::string& tmp) {
             std::ofstream f(tmp, std::ios::binary);
-            f << text;
+            f << file.second;
             if (!f.flush()) throw OutputError(path, "cannot write");
         });
     }

@@ -102,6 +102,19 @@ TEST(Cli, InterruptLeavesNoPartialOutput)
     EXPECT_EQ(countFilesContaining(dir, ".tmp"), 0);
 }
 
+TEST(Cli, InterruptedBenchWritesNoReport)
+{
+    const std::string dir = outputPath("interrupted-bench");
+    const CommandResult r =
+        run("'" + cliPath() + "' -q bench --phantom 64 --frames 5000 --res 64x64 -o " + quote(dir) +
+            " & pid=$!; for i in $(seq 100); do sleep 0.3; kill -INT $pid 2>/dev/null || break; done;"
+            " wait $pid; echo exit=$?");
+    EXPECT_NE(r.output.find("exit=130"), std::string::npos) << r.output;
+    for (const char* f : {"bench.csv", "bench.json", "bench.md", "speed-vs-error.png"})
+        EXPECT_FALSE(fs::exists(fs::path(dir) / f)) << f;
+    if (fs::exists(dir)) EXPECT_EQ(countFilesContaining(dir, ".tmp"), 0);
+}
+
 TEST(Cli, SlabRenderFlythroughAndBench)
 {
     const std::string nii = outputPath("slab-phantom.nii.gz"), vdb = outputPath("slab-phantom.vdb");

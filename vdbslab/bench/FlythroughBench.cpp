@@ -4,6 +4,8 @@
 #include <vdbslab/bench/FlythroughBench.h>
 
 #include <vdbslab/asset/Asset.h>
+#include <vdbslab/segment/Centerline.h>
+#include <vdbslab/slab/SlabSet.h>
 
 #include <nlohmann/json.hpp>
 
@@ -13,6 +15,7 @@
 #include <cstdio>
 #include <fstream>
 #include <iomanip>
+#include <optional>
 #include <sstream>
 
 namespace vdbslab {
@@ -71,6 +74,19 @@ std::vector<BenchConfig> defaultBenchConfigs()
     c.push_back(slabConfig("slab mesh, 1 exact layer", WarpMode::Mesh, CacheMode::HostAndTexture, 1));
     c.push_back(slabConfig("slab mesh, 2 exact layers", WarpMode::Mesh, CacheMode::HostAndTexture, 2));
     return c;
+}
+
+BenchReport runFlythroughBench(const Asset& asset, const BenchOptions& options)
+{
+    if (!asset.lumen) throw Error("bench: the asset has no lumen grid");
+    std::optional<Centerline> cl = loadCenterline(asset);
+    if (!cl) {
+        CenterlineOptions co;
+        co.interrupter = options.interrupter;
+        cl = computeCenterline(*asset.lumen, co);
+    }
+    auto sets = std::make_shared<const SlabSets>(slabSetsOf(asset, 0, options.interrupter));
+    return runFlythroughBench(asset, std::move(sets), cl->paths.at(0), options);
 }
 
 BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSets> sets,

@@ -70,6 +70,9 @@ struct BenchReport
 /// Runs the sweep along `path` (resampled to options.frames poses). Throws Error on bad input.
 BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSets> sets,
                                const std::vector<CameraPathPoint>& path, const BenchOptions& options);
+/// The same along the asset's own first (largest) centerline path, stored or computed, with its
+/// stored or built slab sets (the CLI's and Python's `bench`).
+BenchReport runFlythroughBench(const Asset& asset, const BenchOptions& options);
 
 std::string benchCsv(const BenchReport& report);      ///< one row per configuration
 std::string benchJson(const BenchReport& report);     ///< summary and per-frame figures
