@@ -6,7 +6,10 @@ option(VDBSLAB_BUILD_APPS "Build the vdbslab command" ON)
 option(VDBSLAB_BUILD_TESTS "Build the unit and CLI tests" ON)
 option(VDBSLAB_BUILD_BENCHMARKS "Build the benchmarks" ON)
 option(VDBSLAB_BUILD_PYTHON "Build the Python module" OFF)
-option(VDBSLAB_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+# VDBSLAB_SANITIZE: OFF, ON or "address" (AddressSanitizer + UndefinedBehaviorSanitizer), or
+# "thread" (ThreadSanitizer). VDBSLAB_FUZZ (clang, with address) adds the libFuzzer targets.
+set(VDBSLAB_SANITIZE OFF CACHE STRING "Sanitizers: OFF, ON/address (ASan + UBSan), thread (TSan)")
+option(VDBSLAB_FUZZ "Build the libFuzzer targets in tests/fuzz (clang; implies VDBSLAB_SANITIZE=address)" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -17,8 +20,24 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
+if(VDBSLAB_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "VDBSLAB_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  set(VDBSLAB_SANITIZE address)
+  # Coverage instrumentation for the fuzzers; the ASan runtime supplies the callbacks elsewhere.
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 if(VDBSLAB_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_compile_definitions(VDBSLAB_CHECK_FRAMES) # render/FrameCheck.h
+endif()
+if(VDBSLAB_SANITIZE STREQUAL "thread")
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
+elseif(VDBSLAB_SANITIZE)
+  # UBSan stays recoverable so that tests/sanitizer/ubsan.supp can silence reports inside system
+  # headers; UBSAN_OPTIONS=halt_on_error=1 (scripts/sanitize.sh) still stops at the first other one.
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
@@ -59,6 +78,9 @@ endif()
 if(VDBSLAB_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+  if(VDBSLAB_FUZZ)
+    add_subdirectory(tests/fuzz)
+  endif()
 endif()
 if(VDBSLAB_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)

@@ -7,4 +7,6 @@ target_sources(vdbslab PRIVATE Camera.cpp DefaultView.cpp Image.cpp ReferenceRen
 target_link_libraries(vdbslab PRIVATE OpenImageIO::OpenImageIO OpenMeshTools OpenMeshCore OpenGL::OpenGL OpenGL::EGL)
 # The block store and the tree path of the reference ray caster must round identically (skipping
 # bit-identical to exhaustive): no fused multiply-add contraction in these files.
-set_source_files_properties(ReferenceRenderer.cpp SkipStructure.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+# (Source properties set here must name the target's folder to reach the target.)
+set_source_files_properties(ReferenceRenderer.cpp SkipStructure.cpp TARGET_DIRECTORY vdbslab
+  PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
