@@ -1,7 +1,9 @@
 // Slab sets and portal culling figures (docs/slabs.md): build time per axis, visibility query
 // time, culling tightness against the brute-force reference, memory, and a thickness sweep.
 //
-//   bench_slabs [--size 512] [--thickness 16] [--synthetic] [--sweep] [--queries 2000]
+//   bench_slabs [--size 512] [--thickness 16] [--synthetic] [--sweep] [--queries 2000] [--wall-margin 2]
+//
+// --wall-margin: VisibilityOptions::wallMarginVoxels (-1: the paper's lumen-only culling).
 //
 // Default data: the built-in phantom (makePhantom + segmentLumen) at --size^3; --synthetic uses a
 // colon-like swept tube instead (no CT simulation, quicker).
@@ -59,10 +61,12 @@ std::vector<ViewFrustum> pathCameras(const Data& data, int n, std::uint32_t seed
     return cams;
 }
 
+VisibilityOptions gVisibility; // --wall-margin
+
 void visibilityFigures(const Data& data, const SlabSets& sets, int queries, int refQueries, bool print,
                        double* usPerQuery, double* tight, double* visVoxels)
 {
-    SlabVisibility vis(sets, *data.lumen);
+    SlabVisibility vis(sets, *data.lumen, gVisibility);
     const auto cams = pathCameras(data, queries, 7);
     VisibleSet out;
     int axis = -1;
@@ -111,14 +115,15 @@ int main(int argc, char** argv)
             thickness = std::atoi(argv[++i]);
         else if (!std::strcmp(argv[i], "--queries") && i + 1 < argc)
             queries = std::atoi(argv[++i]);
+        else if (!std::strcmp(argv[i], "--wall-margin") && i + 1 < argc)
+            gVisibility.wallMarginVoxels = std::atof(argv[++i]);
         else if (!std::strcmp(argv[i], "--synthetic"))
             synthetic = true;
         else if (!std::strcmp(argv[i], "--sweep"))
             sweep = true;
         else {
-            std::fprintf(
-                stderr,
-                "usage: bench_slabs [--size N] [--thickness d] [--queries n] [--synthetic] [--sweep]\n");
+            std::fprintf(stderr, "usage: bench_slabs [--size N] [--thickness d] [--queries n] [--synthetic] "
+                                 "[--sweep] [--wall-margin m]\n");
             return 2;
         }
     }

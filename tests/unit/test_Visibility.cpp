@@ -28,16 +28,26 @@ struct Init
 struct Tally
 {
     std::size_t cameras = 0, culled = 0, reference = 0, fallbacks = 0;
+    std::size_t lumenOnly = 0; ///< culled without wall slabs (wallMarginVoxels < 0), when measured
 };
 
 /// Checks reference(camera) is a subset of query(camera) for every axis; returns false on a miss.
+/// With `lumenOnly` (the paper's culling, no wall slabs) also that it lists a subset of `vis`.
 bool checkCamera(const SlabSets& sets, const openvdb::BoolGrid& lumen, SlabVisibility& vis,
-                 const ViewFrustum& cam, Tally& tally, int rays = 20)
+                 const ViewFrustum& cam, Tally& tally, int rays = 20, SlabVisibility* lumenOnly = nullptr)
 {
     bool ok = true;
     for (int a = 0; a < 3; ++a) {
         VisibleSet got;
         vis.query(cam, a, got);
+        if (lumenOnly) {
+            VisibleSet paper;
+            lumenOnly->query(cam, a, paper);
+            EXPECT_TRUE(
+                std::includes(got.slabs.begin(), got.slabs.end(), paper.slabs.begin(), paper.slabs.end()));
+            EXPECT_EQ(got.slabs.size(), paper.slabs.size() + got.wallSlabs);
+            tally.lumenOnly += paper.slabs.size();
+        }
         const auto ref = referenceVisibleSlabs(sets[a], lumen, cam, rays, rays);
         EXPECT_TRUE(std::is_sorted(got.slabs.begin(), got.slabs.end()));
         std::vector<std::uint32_t> missing;
@@ -74,6 +84,9 @@ void runShape(const test::Shape& shape, const openvdb::math::Transform::Ptr& xfo
     o.thickness = thickness;
     const SlabSets sets = buildSlabSets(*shape.lumen, o);
     SlabVisibility vis(sets, *shape.lumen);
+    VisibilityOptions paperOptions;
+    paperOptions.wallMarginVoxels = -1.0;
+    SlabVisibility paper(sets, *shape.lumen, paperOptions);
     std::mt19937 rng(seed);
     std::uniform_real_distribution<double> u01(0, 1);
     const auto& t = shape.lumen->transform();
@@ -89,7 +102,7 @@ void runShape(const test::Shape& shape, const openvdb::math::Transform::Ptr& xfo
         cam.up = randomUnit(rng);
         cam.fovYDeg = 20 + 150 * u01(rng);
         cam.aspect = 0.5 + 1.5 * u01(rng);
-        if (!checkCamera(sets, *shape.lumen, vis, cam, tally)) return;
+        if (!checkCamera(sets, *shape.lumen, vis, cam, tally, 20, &paper)) return;
         ++made;
     }
     for (std::size_t i = 0; i + 1 < shape.path.size(); i += 3) { // navigation along the path
@@ -100,17 +113,18 @@ void runShape(const test::Shape& shape, const openvdb::math::Transform::Ptr& xfo
         cam.up = randomUnit(rng);
         cam.fovYDeg = 90;
         cam.aspect = 4.0 / 3.0;
-        if (!checkCamera(sets, *shape.lumen, vis, cam, tally)) return;
+        if (!checkCamera(sets, *shape.lumen, vis, cam, tally, 20, &paper)) return;
     }
 }
 
 void report(const char* name, const Tally& t)
 {
-    std::printf(
-        "[ tightness ] %s: %zu queries (%zu fallback), culled/reference = %.2f (mean %.1f vs %.1f slabs)\n",
-        name, t.cameras, t.fallbacks, t.reference ? double(t.culled) / t.reference : 0.0,
-        double(t.culled) / std::max<std::size_t>(1, t.cameras),
-        double(t.reference) / std::max<std::size_t>(1, t.cameras));
+    const double n = double(std::max<std::size_t>(1, t.cameras));
+    std::printf("[ tightness ] %s: %zu queries (%zu fallback), culled/reference = %.2f (mean %.1f vs %.1f "
+                "slabs); without wall slabs %.2f (mean %.1f)\n",
+                name, t.cameras, t.fallbacks, t.reference ? double(t.culled) / t.reference : 0.0,
+                t.culled / n, t.reference / n, t.reference ? double(t.lumenOnly) / t.reference : 0.0,
+                t.lumenOnly / n);
 }
 
 } // namespace
@@ -259,6 +273,11 @@ TEST(Visibility, RejectsInvalidCameras)
     EXPECT_THROW(vis.query(cam, 2, out), Error);
     cam.eye = Vec3d(20, 20, 30);
     EXPECT_THROW(vis.query(cam, 3, out), Error);
+    VisibilityOptions bad;
+    bad.wallMarginVoxels = std::nan("");
+    EXPECT_THROW(SlabVisibility(sets, *shape.lumen, bad), Error);
+    bad.wallMarginVoxels = INFINITY;
+    EXPECT_THROW(SlabVisibility(sets, *shape.lumen, bad), Error);
     vis.query(cam, 2, out);
     EXPECT_TRUE(out.eyeInLumen);
     EXPECT_FALSE(out.slabs.empty());

@@ -15,6 +15,13 @@
 // voxel pair, which lies in a portal's rectangle. Frustums wider than 180 degrees along the axis
 // (wide fov, oblique views) simply contribute to both sweeps. Slopes are clamped to +-kSlopeMax
 // (no infinities), planes closer than kMinDistance to the eye accept every slope (no division by 0).
+//
+// Wall slabs: a ray stops in the lumen sense where it leaves the lumen, but a renderer keeps
+// gathering the wall's opacity there, and when it left by crossing a layer plane that wall lies in
+// the next layer. The rays reaching slab s cross the plane beyond it inside the footprint of its
+// slope rectangle (eye + slope * h, one rectangle) and, the wall being opaque within the margin
+// (the renderer pads slab boxes by as much for the same reason), within the margin of s's box; so
+// every next-layer slab whose padded box meets both is listed. They are not swept on from.
 #include <vdbslab/slab/Visibility.h>
 
 #include <algorithm>
@@ -28,6 +35,8 @@ constexpr double kSlopeMax = 1e12;    // stands for infinity: no portal is 1e6 v
 constexpr double kMinDistance = 1e-6; // voxels
 constexpr double kParallelEps = 1e-9; // |dw| / |r| below this: the ray is treated as parallel
 constexpr double kPortalPad = 1e-6;   // voxels, absorbs rounding at exact voxel boundaries
+constexpr std::uint8_t kReached = 1;  // mMark: swept (its mRect holds the rays reaching it)
+constexpr std::uint8_t kWall = 2;     // mMark: listed for the wall beyond a plane only
 
 struct Basis
 {
@@ -68,6 +77,8 @@ SlabVisibility::SlabVisibility(const SlabSets& sets, const openvdb::BoolGrid& lu
     : mSets(sets), mXform(lumen.transform().copy()), mLumen(lumen.getConstAccessor()), mOptions(options)
 {
     if (!mXform->isLinear()) throw Error("slab visibility: the lumen transform is not affine");
+    if (!std::isfinite(options.wallMarginVoxels) || options.wallMarginVoxels > 1e6)
+        throw Error("slab visibility: wall margin must be finite and at most 1e6 voxels");
 }
 
 void SlabVisibility::frustumInIndexSpace(const ViewFrustum& camera, openvdb::Vec3d& eye,
@@ -105,6 +116,7 @@ void SlabVisibility::query(const ViewFrustum& camera, int axis, VisibleSet& out)
     out.eyeInLumen = false;
     out.eyeSlab = -1;
     out.portalsTested = 0;
+    out.wallSlabs = 0;
     openvdb::Vec3d eye, corners[4];
     frustumInIndexSpace(camera, eye, corners);
     if (mMark.size() != set.slabs.size()) {
@@ -126,7 +138,7 @@ void SlabVisibility::query(const ViewFrustum& camera, int axis, VisibleSet& out)
     out.eyeInLumen = true;
     out.eyeSlab = s0;
     mTouched.clear();
-    mMark[std::size_t(s0)] = 1;
+    mMark[std::size_t(s0)] = kReached;
     mTouched.push_back(std::uint32_t(s0));
     out.slabs.push_back(std::uint32_t(s0));
     sweep(set, eye, corners, std::uint32_t(s0), +1, out);
@@ -201,10 +213,14 @@ void SlabVisibility::sweep(const SlabSet& set, const openvdb::Vec3d& eye, const 
                 }
                 if (X.lo[0] > X.hi[0] || X.lo[1] > X.hi[1]) continue; // the rays miss this portal
                 const std::uint32_t t = sign > 0 ? p.upper : p.lower;
-                if (!mMark[t]) {
-                    mMark[t] = 1;
-                    mTouched.push_back(t);
-                    out.slabs.push_back(t);
+                if (mMark[t] != kReached) { // a wall slab reached through a portal is swept on
+                    if (mMark[t] == kWall) {
+                        --out.wallSlabs;
+                    } else {
+                        mTouched.push_back(t);
+                        out.slabs.push_back(t);
+                    }
+                    mMark[t] = kReached;
                     mNext.push_back(t);
                     mRect[t] = X;
                 } else {
@@ -213,8 +229,46 @@ void SlabVisibility::sweep(const SlabSet& set, const openvdb::Vec3d& eye, const 
                         T.lo[i] = std::min(T.lo[i], X.lo[i]), T.hi[i] = std::max(T.hi[i], X.hi[i]);
                 }
             }
+            addWallSlabs(set, eye, s, sign, out);
         }
         std::swap(mFrontier, mNext);
+    }
+}
+
+void SlabVisibility::addWallSlabs(const SlabSet& set, const openvdb::Vec3d& eye, std::uint32_t s, int sign,
+                                  VisibleSet& out)
+{
+    const double margin = mOptions.wallMarginVoxels;
+    if (margin < 0.0) return;
+    const std::int64_t layer = set.slabs[s].layer;
+    const std::int64_t next = layer + sign - set.firstLayer;
+    if (next < 0 || next >= set.layerCount()) return;
+    const int aw = set.axis, au = slabAxisU(aw), av = slabAxisV(aw);
+    // The plane between the layers; the eye is at or before it along the sweep (h >= 0 up to
+    // rounding), and |slope| <= ~1e12 times |h| <~ 1e10 stays finite.
+    const double plane = double(sign > 0 ? layer + 1 : layer) * set.thickness - 0.5;
+    const double h = std::max(0.0, sign * (plane - eye[aw]));
+    const SlopeRect& R = mRect[s];
+    const double pad = 0.5 + margin + kPortalPad; // voxel half-width, margin, rounding
+    // The crossing point is also within the margin of s's box: the ray left the lumen in s and,
+    // as the renderer's padding assumes, the wall is opaque within the margin.
+    const openvdb::CoordBBox& own = set.slabs[s].box;
+    const double lo[2] = {std::max(eye[au] + R.lo[0] * h, own.min()[au] - pad),
+                          std::max(eye[av] + R.lo[1] * h, own.min()[av] - pad)};
+    const double hi[2] = {std::min(eye[au] + R.hi[0] * h, own.max()[au] + pad),
+                          std::min(eye[av] + R.hi[1] * h, own.max()[av] + pad)};
+    if (lo[0] > hi[0] || lo[1] > hi[1]) return;
+    for (std::uint32_t t = set.layerBegin[std::size_t(next)]; t < set.layerBegin[std::size_t(next) + 1];
+         ++t) {
+        if (mMark[t]) continue;
+        const openvdb::CoordBBox& b = set.slabs[t].box;
+        if (b.min()[au] - pad > hi[0] || b.max()[au] + pad < lo[0] || b.min()[av] - pad > hi[1] ||
+            b.max()[av] + pad < lo[1])
+            continue;
+        mMark[t] = kWall;
+        mTouched.push_back(t);
+        out.slabs.push_back(t);
+        ++out.wallSlabs;
     }
 }
 

@@ -29,6 +29,13 @@ struct VisibilityOptions
 {
     /// Keep the previous set until another axis is this many degrees closer to the view direction.
     double hysteresisDeg = 8.0;
+    /// A ray that leaves the lumen by crossing a layer plane gathers the wall's opacity in the next
+    /// layer, whose slab the lumen-only sweep may never reach. So for every slab reached, the slabs
+    /// of the next layer whose in-plane box, grown by this many voxels, meets the footprint of its
+    /// rays on the plane between them are listed too ("wall slabs", not swept on from). Use the
+    /// renderer's in-plane padding of slab boxes (SlabRenderer sets its marginVoxels here);
+    /// negative: the paper's lumen-only culling. Must be finite.
+    double wallMarginVoxels = 2.0;
 };
 
 struct VisibleSet
@@ -38,6 +45,7 @@ struct VisibleSet
     std::int64_t eyeSlab = -1;        ///< slab holding the eye's voxel, or -1
     std::vector<std::uint32_t> slabs; ///< visible slabs, ascending ids
     std::uint32_t portalsTested = 0;
+    std::uint32_t wallSlabs = 0; ///< slabs listed only for the wall beyond a plane (in `slabs` too)
 };
 
 /// Answers visibility queries for one lumen's slab sets. Keeps scratch memory between queries
@@ -56,7 +64,8 @@ public:
     int chooseAxis(const ViewFrustum& camera, int previousAxis = -1) const;
 
     /// Conservative visible slabs of set `axis`: every slab that a frustum ray reaches while it
-    /// stays in the lumen (from the eye's voxel; see docs/slabs.md).
+    /// stays in the lumen (from the eye's voxel; see docs/slabs.md), and the wall slabs beyond
+    /// (VisibilityOptions::wallMarginVoxels).
     void query(const ViewFrustum& camera, int axis, VisibleSet& out);
 
     /// The four corner rays (index space, from eye) and the eye in index space.
@@ -73,8 +82,10 @@ private:
         double lo[2], hi[2];
     };
     std::vector<SlopeRect> mRect;
-    std::vector<std::uint8_t> mMark;
+    std::vector<std::uint8_t> mMark; // 0: not listed, kReached: swept, kWall: wall slab only
     std::vector<std::uint32_t> mTouched, mFrontier, mNext;
+    void addWallSlabs(const SlabSet& set, const openvdb::Vec3d& eye, std::uint32_t s, int sign,
+                      VisibleSet& out);
     void sweep(const SlabSet& set, const openvdb::Vec3d& eye, const openvdb::Vec3d corners[4],
                std::uint32_t start, int sign, VisibleSet& out);
     void fallback(const SlabSet& set, const openvdb::Vec3d& eye, const openvdb::Vec3d corners[4],
