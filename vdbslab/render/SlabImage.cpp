@@ -3,6 +3,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <utility>
 
 namespace vdbslab::render_detail {
 
@@ -113,6 +115,40 @@ private:
     openvdb::BBoxd mClip;
 };
 
+/// Does the union of the next layer's slab boxes (towards `side`), grown by `margin` in-plane,
+/// hold every column of slab s's region? Then the wall beyond s's face is in their sub-volumes.
+bool faceCovered(const SlabSet& set, std::uint32_t s, int side, int margin)
+{
+    const Slab& slab = set.slabs[s];
+    const std::int64_t next = std::int64_t(slab.layer) + side - set.firstLayer;
+    if (next < 0 || next >= set.layerCount()) return false;
+    const int w = set.axis, u = slabAxisU(w), v = slabAxisV(w);
+    // The next layer's slice next to the plane; a box further from it than the margin leaves the
+    // wall at the plane outside its sub-volume.
+    const std::int64_t nearSlice = side > 0 ? (std::int64_t(slab.layer) + 1) * set.thickness
+                                            : std::int64_t(slab.layer) * set.thickness - 1;
+    const std::uint32_t b0 = set.layerBegin[std::size_t(next)], b1 = set.layerBegin[std::size_t(next) + 1];
+    std::vector<std::pair<std::int64_t, std::int64_t>> spans; // padded boxes crossing one row
+    for (std::uint32_t r = slab.firstRun; r < slab.firstRun + slab.runCount; ++r) {
+        const SlabRun& run = set.runs[r];
+        spans.clear();
+        for (std::uint32_t t = b0; t < b1; ++t) {
+            const openvdb::CoordBBox& b = set.slabs[t].box;
+            if (std::abs((side > 0 ? b.min()[w] : b.max()[w]) - nearSlice) > margin) continue;
+            if (std::int64_t(b.min()[v]) - margin <= run.v && run.v <= std::int64_t(b.max()[v]) + margin)
+                spans.emplace_back(std::int64_t(b.min()[u]) - margin, std::int64_t(b.max()[u]) + margin);
+        }
+        std::sort(spans.begin(), spans.end());
+        std::int64_t covered = std::int64_t(run.u0) - 1; // columns up to here are covered
+        for (const auto& sp : spans) {
+            if (sp.first > covered + 1) break;
+            covered = std::max(covered, sp.second);
+        }
+        if (covered < run.u1) return false;
+    }
+    return true;
+}
+
 } // namespace
 
 Image renderClipped(const ReferenceRenderer& caster, const Camera& camera, const openvdb::BBoxd& clip,
@@ -135,21 +171,24 @@ SlabDirection quantizeDirection(const openvdb::Vec3d& d, int axis, double stepDe
     return q;
 }
 
-openvdb::BBoxd slabSubVolume(const SlabSet& set, const Slab& slab, int margin)
+openvdb::BBoxd slabSubVolume(const SlabSet& set, std::uint32_t s, int margin)
 {
+    const Slab& slab = set.slabs[s];
     const int w = set.axis, u = slabAxisU(w), v = slabAxisV(w);
     openvdb::Vec3d lo = slab.box.min().asVec3d() - openvdb::Vec3d(0.5);
     openvdb::Vec3d hi = slab.box.max().asVec3d() + openvdb::Vec3d(0.5);
     lo[u] -= margin, lo[v] -= margin, hi[u] += margin, hi[v] += margin;
-    // Along w the layers tile space: grow only where the box stops inside its layer (a colon end,
-    // whose closing wall lies beyond the last lumen voxel).
+    // Along w the layers tile space: grow only where the wall beyond the face may be nobody's,
+    // i.e. the box stops inside its layer (a colon end, whose closing wall lies beyond the last
+    // lumen voxel) or some of its columns lie outside every padded box of the next layer (a colon
+    // end exactly on a plane, always so at thickness 1).
     const double layerLo = double(slab.layer) * set.thickness - 0.5, layerHi = layerLo + set.thickness;
-    if (lo[w] > layerLo + 0.25) lo[w] -= margin;
-    if (hi[w] < layerHi - 0.25) hi[w] += margin;
+    if (lo[w] > layerLo + 0.25 || !faceCovered(set, s, -1, margin)) lo[w] -= margin;
+    if (hi[w] < layerHi - 0.25 || !faceCovered(set, s, +1, margin)) hi[w] += margin;
     return openvdb::BBoxd(lo, hi);
 }
 
-SlabProjection makeProjection(const SlabSet& set, const Slab& slab, const SlabDirection& dir, double stepDeg,
+SlabProjection makeProjection(const SlabSet& set, std::uint32_t s, const SlabDirection& dir, double stepDeg,
                               double pixelSpacing, int margin)
 {
     SlabProjection p;
@@ -158,7 +197,7 @@ SlabProjection makeProjection(const SlabSet& set, const Slab& slab, const SlabDi
     p.qu = slopeOf(dir.iu, stepDeg), p.qv = slopeOf(dir.iv, stepDeg);
     p.h = pixelSpacing;
 
-    const openvdb::BBoxd sub = slabSubVolume(set, slab, margin);
+    const openvdb::BBoxd sub = slabSubVolume(set, s, margin);
     openvdb::Vec3d lo = sub.min(), hi = sub.max();
     if (dir.front2 != SlabDirection::kNoFront) {
         // Cut at the eye, keeping at least half a voxel so the image stays well defined.

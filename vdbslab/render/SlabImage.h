@@ -68,15 +68,16 @@ struct SlabProjection
     }
 };
 
-/// The sub-volume a slab stands for (index space): its box grown by `margin` voxels in u and v,
-/// and in w on sides where the box stops short of its layer's planes (the colon's closed ends,
-/// whose wall lies beyond the last lumen voxel).
-openvdb::BBoxd slabSubVolume(const SlabSet& set, const Slab& slab, int margin);
+/// The sub-volume slab s of `set` stands for (index space): its box grown by `margin` voxels in u
+/// and v, and in w on sides where the wall beyond its face lies in no sub-volume of the next layer:
+/// the box stops short of its layer's planes, or some of its region's columns are outside every
+/// next-layer box grown by `margin` (the colon's closed ends, whose wall lies beyond the last lumen
+/// voxel, also when they end exactly on a plane).
+openvdb::BBoxd slabSubVolume(const SlabSet& set, std::uint32_t s, int margin);
 
-/// Projection of slab `slab` of `set` for direction `dir`: the sub-volume is the slab box grown by
-/// `margin` voxels in u and v, and in w on sides where the box stops short of its layer's planes
-/// (the colon's ends), then cut at dir.front2; the image covers its shadow on the front face.
-SlabProjection makeProjection(const SlabSet& set, const Slab& slab, const SlabDirection& dir, double stepDeg,
+/// Projection of slab s of `set` for direction `dir`: its sub-volume (slabSubVolume) cut at
+/// dir.front2; the image covers the sub-volume's shadow on the front face.
+SlabProjection makeProjection(const SlabSet& set, std::uint32_t s, const SlabDirection& dir, double stepDeg,
                               double pixelSpacing, int margin);
 
 /// A rendered slab image: premultiplied RGBA8 (row j = v index, x = u index) and depth lambda.

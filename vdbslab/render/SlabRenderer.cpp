@@ -162,7 +162,11 @@ SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGr
             throw ResourceError("slab renderer: more than 2^26 slabs in one set (cache keys hold 26 bits)");
     mImpl->caster = std::make_unique<ReferenceRenderer>(std::move(density), std::move(tf), shading);
     mImpl->lumen = std::move(lumen);
-    mImpl->visibility = std::make_unique<SlabVisibility>(*mSets, *mImpl->lumen, o.visibility);
+    // The wall beyond a layer plane is drawn by the next layer's slabs whose sub-volume (box grown
+    // by the margin in-plane) holds it: exactly the wall slabs the culling lists with this margin.
+    VisibilityOptions vo = o.visibility;
+    vo.wallMarginVoxels = o.marginVoxels;
+    mImpl->visibility = std::make_unique<SlabVisibility>(*mSets, *mImpl->lumen, vo);
     mImpl->hostCache = LruCache<SlabImage>(o.cache == CacheMode::None ? 0 : o.hostCacheBytes);
     mImpl->meshCache = LruCache<WarpSet>(o.cache == CacheMode::HostAndTexture ? o.textureCacheBytes : 0);
 
@@ -335,7 +339,7 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
         for (const Entry& e : entries) {
             const std::int64_t dl = std::abs(std::int64_t(set.slabs[e.slab].layer) - eyeLayer);
             if (dl < o.exactLayers) {
-                clip.expand(slabSubVolume(set, set.slabs[e.slab], o.marginVoxels));
+                clip.expand(slabSubVolume(set, e.slab, o.marginVoxels));
                 ++st.slabsExact;
             } else {
                 entries[kept++] = e;
@@ -359,8 +363,8 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
     st.hostMisses = missing.size();
     auto renderOne = [&](std::size_t k) {
         const Entry& e = entries[missing[k]];
-        const SlabProjection proj = makeProjection(set, set.slabs[e.slab], e.dir, o.toleranceDeg,
-                                                   o.pixelSpacingVoxels, o.marginVoxels);
+        const SlabProjection proj =
+            makeProjection(set, e.slab, e.dir, o.toleranceDeg, o.pixelSpacingVoxels, o.marginVoxels);
         plan.images[missing[k]] = std::make_shared<const SlabImage>(renderSlabImage(*im.caster, proj, ro));
     };
     if (o.threaded)

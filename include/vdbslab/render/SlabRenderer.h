@@ -89,6 +89,8 @@ struct SlabRenderOptions
     float terminationAlpha = 0.99f; ///< slab ray casts and the CPU compositor stop here
     bool shading = true;
     bool threaded = true;
+    /// Culling options; wallMarginVoxels is replaced by marginVoxels (the wall slabs are those
+    /// whose grown boxes hold the wall beyond a plane).
     VisibilityOptions visibility;
 };
 
