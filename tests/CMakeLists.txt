@@ -42,6 +42,7 @@ vdbslab_unit_test(test_camera unit/test_Camera.cpp)
 vdbslab_unit_test(test_transfer_function unit/test_TransferFunction.cpp)
 vdbslab_unit_test(test_reference_renderer unit/test_ReferenceRenderer.cpp)
 vdbslab_unit_test(test_slab_renderer unit/test_SlabRenderer.cpp)
+vdbslab_unit_test(test_slab_renderer_stability unit/test_SlabRendererStability.cpp)
 vdbslab_unit_test(test_default_view unit/test_DefaultView.cpp)
 
 # The installed package from another CMake project: installs this build into a prefix under the

@@ -1,8 +1,8 @@
 // The slab renderer against the exact reference on phantom views (every warp mode, both
-// compositors), cache correctness, determinism across thread counts, and hard cameras.
+// compositors), cache correctness, determinism across thread counts, and hard cameras (the
+// numerical-stability cases on synthetic tubes are in test_SlabRendererStability.cpp).
 // Thresholds are the values measured when the test was written (printed by each test) minus a
 // small margin; docs/slab-renderer.md lists them. Never loosen one to make a change pass.
-#include "SyntheticVolumes.h"
 #include "TestSupport.h"
 
 #include <vdbslab/asset/Asset.h>
@@ -228,9 +228,7 @@ TEST(SlabRenderer, HardCamerasGiveFiniteImages)
     hard.push_back(ortho);
     for (const Camera& cam : hard) {
         SlabFrameStats st;
-        const Image img = r->render(cam, &st);
-        EXPECT_FALSE(hasNaN(img));
-        for (float v : img.rgba) ASSERT_TRUE(v >= 0.0f && v <= 1.0f + 1e-5f);
+        EXPECT_TRUE(isValidFrame(r->render(cam, &st)));
     }
 }
 
@@ -244,108 +242,4 @@ TEST(SlabRenderer, RejectsBadOptions)
     EXPECT_THROW(makeRenderer(o), Error);
     EXPECT_THROW(parseWarpMode("warp"), Error);
     EXPECT_THROW(parseCacheMode("l3"), Error);
-}
-
-namespace {
-
-/// A small asset from the synthetic body with an air tube (tests/support/SyntheticVolumes.h).
-Asset tubeAsset(const openvdb::Vec3d& spacing, const openvdb::Vec3d& origin)
-{
-    CtVolume v = test::bodyWithTube(40, 5.0, 0.0, spacing);
-    v.indexToWorld = makeIndexToWorld(spacing, origin);
-    return buildAsset(v, segmentLumen(v));
-}
-
-/// Finite, in [0, 1], the same for 1 and many threads, and equal to the reference when every layer
-/// is cast exactly: the checks every hard case must pass.
-void checkStable(const Asset& asset, int thickness, const Camera& cam, const char* what,
-                 bool exactIsReference = true)
-{
-    SlabOptions so;
-    so.thickness = thickness;
-    auto sets = std::make_shared<const SlabSets>(buildSlabSets(*asset.lumen, so));
-    const TransferFunction tf = TransferFunction::preset("ctc");
-    for (WarpMode mode : {WarpMode::Plane, WarpMode::Portal, WarpMode::Mesh, WarpMode::MipMesh}) {
-        SlabRenderOptions o = cpuOptions(mode);
-        SlabRenderer threaded(asset.density, asset.lumen, sets, tf, o);
-        o.threaded = false;
-        SlabRenderer serial(asset.density, asset.lumen, sets, tf, o);
-        const Image a = threaded.render(cam);
-        Image b;
-        {
-            tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
-            b = serial.render(cam);
-        }
-        EXPECT_FALSE(hasNaN(a)) << what << " " << toString(mode);
-        for (float v : a.rgba) ASSERT_TRUE(v >= 0.0f && v <= 1.0f + 1e-5f) << what << " " << toString(mode);
-        EXPECT_EQ(maxRgbaDifference(a, b), 0.0f) << what << " " << toString(mode);
-    }
-    if (!exactIsReference) return; // the slabs do not hold everything the reference sees
-    SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
-    o.exactLayers = 1 << 20;
-    SlabRenderer exact(asset.density, asset.lumen, sets, tf, o);
-    const Image e = exact.render(cam);
-    const Image ref = ReferenceRenderer(asset.density, tf).render(cam);
-    EXPECT_LE(maxRgbaDifference(e, ref), 1e-6f) << what << ": every layer exact must be the reference";
-}
-
-/// A camera inside the tube (index position `ijk`) looking along +k.
-Camera tubeCamera(const Asset& a, const openvdb::Vec3d& ijk, int w = 48, int h = 40)
-{
-    const openvdb::math::Transform& xf = a.density->transform();
-    const openvdb::Vec3d eye = xf.indexToWorld(ijk),
-                         ahead = xf.indexToWorld(ijk + openvdb::Vec3d(0.3, 0.2, 4.0));
-    return Camera::lookAt(eye, ahead, xf.indexToWorld(ijk + openvdb::Vec3d(0, 1, 0)) - eye, 70, w, h);
-}
-
-} // namespace
-
-TEST(SlabRendererStability, AnisotropicSpacingAndFarOrigin)
-{
-    const Asset a = tubeAsset({0.6, 0.6, 2.5}, {1e5, -1e5, 1e5});
-    const openvdb::Vec3d c = a.lumen->evalActiveVoxelBoundingBox().getCenter();
-    checkStable(a, 8, tubeCamera(a, c), "0.6 x 0.6 x 2.5 mm at 1e5 mm");
-}
-
-TEST(SlabRendererStability, ThicknessOneAndLargerThanTheVolume)
-{
-    const Asset a = tubeAsset({1, 1, 1}, {0, 0, 0});
-    const openvdb::Vec3d c = a.lumen->evalActiveVoxelBoundingBox().getCenter();
-    // Not compared with the reference at thickness 1: a ray leaving the lumen in one 1-voxel layer
-    // gathers the wall's opacity in the next, whose slab the portal culling (rays stop where the
-    // lumen ends) does not list, so "every layer exact" misses that wall (measured max |d| 0.999;
-    // noted on issue 5). Finite, bounded and deterministic it must still be.
-    checkStable(a, 1, tubeCamera(a, c), "thickness 1", false);
-    checkStable(a, 1000, tubeCamera(a, c), "thickness 1000");
-}
-
-TEST(SlabRendererStability, CameraOnASlabPlane)
-{
-    const Asset a = tubeAsset({1, 1, 1}, {0, 0, 0});
-    const openvdb::Vec3d c = a.lumen->evalActiveVoxelBoundingBox().getCenter();
-    // Layers of thickness 8 along k begin at k = 8 L: the plane between two layers is k = 8 L - 0.5.
-    const double k = 8.0 * std::floor(c.z() / 8.0) - 0.5;
-    checkStable(a, 8, tubeCamera(a, openvdb::Vec3d(c.x(), c.y(), k)), "eye on a slab plane");
-    checkStable(a, 8, tubeCamera(a, openvdb::Vec3d(c.x(), c.y(), k + 0.5)), "eye on a voxel centre plane");
-}
-
-TEST(SlabRendererStability, EmptyAndOneVoxelLumen)
-{
-    Asset a = tubeAsset({1, 1, 1}, {0, 0, 0});
-    const Camera cam = tubeCamera(a, a.lumen->evalActiveVoxelBoundingBox().getCenter());
-    openvdb::BoolGrid::Ptr empty = openvdb::BoolGrid::create(false);
-    empty->setTransform(a.lumen->transform().copy());
-    auto none = std::make_shared<const SlabSets>(buildSlabSets(*empty));
-    SlabRenderer r(a.density, empty, none, TransferFunction::preset("ctc"), cpuOptions(WarpMode::Mesh));
-    SlabFrameStats st;
-    const Image img = r.render(cam, &st);
-    EXPECT_EQ(st.slabsVisible, 0u);
-    EXPECT_FALSE(hasNaN(img));
-    for (float v : img.rgba) ASSERT_EQ(v, 0.0f); // nothing to draw: transparent
-
-    openvdb::BoolGrid::Ptr one = openvdb::BoolGrid::create(false);
-    one->setTransform(a.lumen->transform().copy());
-    one->tree().setValueOn(openvdb::Coord::round(a.lumen->evalActiveVoxelBoundingBox().getCenter()), true);
-    a.lumen = one;
-    checkStable(a, 8, cam, "one-voxel lumen", false);
 }
