@@ -110,12 +110,37 @@ struct ReferenceRenderer::RayContext
         return result;
     }
 
-    /// First point of the ray with non-zero opacity in (tLo, tHi], by bisection on the
-    /// classification of the interpolated density (5 halvings: step / 32, i.e. 0.016 voxel at
-    /// the default step, far below the 0.25 voxel the tests require).
-    double refineHit(double tLo, double tHi)
+    /// First point of the ray with non-zero opacity in (tLo, tHi], where `vHi` (the density at
+    /// tHi) is opaque. Along a bracket of one step the interpolated density is close to linear,
+    /// so two regula falsi steps on it against the edge of the zero-opacity interval that holds
+    /// density(tLo) find the edge far more closely than the 0.25 voxel the tests require, with 3
+    /// density samples instead of bisection's 6; bisection (5 halvings: step / 32) remains for
+    /// the cases without such an edge (a NaN end, an end classified zero only by rounding).
+    double refineHit(double tLo, double tHi, float vHi)
     {
-        if (opaqueAt(densityAt(tLo))) return tLo;
+        float vLo = densityAt(tLo);
+        if (opaqueAt(vLo)) return tLo;
+        float edge = NAN;
+        if (std::isfinite(vLo) && std::isfinite(vHi))
+            for (const auto& z : r.mTf.zeroOpacityIntervals())
+                if (vLo >= z.first && vLo <= z.second)
+                    edge = vHi > z.second ? z.second : (vHi < z.first ? z.first : NAN);
+        if (std::isfinite(edge)) {
+            // Non-finite densities met on the way (NaN, +-inf voxels) fall back to halving.
+            auto secant = [&](double lo, double hi) {
+                const double f = double(edge - vLo) / double(vHi - vLo);
+                return std::isfinite(f) ? std::clamp(f, lo, hi) : 0.5;
+            };
+            for (int i = 0; i < 2; ++i) {
+                const double tm = tLo + (tHi - tLo) * secant(0.01, 0.99);
+                const float vm = densityAt(tm);
+                if (opaqueAt(vm))
+                    tHi = tm, vHi = vm;
+                else
+                    tLo = tm, vLo = vm;
+            }
+            return tLo + (tHi - tLo) * secant(0.0, 1.0);
+        }
         for (int i = 0; i < 5; ++i) {
             const double tm = 0.5 * (tLo + tHi);
             if (opaqueAt(densityAt(tm)))
@@ -137,7 +162,7 @@ struct ReferenceRenderer::RayContext
         ++shaded;
         const float alphaK = TransferFunction::correctOpacity(c[3], stepRatio);
         const double t = tNear + double(k) * step;
-        if (depth == Image::kNoHit) depth = float(refineHit(std::max(t - step, tClip0), t));
+        if (depth == Image::kNoHit) depth = float(refineHit(std::max(t - step, tClip0), t, v));
         float lit[3] = {c[0], c[1], c[2]};
         if (shading) {
             const V4 g = gradient();
@@ -245,7 +270,7 @@ struct ReferenceRenderer::RayContext
                     const V4 v = BlockStore::sample(vox, lx, ly, lz, float(px - double(i)),
                                                     float(py - double(j)), float(pz - double(l)));
                     if (composite(k, v[0], [&] { return v; })) return;
-                } else if (cd > 1) {
+                } else { // cd >= 1: this cell (and any within cd - 1) is transparent
                     const int c[3] = {i, j, l};
                     k = leapCells(k, c, cd);
                     ++leaps;
