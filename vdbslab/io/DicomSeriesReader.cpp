@@ -24,6 +24,7 @@
 #include <filesystem>
 #include <map>
 #include <new>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <vector>
@@ -77,22 +78,28 @@ bool parseDS(const std::string& text, double* out, int n)
     return i == n;
 }
 
-/// Whether `file` starts like a DICOM file: the "DICM" prefix after the 128-byte preamble (Part 10),
-/// or, for preamble-less files, a first data element of group 0x0002 or 0x0008 (little endian).
-/// Checked before GDCM sees the file: Debian's GDCM is built with assertions, and its reader
-/// aborts the process on some short files instead of failing (fuzz_dicom found a 5-byte one).
-bool looksLikeDicom(const std::string& file)
+/// The bytes of `file` when it starts like a DICOM file: the "DICM" prefix after the 128-byte
+/// preamble (Part 10), or, for preamble-less files, a first data element of group 0x0002 or
+/// 0x0008 (little endian); nullopt otherwise (only the head is read then). Checked before GDCM
+/// sees the file: Debian's GDCM is built with assertions, and its reader aborts the process on
+/// some short files instead of failing (fuzz_dicom found a 5-byte one).
+std::optional<std::vector<unsigned char>> readIfDicom(const std::string& file)
 {
     std::FILE* f = std::fopen(file.c_str(), "rb");
-    if (!f) return false;
-    unsigned char head[132] = {};
-    const std::size_t n = std::fread(head, 1, sizeof head, f);
-    std::fseek(f, 0, SEEK_END);
-    const long size = std::ftell(f);
+    if (!f) return std::nullopt;
+    std::vector<unsigned char> b(132);
+    b.resize(std::fread(b.data(), 1, b.size(), f));
+    const bool part10 = b.size() == 132 && std::memcmp(b.data() + 128, "DICM", 4) == 0;
+    const unsigned group = b.size() >= 2 ? unsigned(b[0]) | unsigned(b[1]) << 8 : 0;
+    if (!part10 && !(b.size() >= 8 && (group == 0x0002 || group == 0x0008))) {
+        std::fclose(f);
+        return std::nullopt;
+    }
+    unsigned char chunk[65536];
+    for (std::size_t n; (n = std::fread(chunk, 1, sizeof chunk, f)) > 0;) b.insert(b.end(), chunk, chunk + n);
     std::fclose(f);
-    if (n == sizeof head && std::memcmp(head + 128, "DICM", 4) == 0) return size >= 132 + 12;
-    const unsigned group = unsigned(head[0]) | unsigned(head[1]) << 8;
-    return n >= 8 && size >= 16 && (group == 0x0002 || group == 0x0008);
+    if (b.size() < (part10 ? 132u + 12u : 16u)) return std::nullopt;
+    return b;
 }
 
 /// Walks the data elements of a Part 10 file (explicit or implicit VR little endian) and throws
@@ -101,14 +108,8 @@ bool looksLikeDicom(const std::string& file)
 /// walk is not a parser: it reads tags and lengths only, steps into sequences and items, skips
 /// encapsulated pixel-data fragments, and stops (accepting the rest) at big-endian or deflated
 /// transfer syntaxes, which GDCM then reads alone.
-void checkElementLengths(const std::string& file)
+void checkElementLengths(const std::string& file, const std::vector<unsigned char>& b)
 {
-    std::FILE* f = std::fopen(file.c_str(), "rb");
-    if (!f) throw InputError(file, "cannot open");
-    std::vector<unsigned char> b;
-    unsigned char chunk[65536];
-    for (std::size_t n; (n = std::fread(chunk, 1, sizeof chunk, f)) > 0;) b.insert(b.end(), chunk, chunk + n);
-    std::fclose(f);
     const std::size_t size = b.size();
     auto u16 = [&](std::size_t at) { return unsigned(b[at]) | unsigned(b[at + 1]) << 8; };
     auto u32 = [&](std::size_t at) { return std::uint32_t(u16(at)) | std::uint32_t(u16(at + 2)) << 16; };
@@ -182,8 +183,9 @@ void checkElementLengths(const std::string& file)
 /// Reads the header of `file`; false when it is not DICOM at all (skipped quietly).
 bool readHeader(const std::string& file, SliceHeader& h)
 {
-    if (!looksLikeDicom(file)) return false;
-    checkElementLengths(file);
+    const std::optional<std::vector<unsigned char>> bytes = readIfDicom(file);
+    if (!bytes) return false;
+    checkElementLengths(file, *bytes);
     gdcm::Reader reader;
     reader.SetFileName(file.c_str());
     std::set<gdcm::Tag> tags = {gdcm::Tag(0x0020, 0x000e), gdcm::Tag(0x0020, 0x0032),
