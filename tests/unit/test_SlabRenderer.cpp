@@ -234,6 +234,41 @@ TEST(SlabRenderer, HardCamerasGiveFiniteImages)
     }
 }
 
+TEST(SlabRenderer, SetSwitchCrossFades)
+{
+    // Turn in place from +z to +x in 5 degree steps: the set switches once, past 45 + 8 degrees.
+    const Scene& s = scene();
+    const openvdb::Vec3d c = s.cameras[2].eye;
+    std::vector<Camera> turn;
+    for (int deg = 0; deg <= 90; deg += 5) {
+        const double a = deg * M_PI / 180.0;
+        turn.push_back(
+            Camera::lookAt(c, c + openvdb::Vec3d(std::sin(a), 0, std::cos(a)), {0, 1, 0}, 60, 48, 48));
+    }
+    SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
+    auto plain = makeRenderer(o);
+    o.switchFadeFrames = 3;
+    auto fading = makeRenderer(o);
+    int switchFrame = -1;
+    std::vector<float> weights;
+    for (std::size_t f = 0; f < turn.size(); ++f) {
+        SlabFrameStats a, b;
+        const Image ia = plain->render(turn[f], &a), ib = fading->render(turn[f], &b);
+        EXPECT_TRUE(isValidFrame(ib));
+        EXPECT_EQ(a.axis, b.axis) << "fading does not change the set choice";
+        if (f > 0 && switchFrame < 0 && b.fadeAxis >= 0) switchFrame = int(f);
+        if (b.fadeAxis >= 0) {
+            weights.push_back(b.fadeWeight);
+            EXPECT_NE(b.fadeAxis, b.axis);
+            EXPECT_GT(maxRgbaDifference(ia, ib), 0.0f) << "frame " << f << " blends the old set in";
+        } else {
+            EXPECT_EQ(maxRgbaDifference(ia, ib), 0.0f) << "frame " << f << ": no fade, the same image";
+        }
+    }
+    ASSERT_GT(switchFrame, 0) << "the turn must switch sets";
+    EXPECT_EQ(weights, (std::vector<float>{0.75f, 0.5f, 0.25f}));
+}
+
 TEST(SlabRenderer, RejectsBadOptions)
 {
     SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
@@ -241,6 +276,9 @@ TEST(SlabRenderer, RejectsBadOptions)
     EXPECT_THROW(makeRenderer(o), Error);
     o = cpuOptions(WarpMode::Mesh);
     o.pixelSpacingVoxels = -1;
+    EXPECT_THROW(makeRenderer(o), Error);
+    o = cpuOptions(WarpMode::Mesh);
+    o.switchFadeFrames = -1;
     EXPECT_THROW(makeRenderer(o), Error);
     EXPECT_THROW(parseWarpMode("warp"), Error);
     EXPECT_THROW(parseCacheMode("l3"), Error);

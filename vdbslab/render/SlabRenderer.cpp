@@ -134,6 +134,7 @@ struct SlabRenderer::Impl
     std::unique_ptr<GlCompositor> gl;
     std::string compositorReason;
     int previousAxis = -1;
+    int fadeAxis = -1, fadeLeft = 0; ///< switchFadeFrames: the old set and frames still to fade
     VisibleSet visible;
     std::vector<std::vector<std::uint32_t>> orders;
     std::vector<float> orderScratch;
@@ -157,6 +158,8 @@ SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGr
         o.mipmeshBaseGridPixels > 256)
         throw Error("slab renderer: mesh grids must be in [1, 256] pixels");
     if (!(o.mipmeshScreenErrorPx > 0.0)) throw Error("slab renderer: mipmesh screen error must be > 0");
+    if (o.switchFadeFrames < 0 || o.switchFadeFrames > 1000)
+        throw Error("slab renderer: switch fade must be in [0, 1000] frames");
     for (int a = 0; a < 3; ++a)
         if ((*mSets)[a].slabs.size() >= (std::size_t(1) << 26))
             throw ResourceError("slab renderer: more than 2^26 slabs in one set (cache keys hold 26 bits)");
@@ -239,7 +242,30 @@ struct FramePlan
 Image SlabRenderer::render(const Camera& camera, SlabFrameStats* stats)
 {
     Image out;
-    frame(camera, &out, 0, stats);
+    Impl& im = *mImpl;
+    const int before = im.previousAxis;
+    SlabFrameStats st;
+    frame(camera, &out, 0, &st);
+    const int n = mOptions.switchFadeFrames;
+    if (n > 0 && before >= 0 && st.axis != before) im.fadeAxis = before, im.fadeLeft = n;
+    if (n > 0 && im.fadeLeft > 0 && im.fadeAxis != st.axis) {
+        // Linear in premultiplied colour: the old set's weight falls n / (n + 1), ..., 1 / (n + 1).
+        SlabFrameStats fs;
+        Image old;
+        frame(camera, &old, 0, &fs, im.fadeAxis);
+        const float w = float(im.fadeLeft) / float(n + 1);
+        for (std::size_t i = 0; i < out.rgba.size(); ++i) out.rgba[i] += w * (old.rgba[i] - out.rgba[i]);
+        for (std::size_t i = 0; i < out.depth.size(); ++i)
+            out.depth[i] = std::min(out.depth[i], old.depth[i]);
+        st.fadeAxis = im.fadeAxis, st.fadeWeight = w;
+        st.msTotal += fs.msTotal;
+        st.slabsRendered += fs.slabsRendered;
+        st.triangles += fs.triangles, st.fragments += fs.fragments;
+        --im.fadeLeft;
+    } else {
+        im.fadeLeft = 0;
+    }
+    if (stats) *stats = st;
     render_detail::checkFrame(out, "slab renderer");
     return out;
 }
@@ -249,7 +275,8 @@ void SlabRenderer::renderToFramebuffer(const Camera& camera, unsigned int fbo, S
     frame(camera, nullptr, fbo, stats);
 }
 
-void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, SlabFrameStats* statsOut)
+void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, SlabFrameStats* statsOut,
+                         int forcedAxis)
 {
     const auto t0 = Clock::now();
     camera.validate();
@@ -264,8 +291,8 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
 
     // 1. Slab set and visible slabs (orthographic views: every slab of the set).
     const ViewFrustum frustum = toViewFrustum(camera);
-    const int axis = im.visibility->chooseAxis(frustum, im.previousAxis);
-    im.previousAxis = axis;
+    const int axis = forcedAxis >= 0 ? forcedAxis : im.visibility->chooseAxis(frustum, im.previousAxis);
+    if (forcedAxis < 0) im.previousAxis = axis;
     st.axis = axis;
     const SlabSet& set = (*mSets)[axis];
     if (camera.orthographic) {

@@ -86,6 +86,10 @@ struct SlabRenderOptions
     double mipmeshScreenErrorPx = 1.0; ///< MipMesh: largest projected geometric error allowed
     std::size_t hostCacheBytes = std::size_t(512) << 20;
     std::size_t textureCacheBytes = std::size_t(256) << 20;
+    /// Smooth slab-set switching (the paper's open problem): for this many frames after the set
+    /// changes, render() cross-fades the new set's image with the old set's, which is rendered
+    /// too (those frames cost about twice); 0: switch at once. renderToFramebuffer never fades.
+    int switchFadeFrames = 0;
     float terminationAlpha = 0.99f; ///< slab ray casts and the CPU compositor stop here
     bool shading = true;
     bool threaded = true;
@@ -105,6 +109,8 @@ struct SlabFrameStats
     std::uint64_t fragments = 0;     ///< pixel-slab blends done (CPU path)
     std::uint64_t bytesUploaded = 0; ///< texture + geometry bytes sent to GL (GL path)
     std::string compositor;          ///< "cpu" or "gl (<renderer string>)"
+    int fadeAxis = -1;               ///< the old set still faded in (switchFadeFrames), or -1
+    float fadeWeight = 0.0f;         ///< its weight in this frame
 };
 
 /// A camera in the visibility module's terms.
@@ -147,7 +153,10 @@ public:
     struct Impl;
 
 private:
-    void frame(const Camera& camera, Image* out, unsigned int fbo, SlabFrameStats* stats);
+    /// One frame with the set chosen with hysteresis, or of set `forcedAxis` (>= 0: the choice
+    /// and its history are left alone).
+    void frame(const Camera& camera, Image* out, unsigned int fbo, SlabFrameStats* stats,
+               int forcedAxis = -1);
 
     std::unique_ptr<Impl> mImpl;
     std::shared_ptr<const SlabSets> mSets;
