@@ -100,6 +100,8 @@ install(EXPORT vdbslabTargets NAMESPACE vdbslab:: DESTINATION ${CMAKE_INSTALL_LI
 if(TARGET vdbslab_cli)
   install(EXPORT vdbslabCliTargets NAMESPACE vdbslab:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/vdbslab
     COMPONENT Runtime)
+  # `vdbslab bench` times VTK through this script (findVtkPeerScript looks in share/vdbslab).
+  install(FILES benchmarks/vtk_peer.py DESTINATION ${CMAKE_INSTALL_DATADIR}/vdbslab COMPONENT Runtime)
 endif()
 # What vdbslabConfig.cmake must find again: a static libvdbslab also needs its private libraries.
 get_target_property(_vdbslab_type vdbslab TYPE)

@@ -8,15 +8,13 @@
 //                         [--eye x,y,z --lookat x,y,z] [--vtk-script benchmarks/vtk_peer.py]
 //                         [--peers 0]   (ours only: for profiling)
 #include <vdbslab/asset/Asset.h>
+#include <vdbslab/bench/PeerRenderers.h>
 #include <vdbslab/render/ReferenceRenderer.h>
 #include <vdbslab/segment/Centerline.h>
-
-#include <openvdb/tools/Dense.h>
 
 #include <sys/resource.h>
 
 #include <algorithm>
-#include <array>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -61,17 +59,6 @@ std::string vecText(const Vec3d& v)
     return s.str();
 }
 
-std::string runCapture(const std::string& cmd)
-{
-    std::string out;
-    FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-    if (!p) return out;
-    std::array<char, 4096> buf;
-    while (std::fgets(buf.data(), int(buf.size()), p)) out += buf.data();
-    pclose(p);
-    return out;
-}
-
 } // namespace
 
 int main(int argc, char** argv)
@@ -86,7 +73,7 @@ try {
     int width = 512, height = 512, frames = 5;
     double step = 0.5, fov = 60.0;
     bool peers = true;
-    std::string outDir = "bench-reference-out", eyeText, lookText, vtkScript = "benchmarks/vtk_peer.py";
+    std::string outDir = "bench-reference-out", eyeText, lookText, vtkScript; // "": findVtkPeerScript()
     for (int i = 2; i + 1 < argc; i += 2) {
         const std::string k = argv[i], v = argv[i + 1];
         if (k == "--res")
@@ -168,70 +155,18 @@ try {
     writeImage(ours, outDir + "/ours.png");
     writeImage(ours, outDir + "/ours.exr");
 
-    // (b) vdb_render on the same .vdb (its own emission/scattering model; timing peer only).
-    std::ostringstream vr;
-    vr << "vdb_render " << assetPath << " " << outDir << "/vdb_render.png -res " << width << "x" << height
-       << " -camera persp -translate " << vecText(eye) << " -lookat " << vecText(look) << " -up "
-       << vecText(up) << " -fov " << fov << " -step " << step << " -name density -cpus 0 -v";
-    t0 = nowMs();
-    const std::string vrOut = runCapture(vr.str());
-    const double vrWall = nowMs() - t0;
-    double vrMs = -1.0;
-    {
-        // "...completed in X sec" appears after reading and after ray-tracing: take the last one.
-        const auto pos = vrOut.rfind("completed in ");
-        if (pos != std::string::npos && vrOut.find("ray-tracing") != std::string::npos &&
-            vrOut.find("FATAL") == std::string::npos)
-            vrMs = 1e3 * std::stod(vrOut.substr(pos + 13));
-    }
-
-    // (c) VTK: dense raw float32 + scene JSON, rendered by vtk_peer.py under xvfb-run.
-    double vtkMs = -1.0, vtkCpuMs = -1.0;
-    const openvdb::math::Mat4d m = asset.density->transform().baseMap()->getAffineMap()->getMat4();
-    const bool axisAligned = std::abs(m(0, 1)) + std::abs(m(0, 2)) + std::abs(m(1, 0)) + std::abs(m(1, 2)) +
-                                     std::abs(m(2, 0)) + std::abs(m(2, 1)) <
-                                 1e-9 &&
-                             m(0, 0) > 0 && m(1, 1) > 0 && m(2, 2) > 0;
-    if (axisAligned && asset.dims.x() > 0) {
-        const openvdb::CoordBBox box(openvdb::Coord(0), asset.dims - openvdb::Coord(1));
-        openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(box); // x fastest, as VTK
-        openvdb::tools::copyToDense(*asset.density, dense);
-        const std::string raw = outDir + "/volume.f32";
-        std::ofstream(raw, std::ios::binary)
-            .write(reinterpret_cast<const char*>(dense.data()),
-                   std::streamsize(dense.valueCount() * sizeof(float)));
-        std::ofstream js(outDir + "/scene.json");
-        js.precision(10);
-        js << "{\"raw\": \"" << raw << "\", \"dims\": [" << asset.dims.x() << "," << asset.dims.y() << ","
-           << asset.dims.z() << "], \"spacing\": [" << m(0, 0) << "," << m(1, 1) << "," << m(2, 2)
-           << "], \"origin\": [" << m(3, 0) << "," << m(3, 1) << "," << m(3, 2) << "], \"eye\": ["
-           << vecText(eye) << "], \"lookat\": [" << vecText(look) << "], \"up\": [" << vecText(up)
-           << "], \"fov\": " << fov << ", \"width\": " << width << ", \"height\": " << height
-           << ", \"step_mm\": " << step * renderer.voxelSizeMm()
-           << ", \"opacity_unit_mm\": " << tf.referenceStepVoxels() * renderer.voxelSizeMm()
-           << ", \"ambient\": " << shading.ambient << ", \"diffuse\": " << shading.diffuse
-           << ", \"specular\": " << shading.specular << ", \"shininess\": " << shading.shininess
-           << ", \"frames\": " << frames << ", \"threads\": 2, \"tf\": [";
-        for (std::size_t i = 0; i < tf.points().size(); ++i) {
-            const TransferPoint& p = tf.points()[i];
-            js << (i ? "," : "") << "[" << p.hu << "," << p.r << "," << p.g << "," << p.b << "," << p.a
-               << "]";
-        }
-        js << "]}\n";
-        js.close();
-        const std::string vtkOut = runCapture("xvfb-run -a /usr/bin/python3 " + vtkScript + " " + outDir +
-                                              "/scene.json " + outDir + "/vtk.png");
-        const auto pos = vtkOut.find("\"median_ms\": "); // median, as for ours
-        if (pos != std::string::npos) vtkMs = std::stod(vtkOut.substr(pos + 13));
-        const auto cpos = vtkOut.find("\"cpu_ms_per_frame\": ");
-        if (cpos != std::string::npos)
-            vtkCpuMs = std::stod(vtkOut.substr(cpos + 20));
-        else
-            std::cerr << "VTK peer failed:\n" << vtkOut << "\n";
-        std::filesystem::remove(raw);
-    } else {
-        std::cerr << "VTK peer skipped: the asset's transform is not axis-aligned with positive spacing\n";
-    }
+    // (b) vdb_render on the same .vdb (its own emission/scattering model; timing peer only) and
+    // (c) VTK's CPU mapper (benchmarks/vtk_peer.py under xvfb-run), same camera, size and step.
+    PeerSettings ps;
+    ps.stepVoxels = step;
+    ps.workDir = outDir;
+    ps.vtkScript = vtkScript;
+    const PeerTiming vr = timeVdbRender(assetPath, std::vector<Camera>(std::size_t(frames), cam), ps);
+    const PeerTiming vt = timeVtk(asset, tf, shading, std::vector<Camera>(std::size_t(frames), cam), ps);
+    const double vrMs = vr.ran ? vr.medianMs : -1.0, vtkMs = vt.ran ? vt.medianMs : -1.0,
+                 vtkCpuMs = vt.ran ? vt.cpuMsPerFrame : -1.0;
+    for (const PeerTiming* p : {&vr, &vt})
+        if (!p->ran) std::cerr << p->name << ": " << p->note << "\n";
 
     // Side-by-side strip: ours | vdb_render | VTK (whichever exist).
     std::vector<Image> strip{ours};
@@ -247,8 +182,8 @@ try {
                 "vdbslab reference (exact skipping)", oursMs, oursCpuMs, buildMs);
     std::printf("  %-44s %10.1f ms/frame  (max |skip - exhaustive| = %g)\n", "vdbslab reference --exhaustive",
                 exMs, diff);
-    std::printf("  %-44s %10.1f ms/frame  (wall incl. load + write %.1f ms)\n", "vdb_render (OpenVDB 10)",
-                vrMs, vrWall);
+    std::printf("  %-44s %10.1f ms/frame  (its own ray-tracing time, median)\n", "vdb_render (OpenVDB 10)",
+                vrMs);
     std::printf("  %-44s %10.1f ms/frame  (cpu %.1f ms/frame, all threads)\n",
                 "VTK vtkFixedPointVolumeRayCastMapper", vtkMs, vtkCpuMs);
     if (vrMs > 0) std::printf("  speed-up vs vdb_render: %.2fx\n", vrMs / oursMs);
@@ -256,7 +191,6 @@ try {
     if (vtkCpuMs > 0) std::printf("  cpu-time ratio VTK / ours: %.2fx\n", vtkCpuMs / oursCpuMs);
     std::printf("  speed-up of skipping vs exhaustive: %.2fx\n", exMs / oursMs);
     std::printf("  images: %s/{ours,vdb_render,vtk,side_by_side}.png\n", outDir.c_str());
-    if (vrMs < 0) std::printf("  vdb_render output:\n%s\n", vrOut.c_str());
     return 0;
 } catch (const std::exception& e) {
     std::cerr << "bench_reference_peers: " << e.what() << "\n";

@@ -1,9 +1,12 @@
 #!/usr/bin/python3
 """VTK peer of the reference-renderer benchmark (issue 4).
 
-Renders a raw float32 volume written by bench_reference_peers with VTK's CPU ray caster
-(vtkFixedPointVolumeRayCastMapper), the same camera, image size, sample distance, transfer
-function and Phong headlight, and prints one JSON line with the time per frame.
+Renders a raw float32 volume written by bench_reference_peers or `vdbslab bench --peers` (both
+through vdbslab/bench/PeerRenderers.cpp) with VTK's CPU ray caster
+(vtkFixedPointVolumeRayCastMapper), the same cameras, image size, sample distance, transfer
+function and Phong headlight, and prints one JSON line with the time per frame. The scene has
+either one camera ("eye", "lookat", "up"; rendered "frames" times) or a list "cameras" (each
+rendered once, after a warm-up frame of the first).
 Needs an X display for the render window: run under `xvfb-run -a`.
 
     xvfb-run -a /usr/bin/python3 benchmarks/vtk_peer.py scene.json out.png
@@ -62,24 +65,30 @@ def main():
     renderer.SetBackground(0, 0, 0)
     renderer.LightFollowCameraOn()   # the default light is a headlight
     cam = renderer.GetActiveCamera()
-    cam.SetPosition(*scene["eye"])
-    cam.SetFocalPoint(*scene["lookat"])
-    cam.SetViewUp(*scene["up"])
-    cam.SetViewAngle(scene["fov"])   # vertical, degrees, like ours
+    cameras = scene.get("cameras") or [
+        {"eye": scene["eye"], "lookat": scene["lookat"], "up": scene["up"]}] * scene.get("frames", 5)
+
+    def place(c):
+        cam.SetPosition(*c["eye"])
+        cam.SetFocalPoint(*c["lookat"])
+        cam.SetViewUp(*c["up"])
+        cam.SetClippingRange(near, 1e4)
+        cam.Modified()
+
     near = max(scene.get("near_mm", 0.0), 0.01)
-    cam.SetClippingRange(near, 1e4)
+    place(cameras[0])
+    cam.SetViewAngle(scene["fov"])   # vertical, degrees, like ours
     window = vtk.vtkRenderWindow()
     window.SetOffScreenRendering(1)
     window.AddRenderer(renderer)
     window.SetSize(scene["width"], scene["height"])
 
     window.Render()   # warm-up: builds the mapper's min/max volume and gradients
-    cam.SetClippingRange(near, 1e4)
-    frames = scene.get("frames", 5)
+    frames = len(cameras)
     times = []
     cpu0 = time.process_time()  # all threads of the process
-    for _ in range(frames):
-        cam.Modified()
+    for c in cameras:
+        place(c)
         t0 = time.perf_counter()
         window.Render()
         times.append(1e3 * (time.perf_counter() - t0))
@@ -96,7 +105,7 @@ def main():
     print(json.dumps({"peer": "vtkFixedPointVolumeRayCastMapper", "vtk": vtk.vtkVersion.GetVTKVersion(),
                       "ms_per_frame": sum(times) / len(times), "best_ms": min(times),
                       "median_ms": sorted(times)[len(times) // 2], "cpu_ms_per_frame": cpu_ms,
-                      "frames": frames}))
+                      "frames": frames, "per_camera_ms": times}))
 
 
 if __name__ == "__main__":

@@ -118,10 +118,12 @@ ReferenceRenderer.render (depth=True: also the first-hit distance in mm, inf whe
 
     m.def(
         "bench",
-        [](std::shared_ptr<PyAsset> asset, int frames, int width, int height, double fov) {
+        [](std::shared_ptr<PyAsset> asset, int frames, int width, int height, double fov,
+           const std::string& sweep) {
             if (!asset) throw py::type_error("bench: asset must be a vdbslab.Asset");
             BenchOptions o;
             o.frames = frames, o.width = width, o.height = height, o.fovDeg = fov;
+            o.configs = benchSweep(sweep);
             PyInterrupter intr;
             o.interrupter = &intr;
             const BenchReport rep = intr.run([&] { return runFlythroughBench(asset->asset, o); });
@@ -129,9 +131,10 @@ ReferenceRenderer.render (depth=True: also the first-hit distance in mm, inf whe
             return py::module_::import("json").attr("loads")(benchJson(rep));
         },
         py::arg("asset"), py::arg("frames") = 300, py::arg("width") = 512, py::arg("height") = 512,
-        py::arg("fov") = 60.0,
+        py::arg("fov") = 60.0, py::arg("sweep") = "default",
         R"(The fly-through benchmark (`vdbslab bench`): every frame along the centerline by the exact
-reference and by each configuration of the default sweep. Returns the bench.json dictionary:
+reference and by each configuration of the sweep families in `sweep` (comma-separated: default,
+thickness, tolerance, step, grid, or all; as `vdbslab bench --sweep`). Returns the bench.json dictionary:
 {'reference_median_ms', 'frames', 'configs': [{'config', 'median_ms', 'fps', 'psnr_median_db'
 (None when identical to the reference), 'ssim_median', ..., 'per_frame': [{'ms', 'psnr_db',
 'ssim'}]}]}.

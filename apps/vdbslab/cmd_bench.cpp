@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <thread>
 
 namespace vdbslab::cli {
 
@@ -26,6 +27,8 @@ struct BenchArgs
     double fov = 60.0;
     std::string outDir = "bench";
     int cpus = 0;
+    std::string sweep = "default";
+    int peers = 3;
 };
 
 int runBench(const BenchArgs& a, const Context& ctx)
@@ -33,6 +36,12 @@ int runBench(const BenchArgs& a, const Context& ctx)
     const auto threads = limitThreads(a.cpus);
     if (a.asset.empty() == (a.phantom == 0))
         throw CLI::ValidationError("ASSET/--phantom", "give an asset or --phantom N");
+    std::vector<BenchConfig> configs;
+    try {
+        configs = benchSweep(a.sweep); // before any work: a typo fails at once
+    } catch (const Error& e) {
+        throw CLI::ValidationError("--sweep", e.what());
+    }
     std::error_code ec;
     std::filesystem::create_directories(a.outDir, ec);
     if (!std::filesystem::is_directory(a.outDir)) throw OutputError(a.outDir, "cannot create the folder");
@@ -49,6 +58,7 @@ int runBench(const BenchArgs& a, const Context& ctx)
     }
 
     BenchOptions o;
+    o.configs = std::move(configs);
     o.frames = a.frames;
     parseResolution(a.res, o.width, o.height);
     o.fovDeg = a.fov;
@@ -60,6 +70,26 @@ int runBench(const BenchArgs& a, const Context& ctx)
             err() << "\rbench: " << done << " / " << total << " frames rendered"
                   << (done == total ? "\n" : "") << std::flush;
     };
+    o.peerFrames = a.peers;
+    o.assetPath = a.asset;
+    o.peer.workDir = a.outDir;
+    o.peer.threads = a.cpus > 0 ? a.cpus : int(std::max(1u, std::thread::hardware_concurrency()));
+    // vdb_render reads files: the phantom's asset is written for it and removed afterwards.
+    const std::filesystem::path phantomFile = std::filesystem::path(a.outDir) / "bench-phantom-asset.vdb";
+    struct RemoveAfter
+    {
+        std::filesystem::path path;
+        ~RemoveAfter()
+        {
+            std::error_code e;
+            if (!path.empty()) std::filesystem::remove(path, e);
+        }
+    } cleanup;
+    if (a.peers > 0 && a.asset.empty()) {
+        writeAsset(asset, phantomFile.string());
+        cleanup.path = phantomFile;
+        o.assetPath = phantomFile.string();
+    }
     BenchReport rep = runFlythroughBench(asset, o);
     rep.source = source;
     const std::filesystem::path dir(a.outDir);
@@ -98,6 +128,17 @@ void addBenchCommand(CLI::App& app, Context& ctx)
         ->capture_default_str();
     sub->add_option("-o,--output", a->outDir,
                     "Output folder (bench.csv, bench.json, bench.md, speed-vs-error.png)")
+        ->capture_default_str();
+    std::string families;
+    for (const std::string& f : benchSweepFamilies()) families += f + ", ";
+    sub->add_option("--sweep", a->sweep,
+                    "Configurations, comma-separated sweep families: " + families +
+                        "or all (docs/performance.md)")
+        ->capture_default_str();
+    sub->add_option("--peers", a->peers,
+                    "Also time vdb_render and VTK's CPU mapper (when installed) on this many frames "
+                    "(0 = no peers)")
+        ->check(CLI::Range(0, 1000))
         ->capture_default_str();
     sub->add_option("--cpus", a->cpus, "Threads (0 = all)")->check(CLI::Range(0, 1024));
     sub->callback([a, &ctx] { ctx.exitCode = runBench(*a, ctx); });

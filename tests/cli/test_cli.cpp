@@ -135,11 +135,22 @@ TEST(Cli, SlabRenderFlythroughAndBench)
     ASSERT_EQ(r.exitCode, 0) << r.output;
     EXPECT_NE(r.output.find("fps"), std::string::npos) << r.output;
     const std::string dir = outputPath("bench");
-    r = runCli("-q bench " + quote(vdb) + " --frames 2 --res 32x32 -o " + quote(dir));
+    r = runCli("-q bench " + quote(vdb) + " --frames 3 --res 32x32 --peers 1 --sweep default,thickness -o " +
+               quote(dir));
     ASSERT_EQ(r.exitCode, 0) << r.output;
     for (const char* f : {"bench.csv", "bench.json", "bench.md", "speed-vs-error.png"})
         EXPECT_TRUE(fs::exists(fs::path(dir) / f)) << f;
     EXPECT_NE(r.output.find("| configuration |"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("slab mesh, thickness 8"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("Temporal stability"), std::string::npos) << r.output;
+    // Peers: a row each, timed where installed (scripts/debian-packages.txt installs both).
+    EXPECT_NE(r.output.find("| vdb_render |"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("| VTK fixed-point CPU mapper |"), std::string::npos) << r.output;
+    if (run("command -v vdb_render").exitCode == 0)
+        EXPECT_EQ(r.output.find("| vdb_render | - |"), std::string::npos)
+            << "vdb_render is installed" << r.output;
+    EXPECT_EQ(countFilesContaining(dir, ".f32"), 0) << "the peers' scratch volume is removed";
+    EXPECT_EQ(runCli("-q bench " + quote(vdb) + " --sweep warp -o " + quote(dir)).exitCode, 2);
     // Bad input: neither asset nor --phantom, and a missing asset.
     EXPECT_EQ(runCli("-q bench -o " + quote(dir)).exitCode, 2);
     EXPECT_EQ(runCli("-q bench /nonexistent.vdb -o " + quote(dir)).exitCode, 3);

@@ -13,6 +13,7 @@
 #include <openvdb/openvdb.h>
 
 #include <cmath>
+#include <set>
 
 using namespace vdbslab;
 
@@ -53,6 +54,14 @@ TEST(FlythroughBench, MeasuresEveryConfigurationAgainstTheReference)
     EXPECT_TRUE(std::isinf(rep.results[0].psnrWorst)) << "exhaustive must equal skipping bit for bit";
     EXPECT_TRUE(std::isinf(rep.results[1].psnrWorst)) << "exact layers reproduce the reference";
     EXPECT_TRUE(std::isfinite(rep.results[2].psnrMedian));
+    // Temporal stability: frames identical to the reference change exactly as it does.
+    ASSERT_EQ(rep.referenceChange.size(), 4u);
+    EXPECT_GT(rep.referenceChange[1], 0.0) << "the camera moves";
+    for (std::size_t i : {0, 1}) {
+        EXPECT_EQ(rep.results[i].popWorst, 0.0) << rep.results[i].name;
+        EXPECT_EQ(rep.results[i].change, rep.referenceChange) << rep.results[i].name;
+    }
+    EXPECT_EQ(rep.results[0].planeCrossings + rep.results[0].setSwitches, 0) << "the reference has no slabs";
     EXPECT_GT(rep.results[2].slabsVisible, 0.0);
     EXPECT_GT(rep.referenceMedianMs, 0.0);
     for (const BenchResult& r : rep.results) {
@@ -66,7 +75,62 @@ TEST(FlythroughBench, MeasuresEveryConfigurationAgainstTheReference)
         EXPECT_NE(json.find(r.name), std::string::npos);
         EXPECT_NE(md.find(r.name), std::string::npos);
     }
+    EXPECT_NE(md.find("Temporal stability"), std::string::npos);
     EXPECT_EQ(json.find("inf"), std::string::npos) << "JSON numbers must be finite (null for infinite PSNR)";
+}
+
+TEST(FlythroughBench, SweepsOwnTheirSlabSets)
+{
+    openvdb::initialize();
+    PhantomOptions po;
+    po.dims = openvdb::Coord(48);
+    const Phantom ph = makePhantom(po);
+    const Asset asset = buildAsset(ph.volume, segmentLumen(ph.volume));
+    auto sets = std::make_shared<const SlabSets>(buildSlabSets(*asset.lumen)); // thickness 16
+    const Centerline cl = computeCenterline(*asset.lumen);
+    BenchOptions o;
+    o.frames = 3;
+    o.width = o.height = 32;
+    o.configs.clear();
+    for (int d : {0, 8, 32}) { // every layer exact: equal to the reference whatever the thickness
+        BenchConfig b;
+        b.name = "exact, thickness " + std::to_string(d);
+        b.thickness = d;
+        b.slab.compositor = CompositorKind::Cpu;
+        b.slab.exactLayers = 1 << 20;
+        o.configs.push_back(b);
+        b.name = "mesh, thickness " + std::to_string(d);
+        b.slab.exactLayers = 0;
+        o.configs.push_back(b);
+    }
+    const BenchReport rep = runFlythroughBench(asset, sets, cl.paths.at(0), o);
+    ASSERT_EQ(rep.results.size(), 6u);
+    for (std::size_t i = 0; i < 6; i += 2)
+        EXPECT_TRUE(std::isinf(rep.results[i].psnrWorst)) << rep.results[i].name;
+    // Thinner slabs: more slabs visible along the same path (measured 16: 1.33, 8: more).
+    EXPECT_GT(rep.results[3].slabsVisible, rep.results[1].slabsVisible);
+    o.configs[0].thickness = -1;
+    EXPECT_THROW(runFlythroughBench(asset, sets, cl.paths.at(0), o), Error);
+}
+
+TEST(FlythroughBench, SweepFamilies)
+{
+    const std::vector<BenchConfig> all = benchSweep("all");
+    std::set<std::string> names;
+    for (const BenchConfig& c : all) EXPECT_TRUE(names.insert(c.name).second) << "twice: " << c.name;
+    EXPECT_EQ(benchSweep("default").size(), defaultBenchConfigs().size());
+    const std::vector<BenchConfig> t = benchSweep(" thickness , tolerance");
+    ASSERT_EQ(t.size(), 6u);
+    EXPECT_EQ(t[0].thickness, 8);
+    EXPECT_EQ(t[2].thickness, 32);
+    EXPECT_EQ(t[5].slab.toleranceDeg, 10.0);
+    std::size_t steps = 0;
+    for (const BenchConfig& c : benchSweep("step")) steps += c.stepVoxels == 0.25 ? 1 : 0;
+    EXPECT_EQ(steps, 2u); // the reference and the slab renderer
+    EXPECT_EQ(benchSweep("grid").back().slab.meshGridPixels, 1);
+    EXPECT_GT(all.size(), defaultBenchConfigs().size() + 10);
+    EXPECT_THROW(benchSweep("thickness,warp"), Error);
+    EXPECT_THROW(benchSweep(" , "), Error);
 }
 
 TEST(FlythroughBench, RejectsBadInput)

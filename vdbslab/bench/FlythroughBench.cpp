@@ -15,6 +15,7 @@
 #include <cstdio>
 #include <fstream>
 #include <iomanip>
+#include <map>
 #include <optional>
 #include <sstream>
 
@@ -76,6 +77,88 @@ std::vector<BenchConfig> defaultBenchConfigs()
     return c;
 }
 
+std::vector<std::string> benchSweepFamilies()
+{
+    return {"default", "thickness", "tolerance", "step", "grid", "switch"};
+}
+
+namespace {
+
+std::vector<BenchConfig> sweepFamily(const std::string& family)
+{
+    std::vector<BenchConfig> c;
+    auto mesh = [](const std::string& name) {
+        return slabConfig(name, WarpMode::Mesh, CacheMode::HostAndTexture, 0);
+    };
+    if (family == "default") return defaultBenchConfigs();
+    if (family == "thickness") {
+        for (int d : {8, 16, 32}) {
+            BenchConfig b = mesh("slab mesh, thickness " + std::to_string(d));
+            b.thickness = d;
+            c.push_back(b);
+        }
+    } else if (family == "tolerance") {
+        for (int deg : {2, 5, 10}) {
+            BenchConfig b = mesh("slab mesh, tolerance " + std::to_string(deg) + " deg");
+            b.slab.toleranceDeg = deg;
+            c.push_back(b);
+        }
+    } else if (family == "step") {
+        for (const auto& [label, step] :
+             {std::pair{"1.0", 1.0}, std::pair{"0.5", 0.5}, std::pair{"0.25", 0.25}}) {
+            BenchConfig ref;
+            ref.name = std::string("reference, step ") + label;
+            ref.reference = true;
+            ref.stepVoxels = step;
+            c.push_back(ref);
+            BenchConfig b = mesh(std::string("slab mesh, step ") + label);
+            b.stepVoxels = step;
+            c.push_back(b);
+        }
+    } else if (family == "grid") {
+        for (int px : {4, 2, 1}) {
+            BenchConfig b = mesh("slab mesh, grid " + std::to_string(px) + "x" + std::to_string(px) + " px");
+            b.slab.meshGridPixels = px;
+            c.push_back(b);
+        }
+    } else if (family == "switch") {
+        for (int n : {4, 8}) {
+            BenchConfig b = mesh("slab mesh, set switch faded over " + std::to_string(n) + " frames");
+            b.slab.switchFadeFrames = n;
+            c.push_back(b);
+        }
+    } else {
+        std::string known;
+        for (const std::string& f : benchSweepFamilies()) known += (known.empty() ? "" : ", ") + f;
+        throw Error("bench: unknown sweep '" + family + "' (known: " + known + ", all)");
+    }
+    return c;
+}
+
+} // namespace
+
+std::vector<BenchConfig> benchSweep(const std::string& families)
+{
+    std::vector<std::string> names;
+    std::stringstream list(families);
+    for (std::string f; std::getline(list, f, ',');) {
+        f.erase(0, f.find_first_not_of(" \t"));
+        f.erase(f.find_last_not_of(" \t") + 1);
+        if (f == "all") {
+            for (const std::string& g : benchSweepFamilies()) names.push_back(g);
+        } else if (!f.empty()) {
+            names.push_back(f);
+        }
+    }
+    if (names.empty()) throw Error("bench: empty sweep list");
+    std::vector<BenchConfig> out;
+    for (const std::string& f : names)
+        for (BenchConfig& b : sweepFamily(f))
+            if (std::none_of(out.begin(), out.end(), [&](const BenchConfig& o) { return o.name == b.name; }))
+                out.push_back(std::move(b));
+    return out;
+}
+
 BenchReport runFlythroughBench(const Asset& asset, const BenchOptions& options)
 {
     if (!asset.lumen) throw Error("bench: the asset has no lumen grid");
@@ -101,12 +184,26 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     // The configurations' renderers (slab renderers keep their caches over the whole path).
     ReferenceRenderer reference(asset.density, tf);
     reference.skipStructure();
+    // Slab sets per thickness: the run's own, and one built set per other thickness swept.
+    if (!sets) throw Error("bench: no slab sets");
+    std::map<int, std::shared_ptr<const SlabSets>> setsOf{{sets->thickness, sets}};
     std::vector<std::unique_ptr<SlabRenderer>> slab(o.configs.size());
+    std::vector<int> thickness(o.configs.size(), 0);
     for (std::size_t c = 0; c < o.configs.size(); ++c)
         if (!o.configs[c].reference) {
+            const int d = o.configs[c].thickness;
+            thickness[c] = d == 0 ? sets->thickness : d;
+            if (d < 0) throw Error("bench: slab thickness must be >= 1 (0: the run's own)");
+            std::shared_ptr<const SlabSets>& s = setsOf[d == 0 ? sets->thickness : d];
+            if (!s) {
+                SlabOptions so;
+                so.thickness = d;
+                so.interrupter = o.interrupter;
+                s = std::make_shared<const SlabSets>(buildSlabSets(*asset.lumen, so));
+            }
             SlabRenderOptions so = o.configs[c].slab;
             so.stepVoxels = o.configs[c].stepVoxels;
-            slab[c] = std::make_unique<SlabRenderer>(asset.density, asset.lumen, sets, tf, so);
+            slab[c] = std::make_unique<SlabRenderer>(asset.density, asset.lumen, s, tf, so);
         }
 
     BenchReport report;
@@ -121,13 +218,21 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     };
     const std::size_t total = poses.size() * (o.configs.size() + 1);
     std::size_t done = 0;
+    // Temporal stability: each configuration's previous frame, slab set and eye layer.
+    Image previousRef;
+    std::vector<Image> previous(o.configs.size());
+    std::vector<int> previousAxis(o.configs.size(), -1);
+    std::vector<std::int64_t> previousLayer(o.configs.size(), 0);
+    std::vector<std::vector<std::uint8_t>> events(o.configs.size()); // 1 plane crossed, 2 set switched
     for (const CameraPathPoint& p : poses) {
         checkInterrupt(o.interrupter);
         const Camera cam =
             Camera::lookAt(p.position, p.position + p.direction, p.up, o.fovDeg, o.width, o.height);
         auto t0 = Clock::now();
-        const Image ref = reference.render(cam);
+        Image ref = reference.render(cam);
         refMs.push_back(ms(t0));
+        report.referenceChange.push_back(previousRef.width ? meanAbsDifference(ref, previousRef) : 0.0);
+        const openvdb::Vec3d eyeIndex = asset.lumen->transform().worldToIndex(p.position);
         if (o.progress) o.progress(++done, total);
         for (std::size_t c = 0; c < o.configs.size(); ++c) {
             const BenchConfig& bc = o.configs[c];
@@ -145,13 +250,53 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
             }
             r.ms.push_back(ms(t0));
             r.errors.push_back(compareImages(img, ref));
+            r.change.push_back(previous[c].width ? meanAbsDifference(img, previous[c]) : 0.0);
+            std::uint8_t event = 0;
+            if (!bc.reference && st.axis >= 0) {
+                // The layer as the boxes cut it: [L d - 0.5, (L + 1) d - 0.5).
+                const std::int64_t layer =
+                    std::int64_t(std::floor((eyeIndex[st.axis] + 0.5) / double(thickness[c])));
+                if (previousAxis[c] >= 0)
+                    event = st.axis != previousAxis[c] ? 2 : (layer != previousLayer[c] ? 1 : 0);
+                previousAxis[c] = st.axis, previousLayer[c] = layer;
+            }
+            events[c].push_back(event);
+            previous[c] = std::move(img);
             stats[c].push_back(st);
             if (o.progress) o.progress(++done, total);
         }
+        previousRef = std::move(ref);
     }
 
     report.referenceMedianMs =
         quantile(std::vector<double>(refMs.begin() + (refMs.size() > 1), refMs.end()), 0.5);
+    if (o.peerFrames > 0) { // after the sweep, so that no peer shares the machine with it
+        const int n = std::min<int>(o.peerFrames, int(poses.size()));
+        std::vector<Camera> cams;
+        std::vector<double> ours;
+        for (int i = 0; i < n; ++i) {
+            const int f =
+                n == 1 ? int(poses.size()) / 2 : int(std::lround(double(i) * (poses.size() - 1) / (n - 1)));
+            const CameraPathPoint& p = poses[std::size_t(f)];
+            report.peerFrames.push_back(f);
+            cams.push_back(
+                Camera::lookAt(p.position, p.position + p.direction, p.up, o.fovDeg, o.width, o.height));
+            ours.push_back(refMs[std::size_t(f)]);
+        }
+        report.referenceMsAtPeerFrames = quantile(ours, 0.5);
+        PeerSettings ps = o.peer;
+        ps.stepVoxels = 0.5;
+        if (o.assetPath.empty()) {
+            PeerTiming vr;
+            vr.name = "vdb_render";
+            vr.note = "skipped: no asset file (give one, or the bench writes the phantom's)";
+            report.peers.push_back(vr);
+        } else {
+            report.peers.push_back(timeVdbRender(o.assetPath, cams, ps));
+        }
+        checkInterrupt(o.interrupter);
+        report.peers.push_back(timeVtk(asset, tf, ShadingParameters{}, cams, ps));
+    }
     for (std::size_t c = 0; c < o.configs.size(); ++c) {
         BenchResult& r = report.results[c];
         r.name = o.configs[c].name;
@@ -181,6 +326,16 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
         r.hostHitRate = hostAll > 0 ? hostHits / hostAll : 0.0;
         r.textureHitRate = texAll > 0 ? texHits / texAll : 0.0;
         r.compositor = slab[c] ? slab[c]->compositorName() : "-";
+        std::vector<double> excess, atCrossing, atSwitch;
+        for (std::size_t f = 1; f < r.change.size(); ++f) {
+            const double e = 255.0 * (r.change[f] - report.referenceChange[f]);
+            excess.push_back(e);
+            if (events[c][f] == 1) atCrossing.push_back(e);
+            if (events[c][f] == 2) atSwitch.push_back(e);
+        }
+        r.popMedian = quantile(excess, 0.5), r.popWorst = quantile(excess, 1.0);
+        r.popWorstAtCrossing = quantile(atCrossing, 1.0), r.popWorstAtSwitch = quantile(atSwitch, 1.0);
+        r.planeCrossings = int(atCrossing.size()), r.setSwitches = int(atSwitch.size());
     }
     report.peakRssBytes = peakRss();
     return report;
@@ -191,14 +346,16 @@ std::string benchCsv(const BenchReport& rep)
     std::ostringstream s;
     s << "config,median_ms,p95_ms,max_ms,fps,speedup_vs_reference,first_ms,psnr_median_db,psnr_worst_db,"
          "ssim_median,ssim_worst,max_abs_worst,off4_median,off4_worst,slabs_visible,slabs_rendered,"
-         "host_hit_rate,texture_hit_rate,triangles,fragments,composite_ms,compositor\n";
+         "host_hit_rate,texture_hit_rate,triangles,fragments,composite_ms,compositor,pop_median,pop_worst,"
+         "pop_worst_at_crossing,pop_worst_at_switch,plane_crossings,set_switches\n";
     for (const BenchResult& r : rep.results)
         s << '"' << r.name << "\"," << r.medianMs << ',' << r.p95Ms << ',' << r.maxMs << ',' << r.fps << ','
           << r.speedup << ',' << r.firstMs << ',' << r.psnrMedian << ',' << r.psnrWorst << ',' << r.ssimMedian
           << ',' << r.ssimWorst << ',' << r.maxAbsWorst << ',' << r.off4Median << ',' << r.off4Worst << ','
           << r.slabsVisible << ',' << r.slabsRendered << ',' << r.hostHitRate << ',' << r.textureHitRate
           << ',' << r.triangles << ',' << r.fragments << ',' << r.compositeMs << ",\"" << r.compositor
-          << "\"\n";
+          << "\"," << r.popMedian << ',' << r.popWorst << ',' << r.popWorstAtCrossing << ','
+          << r.popWorstAtSwitch << ',' << r.planeCrossings << ',' << r.setSwitches << "\n";
     return s.str();
 }
 
@@ -211,6 +368,17 @@ std::string benchJson(const BenchReport& rep)
     j["height"] = rep.height;
     j["reference_median_ms"] = rep.referenceMedianMs;
     j["peak_rss_bytes"] = rep.peakRssBytes;
+    j["reference_change"] = rep.referenceChange;
+    j["peer_frames"] = rep.peerFrames;
+    j["reference_ms_at_peer_frames"] = rep.referenceMsAtPeerFrames;
+    j["peers"] = nlohmann::json::array();
+    for (const PeerTiming& p : rep.peers)
+        j["peers"].push_back({{"name", p.name},
+                              {"ran", p.ran},
+                              {"note", p.note},
+                              {"median_ms", p.medianMs},
+                              {"cpu_ms_per_frame", p.cpuMsPerFrame},
+                              {"per_frame_ms", p.ms}});
     for (const BenchResult& r : rep.results) {
         nlohmann::json c = {{"config", r.name},
                             {"median_ms", r.medianMs},
@@ -233,11 +401,19 @@ std::string benchJson(const BenchReport& rep)
                             {"triangles", r.triangles},
                             {"fragments", r.fragments},
                             {"composite_ms", r.compositeMs},
-                            {"compositor", r.compositor}};
+                            {"compositor", r.compositor},
+                            {"pop_median", r.popMedian},
+                            {"pop_worst", r.popWorst},
+                            {"pop_worst_at_crossing", r.popWorstAtCrossing},
+                            {"pop_worst_at_switch", r.popWorstAtSwitch},
+                            {"plane_crossings", r.planeCrossings},
+                            {"set_switches", r.setSwitches}};
         nlohmann::json frames = nlohmann::json::array();
         for (std::size_t f = 0; f < r.ms.size(); ++f)
-            frames.push_back(
-                {{"ms", r.ms[f]}, {"psnr_db", num(r.errors[f].psnrDb)}, {"ssim", r.errors[f].ssim}});
+            frames.push_back({{"ms", r.ms[f]},
+                              {"psnr_db", num(r.errors[f].psnrDb)},
+                              {"ssim", r.errors[f].ssim},
+                              {"change", r.change[f]}});
         c["per_frame"] = std::move(frames);
         j["configs"].push_back(std::move(c));
     }
@@ -271,6 +447,39 @@ std::string benchMarkdown(const BenchReport& rep)
           << std::setprecision(1) << " | " << 100.0 * r.off4Median << " | " << r.slabsVisible << " / "
           << r.slabsRendered << " | " << std::setprecision(2) << r.hostHitRate << " / " << r.textureHitRate
           << std::setprecision(0) << " | " << r.triangles << std::setprecision(1) << " |\n";
+    }
+    std::vector<double> refChange(rep.referenceChange.begin() + (rep.referenceChange.size() > 1),
+                                  rep.referenceChange.end());
+    s << "\nTemporal stability: each frame's change from the previous one (mean |d| of R, G, B, in 1/255) "
+         "beyond the reference's own change (median "
+      << std::setprecision(2) << 255.0 * quantile(refChange, 0.5) << ", worst "
+      << 255.0 * quantile(refChange, 1.0) << "); positive = the configuration pops.\n\n";
+    s << "| configuration | excess median | excess worst | worst at slab-plane crossings (n) | worst at "
+         "set switches (n) |\n";
+    s << "| --- | --- | --- | --- | --- |\n";
+    for (const BenchResult& r : rep.results)
+        s << "| " << r.name << " | " << r.popMedian << " | " << r.popWorst << " | " << r.popWorstAtCrossing
+          << " (" << r.planeCrossings << ") | " << r.popWorstAtSwitch << " (" << r.setSwitches << ") |\n";
+    if (!rep.peers.empty()) {
+        const BenchResult* fastest = nullptr;
+        for (const BenchResult& r : rep.results)
+            if (r.compositor != "-" && (!fastest || r.medianMs < fastest->medianMs)) fastest = &r;
+        s << std::setprecision(1) << "\nPeers on " << rep.peerFrames.size()
+          << " of the frames, after the sweep (their own per-frame times); our exact reference took a median "
+          << rep.referenceMsAtPeerFrames
+          << " ms on the same frames.\n\n| peer | median ms | reference × faster | "
+          << (fastest ? fastest->name : std::string("slab renderer")) << " × faster | note |\n";
+        s << "| --- | --- | --- | --- | --- |\n";
+        for (const PeerTiming& p : rep.peers) {
+            s << "| " << p.name << " | ";
+            if (p.ran && rep.referenceMsAtPeerFrames > 0)
+                s << p.medianMs << " | " << std::setprecision(2) << p.medianMs / rep.referenceMsAtPeerFrames
+                  << " | " << (fastest && fastest->medianMs > 0 ? p.medianMs / fastest->medianMs : 0.0)
+                  << std::setprecision(1) << " | ";
+            else
+                s << "- | - | - | ";
+            s << p.note << " |\n";
+        }
     }
     return s.str();
 }

@@ -89,4 +89,14 @@ ImageError compareImages(const Image& test, const Image& ref)
     return e;
 }
 
+double meanAbsDifference(const Image& a, const Image& b)
+{
+    if (a.width != b.width || a.height != b.height) throw Error("mean abs difference: sizes differ");
+    const std::size_t n = std::size_t(a.width) * a.height;
+    double sum = 0.0;
+    for (std::size_t i = 0; i < n; ++i)
+        for (int c = 0; c < 3; ++c) sum += std::abs(double(a.rgba[4 * i + c]) - double(b.rgba[4 * i + c]));
+    return n ? sum / double(3 * n) : 0.0;
+}
+
 } // namespace vdbslab

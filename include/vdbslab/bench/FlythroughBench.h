@@ -3,6 +3,7 @@
 // its time per frame and its error against the reference frame, measured side by side in one run.
 #pragma once
 
+#include <vdbslab/bench/PeerRenderers.h>
 #include <vdbslab/render/ImageMetrics.h>
 #include <vdbslab/render/SlabRenderer.h>
 #include <vdbslab/segment/Centerline.h>
@@ -26,11 +27,22 @@ struct BenchConfig
     bool exhaustive = false; ///< reference without empty-space skipping
     SlabRenderOptions slab;  ///< the slab renderer's settings (reference == false)
     double stepVoxels = 0.5; ///< sample distance of this configuration
+    int thickness = 0;       ///< slab thickness (voxels); 0: the run's own slab sets
 };
 
 /// The default sweep: reference exhaustive / skipping; slab renderer Table 1 (none, host,
 /// host+texture caches) and Table 2 (plane, portal, mesh, mipmesh), exact layers 0 / 1 / 2.
 std::vector<BenchConfig> defaultBenchConfigs();
+
+/// Names of the sweep families benchSweep() knows, in the order "all" runs them.
+std::vector<std::string> benchSweepFamilies();
+/// The configurations of a comma-separated list of sweep families (issue 6): "default" (above),
+/// "thickness" (slab mesh at 8, 16, 32 voxels), "tolerance" (2, 5, 10 degrees), "step" (the
+/// reference and slab mesh at 1.0 / 0.5 / 0.25 voxel; errors stay against the run's 0.5-voxel
+/// reference, so the reference rows show its own discretisation error), "grid" (mesh vertex
+/// spacing 4, 2, 1 pixels), "switch" (slab-set switches cross-faded over 4 and 8 frames), or "all".
+/// Configurations repeated across families appear once. Throws Error on an unknown family.
+std::vector<BenchConfig> benchSweep(const std::string& families);
 
 struct BenchOptions
 {
@@ -42,6 +54,11 @@ struct BenchOptions
     /// Called after every rendered frame with (frames done, frames in all), e.g. a progress bar.
     std::function<void(std::size_t, std::size_t)> progress;
     Interrupter* interrupter = nullptr;
+    /// Peers (vdb_render, VTK) on this many frames spread evenly over the path, after the sweep
+    /// (0: none). vdb_render needs the asset's file: `assetPath` (empty: vdb_render is skipped).
+    int peerFrames = 0;
+    std::string assetPath;
+    PeerSettings peer; ///< its stepVoxels is set to the reference's 0.5 voxel
 };
 
 struct BenchResult
@@ -56,15 +73,25 @@ struct BenchResult
     double slabsVisible = 0, slabsRendered = 0, hostHitRate = 0, textureHitRate = 0; ///< means
     double triangles = 0, fragments = 0, compositeMs = 0;                            ///< means
     std::string compositor;
+    // Temporal stability (issue 6): the change of each frame from the one before (mean |d| of R,
+    // G, B) beyond the reference's own change over the same camera step, in 1/255 units, overall
+    // and at the frames where the eye crossed a slab plane or the renderer switched slab sets.
+    std::vector<double> change; ///< per frame, mean |frame - previous frame| (frame 0: 0)
+    double popMedian = 0, popWorst = 0, popWorstAtCrossing = 0, popWorstAtSwitch = 0;
+    int planeCrossings = 0, setSwitches = 0;
 };
 
 struct BenchReport
 {
     std::string source;
     int frames = 0, width = 0, height = 0;
-    double referenceMedianMs = 0; ///< the reference with skipping, the speedup's unit
+    double referenceMedianMs = 0;        ///< the reference with skipping, the speedup's unit
+    std::vector<double> referenceChange; ///< per frame, as BenchResult::change
     std::uint64_t peakRssBytes = 0;
     std::vector<BenchResult> results;
+    std::vector<PeerTiming> peers;
+    std::vector<int> peerFrames;        ///< frame indices the peers rendered
+    double referenceMsAtPeerFrames = 0; ///< our reference's median over those frames
 };
 
 /// Runs the sweep along `path` (resampled to options.frames poses). Throws Error on bad input.

@@ -17,4 +17,8 @@ struct ImageError
 /// Throws Error when the sizes differ or either image has NaN.
 ImageError compareImages(const Image& test, const Image& reference);
 
+/// Mean |a - b| over the R, G, B values of all pixels: the frame-to-frame change of a fly-through
+/// (issue 6, temporal stability). Throws Error when the sizes differ.
+double meanAbsDifference(const Image& a, const Image& b);
+
 } // namespace vdbslab
