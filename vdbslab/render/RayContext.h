@@ -37,7 +37,7 @@ struct ReferenceRenderer::RayContext
     double tNear, step, tClip0;
     float stepRatio, termination;
     bool shading;
-    double a[3], s[3], invS[3];
+    double a[3] = {}, s[3] = {}, invS[3] = {};
     long kBegin = 0, kEnd = 0;
     float rgb[3] = {0, 0, 0}, alpha = 0;
     float depth = Image::kNoHit;
