@@ -17,15 +17,34 @@
 
 using namespace vdbslab;
 
+namespace {
+
+/// A phantom of n^3 voxels as an asset, its slab sets (default thickness 16) and centerline.
+struct BenchScene
+{
+    Asset asset;
+    std::shared_ptr<const SlabSets> sets;
+    Centerline cl;
+    explicit BenchScene(int n)
+    {
+        openvdb::initialize();
+        PhantomOptions po;
+        po.dims = openvdb::Coord(n);
+        const Phantom ph = makePhantom(po);
+        asset = buildAsset(ph.volume, segmentLumen(ph.volume));
+        sets = std::make_shared<const SlabSets>(buildSlabSets(*asset.lumen));
+        cl = computeCenterline(*asset.lumen);
+    }
+};
+
+} // namespace
+
 TEST(FlythroughBench, MeasuresEveryConfigurationAgainstTheReference)
 {
-    openvdb::initialize();
-    PhantomOptions po;
-    po.dims = openvdb::Coord(64);
-    const Phantom ph = makePhantom(po);
-    const Asset asset = buildAsset(ph.volume, segmentLumen(ph.volume));
-    auto sets = std::make_shared<const SlabSets>(buildSlabSets(*asset.lumen));
-    const Centerline cl = computeCenterline(*asset.lumen);
+    const BenchScene sc(64);
+    const Asset& asset = sc.asset;
+    const auto& sets = sc.sets;
+    const Centerline& cl = sc.cl;
 
     BenchOptions o;
     o.frames = 4;
@@ -81,13 +100,10 @@ TEST(FlythroughBench, MeasuresEveryConfigurationAgainstTheReference)
 
 TEST(FlythroughBench, SweepsOwnTheirSlabSets)
 {
-    openvdb::initialize();
-    PhantomOptions po;
-    po.dims = openvdb::Coord(48);
-    const Phantom ph = makePhantom(po);
-    const Asset asset = buildAsset(ph.volume, segmentLumen(ph.volume));
-    auto sets = std::make_shared<const SlabSets>(buildSlabSets(*asset.lumen)); // thickness 16
-    const Centerline cl = computeCenterline(*asset.lumen);
+    const BenchScene sc(48);
+    const Asset& asset = sc.asset;
+    const auto& sets = sc.sets; // thickness 16
+    const Centerline& cl = sc.cl;
     BenchOptions o;
     o.frames = 3;
     o.width = o.height = 32;
