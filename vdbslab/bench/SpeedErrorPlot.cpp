@@ -1,7 +1,8 @@
 // vdbslab: the speed-vs-error scatter plot of a bench report, drawn with OpenImageIO's
 // ImageBufAlgo (no plotting library needed): x = median ms per frame, y = median PSNR against the
 // exact reference (identical images, infinite PSNR, on a top line marked "exact"), the Pareto
-// front (no configuration both faster and more accurate) joined in red.
+// front (no configuration both faster and more accurate) joined in red. The time axis is
+// logarithmic: the sweep spans the exhaustive reference (seconds) and warped slabs (milliseconds).
 #include <vdbslab/bench/FlythroughBench.h>
 
 #include <vdbslab/util/AtomicFile.h>
@@ -20,22 +21,29 @@ namespace OIIO_NS = OIIO;
 
 void writeSpeedErrorPlot(const BenchReport& rep, const std::string& path)
 {
-    constexpr int W = 1000, H = 640, left = 80, right = 300, top = 50, bottom = 70;
+    constexpr int W = 1200, left = 80, right = 400, top = 50, bottom = 70;
+    const int H = std::max(640, top + 20 * int(rep.results.size()) + 40); // the legend fits
     OIIO_NS::ImageBuf img(OIIO_NS::ImageSpec(W, H, 3, OIIO_NS::TypeDesc::FLOAT));
     const float white[3] = {1, 1, 1}, black[3] = {0, 0, 0}, grey[3] = {0.85f, 0.85f, 0.85f};
     const float blue[3] = {0.15f, 0.35f, 0.8f}, red[3] = {0.85f, 0.1f, 0.1f};
     OIIO_NS::ImageBufAlgo::fill(img, white);
 
-    double maxMs = 1.0, minDb = INFINITY, maxDb = -INFINITY;
+    double minMs = INFINITY, maxMs = 1.0, minDb = INFINITY, maxDb = -INFINITY;
     for (const BenchResult& r : rep.results) {
         maxMs = std::max(maxMs, r.medianMs);
+        if (r.medianMs > 0) minMs = std::min(minMs, r.medianMs);
         if (std::isfinite(r.psnrMedian))
             minDb = std::min(minDb, r.psnrMedian), maxDb = std::max(maxDb, r.psnrMedian);
     }
     if (!std::isfinite(minDb)) minDb = 0.0, maxDb = 40.0;
     minDb = std::floor(minDb / 5.0) * 5.0, maxDb = std::ceil(maxDb / 5.0) * 5.0 + 5.0; // top band: "exact"
-    maxMs = std::ceil(maxMs * 1.1 / 10.0) * 10.0;
-    auto px = [&](double ms) { return left + int((W - left - right) * ms / maxMs); };
+    // Decades from the one below the fastest to the one above the slowest (1-2-5 ticks).
+    const double lo10 = std::floor(std::log10(std::isfinite(minMs) ? std::min(minMs, maxMs) : 1.0)),
+                 hi10 = std::max(lo10 + 1.0, std::ceil(std::log10(maxMs)));
+    auto px = [&](double ms) {
+        const double l = std::log10(std::max(ms, std::pow(10.0, lo10)));
+        return left + int((W - left - right) * (l - lo10) / (hi10 - lo10));
+    };
     auto py = [&](double db) {
         const double d = std::isfinite(db) ? db : maxDb;
         return H - bottom - int((H - top - bottom) * (d - minDb) / (maxDb - minDb));
@@ -48,17 +56,20 @@ void writeSpeedErrorPlot(const BenchReport& rep, const std::string& path)
         OIIO_NS::ImageBufAlgo::render_text(img, left - 8, py(db) + 5, t, 14, "DejaVuSans", black,
                                            OIIO_NS::ImageBufAlgo::TextAlignX::Right);
     }
-    for (double ms = 0; ms <= maxMs + 1e-9; ms += maxMs / 5.0) {
-        OIIO_NS::ImageBufAlgo::render_line(img, px(ms), top, px(ms), H - bottom, grey);
-        char t[32];
-        std::snprintf(t, sizeof(t), "%.0f", ms);
-        OIIO_NS::ImageBufAlgo::render_text(img, px(ms), H - bottom + 20, t, 14, "DejaVuSans", black,
-                                           OIIO_NS::ImageBufAlgo::TextAlignX::Center);
-    }
+    for (double d = lo10; d <= hi10 + 1e-9; d += 1.0)
+        for (double m : {1.0, 2.0, 5.0}) {
+            const double ms = m * std::pow(10.0, d);
+            if (std::log10(ms) > hi10 + 1e-9) break;
+            OIIO_NS::ImageBufAlgo::render_line(img, px(ms), top, px(ms), H - bottom, grey);
+            char t[32];
+            std::snprintf(t, sizeof(t), ms < 1.0 ? "%.1f" : "%.0f", ms);
+            OIIO_NS::ImageBufAlgo::render_text(img, px(ms), H - bottom + 20, t, 14, "DejaVuSans", black,
+                                               OIIO_NS::ImageBufAlgo::TextAlignX::Center);
+        }
     OIIO_NS::ImageBufAlgo::render_box(img, left, top, W - right, H - bottom, black);
     OIIO_NS::ImageBufAlgo::render_text(img, (left + W - right) / 2, H - 20,
-                                       "median ms per frame (lower is faster)", 16, "DejaVuSans", black,
-                                       OIIO_NS::ImageBufAlgo::TextAlignX::Center);
+                                       "median ms per frame, log scale (lower is faster)", 16, "DejaVuSans",
+                                       black, OIIO_NS::ImageBufAlgo::TextAlignX::Center);
     OIIO_NS::ImageBufAlgo::render_text(img, left, 30,
                                        "median PSNR vs the exact reference, dB (higher is more accurate); " +
                                            std::to_string(rep.frames) + " frames " +
