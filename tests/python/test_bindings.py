@@ -218,6 +218,12 @@ def test_bench_report(asset):
         assert len(c["per_frame"]) == 2 and c["median_ms"] > 0
     exhaustive = next(c for c in rep["configs"] if c["config"] == "reference exhaustive")
     assert exhaustive["psnr_worst_db"] is None  # identical to the reference: infinite PSNR
+    assert exhaustive["pop_worst"] == 0 and len(rep["reference_change"]) == 2
+    swept = vdbslab.bench(asset, frames=2, width=24, height=24, sweep="tolerance")
+    assert [c["config"] for c in swept["configs"]] == [
+        "slab mesh, tolerance %d deg" % d for d in (2, 5, 10)]
+    with pytest.raises(vdbslab.Error, match="unknown sweep"):
+        vdbslab.bench(asset, frames=2, sweep="warp")
 
 
 def test_camera_in_world_mm():
