@@ -71,12 +71,18 @@ double median(std::vector<double> v)
 
 std::string lastLines(const std::string& text, std::size_t n = 3)
 {
-    std::size_t pos = text.size();
-    for (std::size_t k = 0; k <= n && pos != std::string::npos && pos > 0; ++k)
-        pos = text.rfind('\n', pos - 1);
-    std::string s = pos == std::string::npos ? text : text.substr(pos + 1);
+    std::size_t start = text.size();
+    for (std::size_t k = 0; k <= n && start > 0; ++k) {
+        const std::size_t nl = text.rfind('\n', start - 1);
+        if (nl == std::string::npos) {
+            start = 0;
+            break;
+        }
+        start = nl;
+    }
+    std::string s = text.substr(start < text.size() && text[start] == '\n' ? start + 1 : start);
     std::replace(s.begin(), s.end(), '\n', ' ');
-    return s;
+    return s.empty() ? "no output" : s;
 }
 
 } // namespace
