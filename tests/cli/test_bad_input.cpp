@@ -32,8 +32,9 @@ void expectCleanFailure(const std::string& input, const std::string& mention, in
         << "message should name " << mention << ": " << r.output;
     EXPECT_FALSE(fs::is_regular_file(output)) << "partial output left: " << output;
     const fs::path dir = fs::path(output).parent_path();
-    if (fs::is_directory(dir))
+    if (fs::is_directory(dir)) {
         EXPECT_EQ(countFilesContaining(dir.string(), ".tmp"), 0) << "temporary file left";
+    }
 }
 
 std::string mhaHeader(const std::string& dims, const std::string& spacing,
@@ -254,7 +255,7 @@ TEST(BadInput, UnwritableOutput)
 {
     const std::string src = sharedData("colon-gca60/colon-gca60.nii.gz");
     if (src.empty()) GTEST_SKIP();
-    for (const std::string out :
+    for (const std::string& out :
          {std::string("/proc/vdbslab-test.vdb"), outputPath("no/such/folder/a.vdb")}) {
         const CommandResult r = runCli("-q convert " + quote(src) + " " + quote(out));
         EXPECT_EQ(r.exitCode, 4) << r.output;

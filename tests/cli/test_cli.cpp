@@ -112,7 +112,9 @@ TEST(Cli, InterruptedBenchWritesNoReport)
     EXPECT_NE(r.output.find("exit=130"), std::string::npos) << r.output;
     for (const char* f : {"bench.csv", "bench.json", "bench.md", "speed-vs-error.png"})
         EXPECT_FALSE(fs::exists(fs::path(dir) / f)) << f;
-    if (fs::exists(dir)) EXPECT_EQ(countFilesContaining(dir, ".tmp"), 0);
+    if (fs::exists(dir)) {
+        EXPECT_EQ(countFilesContaining(dir, ".tmp"), 0);
+    }
 }
 
 TEST(Cli, SlabRenderFlythroughAndBench)
@@ -146,9 +148,10 @@ TEST(Cli, SlabRenderFlythroughAndBench)
     // Peers: a row each, timed where installed (scripts/debian-packages.txt installs both).
     EXPECT_NE(r.output.find("| vdb_render |"), std::string::npos) << r.output;
     EXPECT_NE(r.output.find("| VTK fixed-point CPU mapper |"), std::string::npos) << r.output;
-    if (run("command -v vdb_render").exitCode == 0)
+    if (run("command -v vdb_render").exitCode == 0) {
         EXPECT_EQ(r.output.find("| vdb_render | - |"), std::string::npos)
             << "vdb_render is installed" << r.output;
+    }
     EXPECT_EQ(countFilesContaining(dir, ".f32"), 0) << "the peers' scratch volume is removed";
     EXPECT_EQ(runCli("-q bench " + quote(vdb) + " --sweep warp -o " + quote(dir)).exitCode, 2);
     // Bad input: neither asset nor --phantom, and a missing asset.
