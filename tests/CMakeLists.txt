@@ -21,7 +21,7 @@ function(vdbslab_unit_test name)
 endfunction()
 
 vdbslab_unit_test(test_volume unit/test_Volume.cpp)
-vdbslab_unit_test(test_volume_io unit/test_VolumeIO.cpp)
+vdbslab_unit_test(test_volume_io unit/test_VolumeIO.cpp unit/test_VolumeIOCorrupt.cpp)
 vdbslab_unit_test(test_lumen_segmentation unit/test_LumenSegmentation.cpp)
 vdbslab_unit_test(test_asset unit/test_Asset.cpp)
 vdbslab_unit_test(test_phantom unit/test_Phantom.cpp)

@@ -4,8 +4,7 @@
 # number of mutations from a fixed seed (-seed=1 -runs=N, about 30 s each on 2 cores): the same
 # inputs on every run, so CI is reproducible; the long runs (tests/fuzz/run-long.sh) explore. For
 # fuzz_dicom and fuzz_asset replay their corpora only: their mutation sequences were seen to vary
-# between runs (threaded reading makes coverage vary) and their open findings inside GDCM and
-# OpenVDB come within tens to thousands of inputs, which would make CI flaky. (docs/reliability.md, "Open"); raise N when those are handled.
+# between runs (threaded reading makes coverage vary), which would make CI unreproducible.
 # New inputs go to a scratch corpus in the build folder, crashes to build/tests/fuzz/artifacts/.
 set(_artifacts ${CMAKE_CURRENT_BINARY_DIR}/artifacts)
 file(MAKE_DIRECTORY ${_artifacts})
@@ -23,10 +22,6 @@ endfunction()
 
 vdbslab_fuzz_target(fuzz_nifti 10000 fuzz_nifti.cpp)
 vdbslab_fuzz_target(fuzz_meta_nrrd 400 fuzz_meta_nrrd.cpp)
-# Disabled in CI until ITK MetaIO's open findings are handled: its fixed-seed run reached a 20 s
-# MET_Read parse in CI and an NrrdIO error-path leak report here (docs/reliability.md, "Open").
-# The target itself is built and used by tests/fuzz/run-long.sh.
-set_tests_properties(fuzz_meta_nrrd_smoke PROPERTIES DISABLED ON)
 vdbslab_fuzz_target(fuzz_dicom 1 fuzz_dicom.cpp DicomSynth.cpp) # corpus replay only: see above
 target_link_libraries(fuzz_dicom PRIVATE gdcmMSFF)
 set_source_files_properties(DicomSynth.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON) # GDCM alone

@@ -1,4 +1,5 @@
-target_sources(vdbslab PRIVATE VolumeIO.cpp FileChecks.cpp DicomSeriesReader.cpp ItkVolumeIO.cpp)
+target_sources(vdbslab PRIVATE VolumeIO.cpp FileChecks.cpp DicomSeriesReader.cpp DicomStructureCheck.cpp
+  ItkVolumeIO.cpp MetaImageReader.cpp)
 # GDCM's headers break when included after OpenVDB's (bswap_32): GDCM lives alone in its own .cpp.
 # Never merged into a unity-build batch either, for the same reason. (Source properties set in this
 # folder must name the target's folder to reach the target.)

@@ -15,6 +15,8 @@
 
 #include <vdbslab/io/VolumeIO.h>
 
+#include "io/DicomStructureCheck.h"
+
 #include <algorithm>
 #include <array>
 #include <cctype>
@@ -78,114 +80,12 @@ bool parseDS(const std::string& text, double* out, int n)
     return i == n;
 }
 
-/// The bytes of `file` when it starts like a DICOM file: the "DICM" prefix after the 128-byte
-/// preamble (Part 10), or, for preamble-less files, a first data element of group 0x0002 or
-/// 0x0008 (little endian); nullopt otherwise (only the head is read then). Checked before GDCM
-/// sees the file: Debian's GDCM is built with assertions, and its reader aborts the process on
-/// some short files instead of failing (fuzz_dicom found a 5-byte one).
-std::optional<std::vector<unsigned char>> readIfDicom(const std::string& file)
-{
-    std::FILE* f = std::fopen(file.c_str(), "rb");
-    if (!f) return std::nullopt;
-    std::vector<unsigned char> b(132);
-    b.resize(std::fread(b.data(), 1, b.size(), f));
-    const bool part10 = b.size() == 132 && std::memcmp(b.data() + 128, "DICM", 4) == 0;
-    const unsigned group = b.size() >= 2 ? unsigned(b[0]) | unsigned(b[1]) << 8 : 0;
-    if (!part10 && !(b.size() >= 8 && (group == 0x0002 || group == 0x0008))) {
-        std::fclose(f);
-        return std::nullopt;
-    }
-    unsigned char chunk[65536];
-    for (std::size_t n; (n = std::fread(chunk, 1, sizeof chunk, f)) > 0;) b.insert(b.end(), chunk, chunk + n);
-    std::fclose(f);
-    if (b.size() < (part10 ? 132u + 12u : 16u)) return std::nullopt;
-    return b;
-}
-
-/// Walks the data elements of a Part 10 file (explicit or implicit VR little endian) and throws
-/// InputError when one declares more bytes than the file has left. GDCM trusts declared lengths:
-/// fuzz_dicom found a 1.8 KB file whose element length made it allocate 3 GB before failing. This
-/// walk is not a parser: it reads tags and lengths only, steps into sequences and items, skips
-/// encapsulated pixel-data fragments, and stops (accepting the rest) at big-endian or deflated
-/// transfer syntaxes, which GDCM then reads alone.
-void checkElementLengths(const std::string& file, const std::vector<unsigned char>& b)
-{
-    const std::size_t size = b.size();
-    auto u16 = [&](std::size_t at) { return unsigned(b[at]) | unsigned(b[at + 1]) << 8; };
-    auto u32 = [&](std::size_t at) { return std::uint32_t(u16(at)) | std::uint32_t(u16(at + 2)) << 16; };
-    constexpr std::uint32_t kUndefined = 0xFFFFFFFFu;
-    std::size_t pos = size >= 132 && std::memcmp(b.data() + 128, "DICM", 4) == 0 ? 132 : 0;
-    bool explicitVr = pos + 6 <= size && std::isupper(b[pos + 4]) && std::isupper(b[pos + 5]);
-    bool inMeta = true, encapsulated = false;
-    std::string syntax;
-    while (pos + 8 <= size) {
-        const unsigned group = u16(pos), element = u16(pos + 2);
-        if (inMeta && group != 0x0002) { // the data set starts: its own transfer syntax
-            inMeta = false;
-            if (!syntax.empty()) {
-                if (syntax == "1.2.840.10008.1.2")
-                    explicitVr = false;
-                else if (syntax == "1.2.840.10008.1.2.2" || syntax == "1.2.840.10008.1.2.1.99")
-                    return;
-                else
-                    explicitVr = true;
-            }
-        }
-        if (group == 0xFFFE) { // item and delimiters: tag + 4-byte length, never a VR
-            const std::uint32_t len = u32(pos + 4);
-            pos += 8;
-            if (element == 0xE0DD) encapsulated = false;
-            if (element != 0xE000 || len == kUndefined) continue;
-            if (len > size - pos)
-                throw InputError(file, "corrupt DICOM: an item declares " + std::to_string(len) +
-                                           " bytes where " + std::to_string(size - pos) + " remain");
-            if (encapsulated) pos += len; // a compressed frame's bytes, not elements
-            continue;
-        }
-        std::size_t header = 8;
-        std::uint32_t len = 0;
-        bool sequence = false;
-        const bool explicitHere = explicitVr || inMeta;
-        if (explicitHere) {
-            const char vr[3] = {char(b[pos + 4]), char(b[pos + 5]), 0};
-            static const char* longVrs[] = {"OB", "OD", "OF", "OL", "OV", "OW", "SQ",
-                                            "SV", "UC", "UN", "UR", "UT", "UV"};
-            const bool longForm = std::any_of(std::begin(longVrs), std::end(longVrs),
-                                              [&](const char* v) { return std::strcmp(v, vr) == 0; });
-            sequence = std::strcmp(vr, "SQ") == 0;
-            if (longForm) {
-                if (pos + 12 > size) break;
-                len = u32(pos + 8);
-                header = 12;
-            } else {
-                len = u16(pos + 6);
-            }
-        } else {
-            len = u32(pos + 4);
-        }
-        pos += header;
-        if (len == kUndefined) { // a sequence or encapsulated pixel data: walk into it
-            encapsulated = group == 0x7FE0 && element == 0x0010;
-            continue;
-        }
-        if (len > size - pos)
-            throw InputError(file, "corrupt or truncated DICOM: element (" + std::to_string(group) + "," +
-                                       std::to_string(element) + ") declares " + std::to_string(len) +
-                                       " bytes where " + std::to_string(size - pos) + " remain");
-        if (inMeta && group == 0x0002 && element == 0x0010) {
-            syntax.assign(reinterpret_cast<const char*>(b.data() + pos), len);
-            while (!syntax.empty() && (syntax.back() == '\0' || syntax.back() == ' ')) syntax.pop_back();
-        }
-        if (!sequence) pos += len; // a defined-length sequence: its items follow as elements
-    }
-}
-
 /// Reads the header of `file`; false when it is not DICOM at all (skipped quietly).
 bool readHeader(const std::string& file, SliceHeader& h)
 {
     const std::optional<std::vector<unsigned char>> bytes = readIfDicom(file);
     if (!bytes) return false;
-    checkElementLengths(file, *bytes);
+    checkDicomStructure(file, *bytes);
     gdcm::Reader reader;
     reader.SetFileName(file.c_str());
     std::set<gdcm::Tag> tags = {gdcm::Tag(0x0020, 0x000e), gdcm::Tag(0x0020, 0x0032),

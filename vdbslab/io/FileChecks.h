@@ -1,8 +1,8 @@
 // vdbslab (internal): completeness checks that the third-party readers do not make.
 //
-// ITK reads a truncated .nii.gz or a MetaImage with short voxel data without raising an error
-// (it warns on stderr and returns zeros), which would silently turn a damaged scan into a wrong
-// asset. These checks run before ITK reads the voxels.
+// ITK reads a truncated .nii.gz without raising an error (it warns on stderr and returns zeros),
+// which would silently turn a damaged scan into a wrong asset; its NIfTI reader hangs on some
+// header numbers. These checks run before ITK reads the header or the voxels.
 #pragma once
 
 #include <cstdint>
@@ -13,10 +13,6 @@ namespace vdbslab {
 /// Decompresses the whole gzip stream of `path` (without keeping it) and throws InputError when
 /// it is truncated or corrupt, or yields fewer than `minBytes` bytes.
 void checkGzipComplete(const std::string& path, std::uint64_t minBytes);
-
-/// For a MetaImage (.mha/.mhd) with uncompressed voxel data: throws InputError when the data
-/// (after the header in the same file, or in its ElementDataFile) is shorter than `bytes`.
-void checkMetaImageData(const std::string& path, std::uint64_t bytes);
 
 /// Checks the geometry numbers of a NIfTI-1/2 header (plain or gzip) before ITK reads it: pixdim,
 /// the quaternion, its offsets and the sform rows must be finite and below 1e12 in magnitude.

@@ -1,4 +1,5 @@
-// NIfTI-1/2, MetaImage and NRRD through ITK's ImageIO classes (ITK 5).
+// NIfTI-1/2 and NRRD through ITK's ImageIO classes (ITK 5); MetaImage is read by our own reader
+// (MetaImageReader.h) and written through ITK.
 //
 // The ImageIO is chosen by extension rather than through ITK's factory registry, so nothing
 // depends on which IO modules a host application happens to have registered. ITK works in LPS;
@@ -9,6 +10,7 @@
 #include <vdbslab/util/AtomicFile.h>
 
 #include "io/FileChecks.h"
+#include "io/MetaImageReader.h"
 
 #include <itkImage.h>
 #include <itkImageFileReader.h>
@@ -70,6 +72,7 @@ CtVolume readImageFile(const std::string& path, const ReadOptions& options)
     std::string format;
     itk::ImageIOBase::Pointer io = ioFor(path, format);
     if (!io) throw InputError(path, "unsupported file type");
+    if (format == "MetaImage") return readMetaImage(path, options); // not ITK's MetaIO: see there
     io->SetFileName(path);
     if (format == "NIfTI") checkNiftiHeaderNumbers(path);
     if (!io->CanReadFile(path.c_str()))
@@ -117,7 +120,6 @@ CtVolume readImageFile(const std::string& path, const ReadOptions& options)
         throw InputError(path, "unknown or unsupported voxel type in the " + format + " header");
     const std::uint64_t dataBytes = io->GetImageSizeInBytes();
     const std::string lowerPath = lower(path);
-    if (format == "MetaImage") checkMetaImageData(path, dataBytes);
     // The gzip check decompresses the whole file once more; it runs beside ITK's own read, so on
     // two or more cores it costs no wall time. Its verdict is taken before the voxels are used (a
     // std::async future also waits in its destructor, so nothing outlives this function).

@@ -1,9 +1,11 @@
 // vdbslab: reading CT volumes (DICOM series, NIfTI-1/2, MetaImage, NRRD) and writing NIfTI,
 // MetaImage and NRRD.
 //
-// DICOM goes through GDCM (it decodes JPEG 2000, JPEG-LS and RLE transfer syntaxes); the other
-// formats through ITK's ImageIO classes. Every reader returns HU in RAS world millimetres (see
-// Volume.h) and throws InputError with the path and the cause for anything it cannot accept.
+// DICOM goes through GDCM (it decodes JPEG 2000, JPEG-LS and RLE transfer syntaxes), NIfTI and
+// NRRD through ITK's ImageIO classes, MetaImage through our own reader (ITK's MetaIO has memory
+// errors on malformed headers; docs/reliability.md). ITK writes all three. Every reader returns HU in RAS
+// world millimetres (see Volume.h) and throws InputError with the path and the cause for anything it cannot
+// accept.
 #pragma once
 
 #include <vdbslab/Volume.h>
@@ -31,7 +33,7 @@ CtVolume readVolume(const std::string& path, const ReadOptions& options = {});
 /// Reads one DICOM series from a directory (all files in it must belong to that series).
 CtVolume readDicomSeries(const std::string& directory, const ReadOptions& options = {});
 
-/// Reads a NIfTI-1/2, MetaImage or NRRD file through ITK.
+/// Reads a NIfTI-1/2, MetaImage or NRRD file (chosen by extension).
 CtVolume readImageFile(const std::string& path, const ReadOptions& options = {});
 
 /// Writes a volume as NIfTI (.nii, .nii.gz), MetaImage (.mha) or NRRD (.nrrd) as int16 HU
