@@ -119,7 +119,7 @@ def test_convert_stats_match_info(converted, asset):
     stats, dst, _ = converted
     info = asset.info
     assert info["file"] == dst
-    assert info["format_version"] == 1
+    assert info["format_version"] == 2
     assert info["dims"] == [64, 64, 64]
     assert stats["lumen_voxels"] == info["lumen_voxels"] > 0
     assert stats["density_active_voxels"] == info["density_active_voxels"]
@@ -352,7 +352,7 @@ def test_pyopenvdb_reads_our_asset(converted, asset):
     by_name = {g.name: g for g in grids}
     assert by_name["lumen"].activeVoxelCount() == asset.info["lumen_voxels"]
     assert by_name["density"].activeVoxelCount() == asset.info["density_active_voxels"]
-    assert meta["vdbslab_format_version"] == 1
+    assert meta["vdbslab_format_version"] == 2
 
 
 def test_asset_from_pyopenvdb_grid(work):

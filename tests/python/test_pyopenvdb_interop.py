@@ -31,7 +31,7 @@ def test_pyopenvdb_reads_grids_and_metadata(asset):
     grids, meta = openvdb.readAll(asset)
     names = {g.name: g for g in grids}
     assert "density" in names and "lumen" in names
-    assert meta["vdbslab_format_version"] == 1
+    assert meta["vdbslab_format_version"] == 2
     density, lumen = names["density"], names["lumen"]
     assert lumen.activeVoxelCount() > 0
     assert density.activeVoxelCount() > lumen.activeVoxelCount()

@@ -177,3 +177,52 @@ TEST(Asset, MetadataLengthBeyondTheFileIsAnInputError)
         EXPECT_NE(std::string(e.what()).find("corrupt .vdb"), std::string::npos) << e.what();
     }
 }
+
+// Regression (fuzz_asset, docs/reliability.md): OpenVDB also trusts the lengths inside the grids
+// (topology, Blosc buffers): corrupt grid bytes made it ask for up to 2^59 bytes. Assets now carry
+// a CRC-32 of everything after the file metadata, checked before OpenVDB reads a grid.
+TEST(Asset, DamagedGridBytesAreAnInputErrorBeforeOpenVdbReadsThem)
+{
+    const Built b = build();
+    const std::string path = test::outputPath("crc.vdb");
+    writeAsset(b.asset, path);
+    std::string bytes;
+    {
+        std::ifstream in(path, std::ios::binary);
+        bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    }
+    // The stamped value: 8 hex digits, not the placeholder.
+    const std::string key("vdbslab_grid_crc32\x06\x00\x00\x00string\x08\x00\x00\x00", 32);
+    const std::size_t at = bytes.find(key);
+    ASSERT_NE(at, std::string::npos);
+    const std::string stamped = bytes.substr(at + key.size(), 8);
+    EXPECT_NE(stamped, "00000000");
+    EXPECT_EQ(stamped.find_first_not_of("0123456789abcdef"), std::string::npos) << stamped;
+    EXPECT_NO_THROW(readAsset(path));
+    // One flipped byte anywhere in the grids, and a length field set huge, as the fuzzer did.
+    const std::size_t gridsFrom = bytes.find("density", at); // the first grid descriptor
+    ASSERT_NE(gridsFrom, std::string::npos);
+    for (std::size_t offset : {gridsFrom, (gridsFrom + bytes.size()) / 2, bytes.size() - 1}) {
+        std::string damaged = bytes;
+        damaged[offset] = char(damaged[offset] ^ 0x5a);
+        const std::string out = test::outputPath("crc-damaged.vdb");
+        std::ofstream(out, std::ios::binary) << damaged;
+        try {
+            (void)readAsset(out);
+            FAIL() << "a damaged byte at " << offset << " of " << bytes.size() << " was accepted";
+        } catch (const InputError& e) {
+            EXPECT_NE(std::string(e.what()).find("grid data are damaged"), std::string::npos) << e.what();
+        }
+    }
+    // An asset of format 1 (no checksum) is refused with what to do.
+    Built old = build();
+    old.asset.formatVersion = 1;
+    const std::string v1 = test::outputPath("v1.vdb");
+    writeAsset(old.asset, v1);
+    try {
+        (void)readAsset(v1);
+        FAIL() << "a format-1 asset was accepted";
+    } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("convert the CT again"), std::string::npos) << e.what();
+    }
+}

@@ -18,7 +18,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
+#include <fstream>
 
 namespace vdbslab {
 
@@ -31,6 +33,32 @@ const char* kParamsKey = "vdbslab_parameters";
 const char* kSegmentsKey = "vdbslab_segments";
 const char* kDimsKey = "vdbslab_dims";
 const char* kUnitsKey = "units";
+const char* kChecksumKey = "vdbslab_grid_crc32";
+constexpr int kFirstChecksummedVersion = 2;
+
+std::string hex32(std::uint32_t v)
+{
+    char s[9];
+    std::snprintf(s, sizeof s, "%08x", v);
+    return s;
+}
+
+/// Fills in the grid checksum of the .vdb at `path`, written with an 8-character placeholder:
+/// OpenVDB writes the metadata before the grids, so the value is patched in place afterwards.
+void stampGridChecksum(const std::string& path)
+{
+    const std::vector<char> bytes = asset_detail::readFileBytes(path);
+    const asset_detail::VdbLayout layout = asset_detail::checkVdbStream(bytes, path);
+    const auto it = layout.fileMetadata.find(kChecksumKey);
+    if (!layout.walked || it == layout.fileMetadata.end() || it->second.second != 8)
+        throw OutputError(path, "cannot place the grid checksum (unexpected OpenVDB file layout)");
+    const std::string value = hex32(asset_detail::gridChecksum(bytes, layout));
+    std::fstream f(path, std::ios::binary | std::ios::in | std::ios::out);
+    f.seekp(std::streamoff(it->second.first));
+    f.write(value.data(), 8);
+    f.close();
+    if (!f) throw OutputError(path, "cannot write the grid checksum");
+}
 
 SegmentInfo::Role roleFromName(const std::string& name)
 {
@@ -152,6 +180,7 @@ void writeAsset(const Asset& asset, const std::string& path)
         meta.insertMeta(
             kDimsKey, openvdb::Vec3IMetadata(openvdb::Vec3i(asset.dims.x(), asset.dims.y(), asset.dims.z())));
         meta.insertMeta(kUnitsKey, openvdb::StringMetadata("HU, RAS millimetres"));
+        meta.insertMeta(kChecksumKey, openvdb::StringMetadata("00000000"));
         try {
             openvdb::io::File file(temp);
             file.setCompression(openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ACTIVE_MASK);
@@ -162,6 +191,7 @@ void writeAsset(const Asset& asset, const std::string& path)
         }
         std::error_code ec;
         if (std::filesystem::file_size(temp, ec) == 0 || ec) throw OutputError(path, "nothing was written");
+        stampGridChecksum(temp);
     });
 }
 
@@ -173,7 +203,8 @@ Asset readAsset(const std::string& path)
         throw InputError(path, "is a directory, expected a .vdb asset");
     Asset asset;
     try {
-        asset_detail::checkVdbStreamLengths(path);
+        const std::vector<char> bytes = asset_detail::readFileBytes(path);
+        const asset_detail::VdbLayout layout = asset_detail::checkVdbStream(bytes, path);
         openvdb::io::File file(path);
         file.open(false); // no delayed loading: the file may be replaced while we render
         openvdb::MetaMap::Ptr meta = file.getMetadata();
@@ -185,6 +216,21 @@ Asset readAsset(const std::string& path)
             throw InputError(path, "asset format version " + std::to_string(asset.formatVersion) +
                                        " is not supported by this vdbslab (reads up to " +
                                        std::to_string(kAssetFormatVersion) + ")");
+        // OpenVDB trusts every length inside the grids (fuzz_asset: a corrupt file can ask for up
+        // to 2^59 bytes), so the grids are read only when their bytes are the ones written.
+        if (asset.formatVersion < kFirstChecksummedVersion)
+            throw InputError(path, "asset format version " + std::to_string(asset.formatVersion) +
+                                       " has no grid checksum and is no longer read: convert the CT again");
+        const auto stored = layout.fileMetadata.find(kChecksumKey);
+        if (!layout.walked || stored == layout.fileMetadata.end() || stored->second.second != 8)
+            throw InputError(path, "asset has no grid checksum (" + std::string(kChecksumKey) + ")");
+        const std::string expected(bytes.data() + stored->second.first, 8);
+        const std::string actual = hex32(asset_detail::gridChecksum(bytes, layout));
+        if (expected != actual)
+            throw InputError(path, "grid data are damaged: checksum " + actual + " where the file records " +
+                                       expected +
+                                       " (truncated, corrupted, or rewritten by another tool "
+                                       "without vdbslab)");
         openvdb::GridPtrVecPtr grids = file.getGrids();
         file.close();
         for (const auto& g : *grids) {
@@ -213,7 +259,7 @@ Asset readAsset(const std::string& path)
             else if (key == kDimsKey) {
                 auto v = meta->metaValue<openvdb::Vec3i>(kDimsKey);
                 asset.dims = openvdb::Coord(v.x(), v.y(), v.z());
-            } else if (key != kUnitsKey)
+            } else if (key != kUnitsKey && key != kChecksumKey)
                 asset.extraMetadata.insertMeta(key, *it->second);
         }
         if (asset.dims.x() <= 0 || asset.dims.y() <= 0 || asset.dims.z() <= 0)

@@ -1,10 +1,13 @@
 // Hand-written on purpose (see the header): OpenVDB has no validating reader, and this reads only
-// lengths and offsets, never values. Layout: openvdb/io/Archive.cc (readHeader, readGridCompression),
-// io/GridDescriptor.cc (read), MetaMap::readMeta and Metadata::read.
+// lengths, offsets and metadata names, never values. Layout: openvdb/io/Archive.cc (readHeader,
+// readGridCompression), io/GridDescriptor.cc (read), MetaMap::readMeta and Metadata::read.
 #include "asset/VdbStreamCheck.h"
 
 #include <vdbslab/util/Error.h>
 
+#include <zlib.h>
+
+#include <algorithm>
 #include <cstdint>
 #include <cstring>
 #include <fstream>
@@ -18,7 +21,7 @@ namespace {
 class Cursor
 {
 public:
-    Cursor(std::vector<char> bytes, std::string path) : mBytes(std::move(bytes)), mPath(std::move(path)) {}
+    Cursor(const std::vector<char>& bytes, const std::string& path) : mBytes(bytes), mPath(path) {}
     std::size_t size() const { return mBytes.size(); }
     std::size_t pos() const { return mPos; }
     void seek(std::uint64_t to, const char* what)
@@ -39,16 +42,24 @@ public:
         mPos += sizeof v;
         return v;
     }
-    void string(const char* what) { skip(read<std::uint32_t>(what), what); }
-    /// MetaMap::readMeta: count, then (name, type name, byte count + value) per entry.
-    void metaMap(const char* where)
+    std::string string(const char* what)
+    {
+        const std::uint32_t n = read<std::uint32_t>(what);
+        skip(n, what);
+        return std::string(mBytes.data() + mPos - n, n);
+    }
+    /// MetaMap::readMeta: count, then (name, type name, byte count + value) per entry; records
+    /// where each value lies in `values` when given.
+    void metaMap(const char* where, std::map<std::string, std::pair<std::uint64_t, std::uint32_t>>* values)
     {
         const std::uint32_t count = read<std::uint32_t>(where);
         if (count > size()) fail(where, count); // each entry takes at least 12 bytes
         for (std::uint32_t i = 0; i < count; ++i) {
+            const std::string name = string(where);
             string(where);
-            string(where);
-            skip(read<std::uint32_t>(where), where);
+            const std::uint32_t n = read<std::uint32_t>(where);
+            if (values) (*values)[name] = {mPos, n};
+            skip(n, where);
         }
     }
     [[noreturn]] void fail(const char* what, std::uint64_t n) const
@@ -59,30 +70,36 @@ public:
     }
 
 private:
-    std::vector<char> mBytes;
-    std::string mPath;
+    const std::vector<char>& mBytes;
+    const std::string& mPath;
     std::size_t mPos = 0;
 };
 
 } // namespace
 
-void checkVdbStreamLengths(const std::string& path)
+std::vector<char> readFileBytes(const std::string& path)
 {
     std::ifstream in(path, std::ios::binary);
     if (!in) throw InputError(path, "cannot open");
-    std::vector<char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    Cursor c(std::move(bytes), path);
-    constexpr std::int64_t kMagic = 0x56444220;                           // "VDB "
-    if (c.size() < 8 || c.read<std::int64_t>("header") != kMagic) return; // OpenVDB says "not a VDB file"
+    return std::vector<char>((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+VdbLayout checkVdbStream(const std::vector<char>& bytes, const std::string& path)
+{
+    VdbLayout layout;
+    Cursor c(bytes, path);
+    constexpr std::int64_t kMagic = 0x56444220;                                  // "VDB "
+    if (c.size() < 8 || c.read<std::int64_t>("header") != kMagic) return layout; // OpenVDB: "not a VDB file"
     const std::uint32_t version = c.read<std::uint32_t>("header");
-    if (version < 211) return; // older layouts: OpenVDB alone
-    c.skip(8, "header");       // library major, minor
+    if (version < 211) return layout; // older layouts: OpenVDB alone
+    c.skip(8, "header");              // library major, minor
     bool hasGridOffsets = true;
     if (version >= 212) hasGridOffsets = c.read<char>("header") != 0;
     if (version < 222) c.skip(1, "header");   // isCompressed
     if (version >= 213) c.skip(36, "header"); // uuid
-    c.metaMap("file metadata");
-    if (!hasGridOffsets) return;
+    c.metaMap("file metadata", &layout.fileMetadata);
+    layout.gridsBegin = c.pos();
+    if (!hasGridOffsets) return layout;
     const std::uint32_t grids = c.read<std::uint32_t>("grid count");
     if (grids > c.size()) c.fail("grid count", grids);
     std::vector<std::int64_t> gridPos;
@@ -101,8 +118,22 @@ void checkVdbStreamLengths(const std::string& path)
     for (std::int64_t pos : gridPos) {
         c.seek(std::uint64_t(pos), "grid offset");
         if (version >= 222) c.skip(4, "grid compression");
-        c.metaMap("grid metadata");
+        c.metaMap("grid metadata", nullptr);
     }
+    layout.walked = true;
+    return layout;
+}
+
+std::uint32_t gridChecksum(const std::vector<char>& b, const VdbLayout& layout)
+{
+    uLong crc = crc32(0L, Z_NULL, 0);
+    const auto* p = reinterpret_cast<const Bytef*>(b.data());
+    for (std::uint64_t at = std::min<std::uint64_t>(layout.gridsBegin, b.size()); at < b.size();) {
+        const uInt n = uInt(std::min<std::uint64_t>(b.size() - at, 1u << 30));
+        crc = crc32(crc, p + at, n);
+        at += n;
+    }
+    return std::uint32_t(crc);
 }
 
 } // namespace vdbslab::asset_detail

@@ -19,8 +19,9 @@
 
 namespace vdbslab {
 
-/// Format version written into every asset; readers refuse a newer major version.
-constexpr int kAssetFormatVersion = 1;
+/// Format version written into every asset; readers refuse a newer one, and version 1 (written
+/// before assets carried a grid checksum).
+constexpr int kAssetFormatVersion = 2;
 
 struct AssetOptions
 {
