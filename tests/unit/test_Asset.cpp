@@ -35,6 +35,12 @@ Built build(double bandMm = 3.0, const openvdb::Vec3d& spacing = {2.0, 2.0, 2.0}
     b.asset = buildAsset(b.volume, b.seg, o);
     return b;
 }
+
+std::string fileBytes(const std::string& path)
+{
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
 } // namespace
 
 TEST(Asset, DensityIsLumenPlusWallBandOnly)
@@ -157,11 +163,7 @@ TEST(Asset, MetadataLengthBeyondTheFileIsAnInputError)
     const Built b = build();
     const std::string path = test::outputPath("huge-string.vdb");
     writeAsset(b.asset, path);
-    std::string bytes;
-    {
-        std::ifstream in(path, std::ios::binary);
-        bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-    }
+    std::string bytes = fileBytes(path);
     EXPECT_NO_THROW(readAsset(path)); // our own files pass the check
     // The first string-typed metadata value: type name "string" (length 6), then its byte count.
     const std::string typeName("\x06\x00\x00\x00string", 10);
@@ -186,11 +188,7 @@ TEST(Asset, DamagedGridBytesAreAnInputErrorBeforeOpenVdbReadsThem)
     const Built b = build();
     const std::string path = test::outputPath("crc.vdb");
     writeAsset(b.asset, path);
-    std::string bytes;
-    {
-        std::ifstream in(path, std::ios::binary);
-        bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-    }
+    const std::string bytes = fileBytes(path);
     // The stamped value: 8 hex digits, not the placeholder.
     const std::string key("vdbslab_grid_crc32\x06\x00\x00\x00string\x08\x00\x00\x00", 32);
     const std::size_t at = bytes.find(key);
