@@ -255,3 +255,40 @@ TEST(VolumeIOCorrupt, MetaImageTruncatedCompressedData)
     std::ofstream(path, std::ios::binary) << bytes.substr(0, bytes.size() - 100);
     EXPECT_NE(readError(path).find("compressed voxel data ends after"), std::string::npos);
 }
+
+// ---- NIfTI: fuzz_nifti found headers that niftilib reads through other paths than NIfTI-1/2
+// (magic "n+5", wrong sizeof_hdr) carrying NaN orientations into ITK's SVD (a vnl abort or a
+// hang), and denormal spacings that overflow once ITK divides by them in float.
+TEST(VolumeIOCorrupt, NiftiWithoutItsMagicOrWithDenormalSpacing)
+{
+    CtVolume v;
+    v.dims = openvdb::Coord(4, 4, 4);
+    v.hu.assign(64, -1000.0f);
+    const std::string good = test::outputPath("good.nii");
+    writeVolume(v, good);
+    const std::string bytes = readBytes(good);
+    auto edited = [&](const char* name, const std::function<void(std::string&)>& edit) {
+        std::string b = bytes;
+        edit(b);
+        const std::string path = test::outputPath(name);
+        std::ofstream(path, std::ios::binary) << b;
+        return readError(path);
+    };
+    EXPECT_NE(edited("magic5.nii", [](std::string& b) { b[346] = '5'; }).find("no NIfTI-1 magic"),
+              std::string::npos);
+    EXPECT_NE(edited("size2396.nii",
+                     [](std::string& b) {
+                         const std::int32_t size = 2396;
+                         std::memcpy(&b[0], &size, 4);
+                     })
+                  .find("header size field"),
+              std::string::npos);
+    EXPECT_NE(edited("denormal.nii",
+                     [](std::string& b) {
+                         const float tiny = 1.4e-39f;
+                         std::memcpy(&b[80], &tiny, 4); // pixdim[1]
+                     })
+                  .find("near-zero voxel spacing"),
+              std::string::npos);
+    EXPECT_NO_THROW((void)readVolume(good));
+}

@@ -48,11 +48,26 @@ void checkNiftiHeaderNumbers(const std::string& path)
     unsigned char h[540] = {};
     const int n = gzread(gz, h, sizeof h);
     if (n < 348) return; // too short: ITK says so
-    // Recognised by magic, not sizeof_hdr: niftilib reads headers whose sizeof_hdr is wrong (the
-    // fuzzer's hang had 2396 there). Byte order from dim[0] in 1..7, as niftilib decides it.
-    const bool nifti2 = std::memcmp(h + 4, "n+2", 4) == 0 || std::memcmp(h + 4, "ni2", 4) == 0;
-    const bool nifti1 = std::memcmp(h + 344, "n+1", 4) == 0 || std::memcmp(h + 344, "ni1", 4) == 0;
-    if (nifti2 && n < 540) return;
+    // The layout is decided by sizeof_hdr (either byte order) and must carry its own magic.
+    // niftilib also reads headers with other sizes or magics ("n+5", Analyze 7.5 without one)
+    // through other paths, where our field offsets would not hold: fuzz_nifti found NaN
+    // orientations reaching ITK's SVD (a vnl abort or a hang) that way. A .nii without a valid
+    // NIfTI-1 or NIfTI-2 header is not a NIfTI file.
+    std::uint32_t sizeofHdr;
+    std::memcpy(&sizeofHdr, h, 4);
+    if (sizeofHdr != 348 && sizeofHdr != 540) sizeofHdr = __builtin_bswap32(sizeofHdr);
+    if (sizeofHdr != 348 && sizeofHdr != 540)
+        throw InputError(path, "not a NIfTI file: header size field is not 348 (NIfTI-1) or 540 (NIfTI-2)");
+    const bool nifti2 = sizeofHdr == 540;
+    auto magicIs = [&](int at, char version) {
+        return h[at] == 'n' && (h[at + 1] == '+' || h[at + 1] == 'i') && h[at + 2] == version &&
+               h[at + 3] == 0;
+    };
+    if (nifti2 ? !magicIs(4, '2') : !magicIs(344, '1'))
+        throw InputError(path, std::string("not a NIfTI file: no NIfTI-") + (nifti2 ? "2" : "1") +
+                                   " magic (n+" + (nifti2 ? "2" : "1") + ") in its header");
+    if (nifti2 && n < 540) throw InputError(path, "truncated NIfTI-2 header");
+    // Byte order from dim[0] in 1..7, as niftilib decides it.
     std::uint16_t dim0;
     std::memcpy(&dim0, h + (nifti2 ? 16 : 40), 2);
     const bool swap = !(dim0 >= 1 && dim0 <= 7);
@@ -89,7 +104,7 @@ void checkNiftiHeaderNumbers(const std::string& path)
                 const double v = value(at + (r * stride + c) * (isDouble ? 8 : 4), isDouble);
                 len2 += v * v;
             }
-            if (!(len2 > 0.0))
+            if (!(len2 >= 1e-12))
                 throw InputError(path, std::string("NIfTI header: ") + what + " axis " + std::to_string(c) +
                                            " has zero length (degenerate voxel geometry)");
         }
@@ -97,10 +112,11 @@ void checkNiftiHeaderNumbers(const std::string& path)
     const int pixdimAt = nifti2 ? 104 : 76;
     const bool isDouble = nifti2;
     check("pixdim", pixdimAt, 4, isDouble); // qfac and the three spacings
+    // ITK divides by the spacings in float: a denormal one overflows to infinity there.
     for (int a = 1; a <= 3; ++a)
-        if (value(pixdimAt + a * (isDouble ? 8 : 4), isDouble) == 0.0)
-            throw InputError(path, "NIfTI header: zero voxel spacing (pixdim[" + std::to_string(a) + "])");
-    if (!nifti1 && !nifti2) return; // Analyze 7.5 keeps other fields where NIfTI has its geometry
+        if (!(std::abs(value(pixdimAt + a * (isDouble ? 8 : 4), isDouble)) >= 1e-6))
+            throw InputError(path, "NIfTI header: zero or near-zero voxel spacing (pixdim[" +
+                                       std::to_string(a) + "])");
     check("quatern/qoffset", nifti2 ? 352 : 256, 6, isDouble);
     check("srow", nifti2 ? 400 : 280, 12, isDouble);
     std::int32_t sformCode;

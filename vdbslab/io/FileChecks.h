@@ -14,10 +14,10 @@ namespace vdbslab {
 /// it is truncated or corrupt, or yields fewer than `minBytes` bytes.
 void checkGzipComplete(const std::string& path, std::uint64_t minBytes);
 
-/// Checks the geometry numbers of a NIfTI-1/2 header (plain or gzip) before ITK reads it: pixdim,
-/// the quaternion, its offsets and the sform rows must be finite and below 1e12 in magnitude.
-/// ITK feeds them to a LINPACK SVD that never returns on NaN or overflow (fuzz_nifti found a header
-/// that hung the reader). Headers it cannot recognise are left to ITK's own checks.
+/// Checks a NIfTI-1/2 header (plain or gzip) before ITK reads it: sizeof_hdr 348 or 540 with the
+/// matching magic; pixdim, the quaternion, its offsets and the sform rows finite and below 1e12 in
+/// magnitude, spacings and sform columns not (near) zero. ITK feeds them to a LINPACK SVD in float
+/// that never returns, or a vnl check that aborts, on NaN or overflow (fuzz_nifti found both).
 void checkNiftiHeaderNumbers(const std::string& path);
 
 } // namespace vdbslab
