@@ -112,6 +112,18 @@ TEST(VolumeIOCorrupt, DicomElementWithoutAValidVr)
     EXPECT_NE(m.find("has no valid VR ('Qq')"), std::string::npos) << m;
 }
 
+// fuzz_dicom: GDCM asserts (inputStream.good()) on a damaged deflate stream; CT is never deflated.
+TEST(VolumeIOCorrupt, DicomDeflatedTransferSyntaxIsRefused)
+{
+    const std::string m = readEditedSlice("dicom-deflate", [](std::string& b) {
+        const std::size_t at = b.find("1.2.840.10008.1.2.4.90"); // JPEG 2000 lossless, 22 characters
+        ASSERT_NE(at, std::string::npos);
+        b.replace(at, 22, "1.2.840.10008.1.2.1.99");
+    });
+    SKIP_WITHOUT_SHARED_DATA(m);
+    EXPECT_NE(m.find("deflated transfer syntax"), std::string::npos) << m;
+}
+
 // The same walk must accept every slice of the real series unchanged.
 TEST(VolumeIOCorrupt, DicomStructureCheckAcceptsTheRealSeries)
 {

@@ -63,8 +63,15 @@ std::string tagName(unsigned group, unsigned element)
 void checkDicomStructure(const std::string& file, const std::vector<unsigned char>& b)
 {
     const std::size_t size = b.size();
-    auto u16 = [&](std::size_t at) { return unsigned(b[at]) | unsigned(b[at + 1]) << 8; };
-    auto u32 = [&](std::size_t at) { return std::uint32_t(u16(at)) | std::uint32_t(u16(at + 2)) << 16; };
+    bool bigEndian = false; // the data set of the retired Explicit VR Big Endian syntax
+    auto u16 = [&](std::size_t at) {
+        return bigEndian ? unsigned(b[at]) << 8 | unsigned(b[at + 1])
+                         : unsigned(b[at]) | unsigned(b[at + 1]) << 8;
+    };
+    auto u32 = [&](std::size_t at) {
+        return bigEndian ? std::uint32_t(u16(at)) << 16 | std::uint32_t(u16(at + 2))
+                         : std::uint32_t(u16(at)) | std::uint32_t(u16(at + 2)) << 16;
+    };
     auto fail = [&](const std::string& what) {
         throw InputError(file, "corrupt or truncated DICOM: " + what);
     };
@@ -86,17 +93,19 @@ void checkDicomStructure(const std::string& file, const std::vector<unsigned cha
         if (size - pos < 8)
             fail(std::to_string(size - pos) +
                  " bytes of an incomplete element header at the end of the file");
-        const unsigned group = u16(pos), element = u16(pos + 2);
-        const std::string tag = tagName(group, element);
-        if (inMeta && group != 0x0002) { // the data set starts: its own transfer syntax
+        if (inMeta && u16(pos) != 0x0002) { // the data set starts: its own transfer syntax
             inMeta = false;
             if (syntax == "1.2.840.10008.1.2")
                 explicitVr = false;
-            else if (syntax == "1.2.840.10008.1.2.2" || syntax == "1.2.840.10008.1.2.1.99")
-                return;
+            else if (syntax == "1.2.840.10008.1.2.2")
+                explicitVr = bigEndian = true;
+            else if (syntax == "1.2.840.10008.1.2.1.99") // fuzz_dicom: GDCM asserts on bad deflate data
+                fail("the deflated transfer syntax (1.2.840.10008.1.2.1.99) is not supported for CT images");
             else if (!syntax.empty())
                 explicitVr = true;
         }
+        const unsigned group = u16(pos), element = u16(pos + 2);
+        const std::string tag = tagName(group, element);
         if (group == 0xFFFE) { // item and delimiters: tag + 4-byte length, never a VR
             if (inMeta) fail("an item " + tag + " inside the file meta information");
             const std::uint32_t len = u32(pos + 4);

@@ -7,8 +7,9 @@
 // after that group, an element header cut off by the end of the file, or a VR that is not two
 // letters of PS3.5 Table 6.2-1). This walk refuses exactly those shapes, with one InputError naming
 // the file and the element. It is not a parser: it reads tags, VRs and lengths only (PS3.5 §7.1),
-// steps into sequences and items, skips encapsulated pixel-data fragments, and stops (accepting
-// the rest) at big-endian or deflated transfer syntaxes, which GDCM then reads alone.
+// steps into sequences and items, skips encapsulated pixel-data fragments, reads big-endian data
+// sets as such, and refuses the deflated transfer syntax (GDCM asserts on a damaged deflate
+// stream; CT scanners do not write it).
 #pragma once
 
 #include <optional>
