@@ -181,26 +181,32 @@ TEST(Asset, MetadataLengthBeyondTheFileIsAnInputError)
 }
 
 // Regression (fuzz_asset, docs/reliability.md): OpenVDB also trusts the lengths inside the grids
-// (topology, Blosc buffers): corrupt grid bytes made it ask for up to 2^59 bytes. Assets now carry
-// a CRC-32 of everything after the file metadata, checked before OpenVDB reads a grid.
-TEST(Asset, DamagedGridBytesAreAnInputErrorBeforeOpenVdbReadsThem)
+// (topology, Blosc buffers): corrupt grid bytes, or a header version that makes it parse them
+// differently, made it ask for up to 2^59 bytes. Assets now carry a CRC-32 of the whole file,
+// checked before OpenVDB reads a grid.
+TEST(Asset, DamagedBytesAreAnInputErrorBeforeOpenVdbReadsTheGrids)
 {
     const Built b = build();
     const std::string path = test::outputPath("crc.vdb");
     writeAsset(b.asset, path);
     const std::string bytes = fileBytes(path);
     // The stamped value: 8 hex digits, not the placeholder.
-    const std::string key("vdbslab_grid_crc32\x06\x00\x00\x00string\x08\x00\x00\x00", 32);
+    const std::string key("vdbslab_crc32\x06\x00\x00\x00string\x08\x00\x00\x00", 27);
     const std::size_t at = bytes.find(key);
     ASSERT_NE(at, std::string::npos);
     const std::string stamped = bytes.substr(at + key.size(), 8);
     EXPECT_NE(stamped, "00000000");
     EXPECT_EQ(stamped.find_first_not_of("0123456789abcdef"), std::string::npos) << stamped;
     EXPECT_NO_THROW(readAsset(path));
-    // One flipped byte anywhere in the grids, and a length field set huge, as the fuzzer did.
+    // One flipped byte in the grids, as the fuzzer did, ...
     const std::size_t gridsFrom = bytes.find("density", at); // the first grid descriptor
     ASSERT_NE(gridsFrom, std::string::npos);
-    for (std::size_t offset : {gridsFrom, (gridsFrom + bytes.size()) / 2, bytes.size() - 1}) {
+    // ... and in the header's file version (which decides how OpenVDB parses everything after it)
+    // and inside a metadata value (a damaged slab table would render a wrong image).
+    const std::size_t segments = bytes.find("vdbslab_segments"); // name, "string", size, then JSON
+    ASSERT_NE(segments, std::string::npos);
+    for (std::size_t offset : {std::size_t(8), segments + 16 + 10 + 4 + 5, gridsFrom,
+                               (gridsFrom + bytes.size()) / 2, bytes.size() - 1}) {
         std::string damaged = bytes;
         damaged[offset] = char(damaged[offset] ^ 0x5a);
         const std::string out = test::outputPath("crc-damaged.vdb");
@@ -209,7 +215,9 @@ TEST(Asset, DamagedGridBytesAreAnInputErrorBeforeOpenVdbReadsThem)
             (void)readAsset(out);
             FAIL() << "a damaged byte at " << offset << " of " << bytes.size() << " was accepted";
         } catch (const InputError& e) {
-            EXPECT_NE(std::string(e.what()).find("grid data are damaged"), std::string::npos) << e.what();
+            if (offset != 8) { // a header version the walk does not know: "no checksum" first
+                EXPECT_NE(std::string(e.what()).find("file is damaged"), std::string::npos) << e.what();
+            }
         }
     }
     // An asset of format 1 (no checksum) is refused with what to do.

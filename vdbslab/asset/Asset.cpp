@@ -33,7 +33,7 @@ const char* kParamsKey = "vdbslab_parameters";
 const char* kSegmentsKey = "vdbslab_segments";
 const char* kDimsKey = "vdbslab_dims";
 const char* kUnitsKey = "units";
-const char* kChecksumKey = "vdbslab_grid_crc32";
+const char* kChecksumKey = "vdbslab_crc32";
 constexpr int kFirstChecksummedVersion = 2;
 
 std::string hex32(std::uint32_t v)
@@ -43,21 +43,21 @@ std::string hex32(std::uint32_t v)
     return s;
 }
 
-/// Fills in the grid checksum of the .vdb at `path`, written with an 8-character placeholder:
-/// OpenVDB writes the metadata before the grids, so the value is patched in place afterwards.
+/// Fills in the checksum of the .vdb at `path`, written with an 8-character placeholder: OpenVDB
+/// writes the metadata before the grids, so the value is patched in place afterwards.
 void stampGridChecksum(const std::string& path)
 {
     const std::vector<char> bytes = asset_detail::readFileBytes(path);
     const asset_detail::VdbLayout layout = asset_detail::checkVdbStream(bytes, path);
     const auto it = layout.fileMetadata.find(kChecksumKey);
     if (!layout.walked || it == layout.fileMetadata.end() || it->second.second != 8)
-        throw OutputError(path, "cannot place the grid checksum (unexpected OpenVDB file layout)");
-    const std::string value = hex32(asset_detail::gridChecksum(bytes, layout));
+        throw OutputError(path, "cannot place the checksum (unexpected OpenVDB file layout)");
+    const std::string value = hex32(asset_detail::fileChecksum(bytes, it->second.first));
     std::fstream f(path, std::ios::binary | std::ios::in | std::ios::out);
     f.seekp(std::streamoff(it->second.first));
     f.write(value.data(), 8);
     f.close();
-    if (!f) throw OutputError(path, "cannot write the grid checksum");
+    if (!f) throw OutputError(path, "cannot write the checksum");
 }
 
 SegmentInfo::Role roleFromName(const std::string& name)
@@ -217,17 +217,19 @@ Asset readAsset(const std::string& path)
                                        " is not supported by this vdbslab (reads up to " +
                                        std::to_string(kAssetFormatVersion) + ")");
         // OpenVDB trusts every length inside the grids (fuzz_asset: a corrupt file can ask for up
-        // to 2^59 bytes), so the grids are read only when their bytes are the ones written.
+        // to 2^59 bytes), and the header's version decides how it parses them, so the grids are
+        // read only when the file's bytes are the ones written. (The header and metadata read so
+        // far had their lengths checked by the walk.)
         if (asset.formatVersion < kFirstChecksummedVersion)
             throw InputError(path, "asset format version " + std::to_string(asset.formatVersion) +
-                                       " has no grid checksum and is no longer read: convert the CT again");
+                                       " has no checksum and is no longer read: convert the CT again");
         const auto stored = layout.fileMetadata.find(kChecksumKey);
         if (!layout.walked || stored == layout.fileMetadata.end() || stored->second.second != 8)
-            throw InputError(path, "asset has no grid checksum (" + std::string(kChecksumKey) + ")");
+            throw InputError(path, "asset has no checksum (" + std::string(kChecksumKey) + ")");
         const std::string expected(bytes.data() + stored->second.first, 8);
-        const std::string actual = hex32(asset_detail::gridChecksum(bytes, layout));
+        const std::string actual = hex32(asset_detail::fileChecksum(bytes, stored->second.first));
         if (expected != actual)
-            throw InputError(path, "grid data are damaged: checksum " + actual + " where the file records " +
+            throw InputError(path, "file is damaged: checksum " + actual + " where the file records " +
                                        expected +
                                        " (truncated, corrupted, or rewritten by another tool "
                                        "without vdbslab)");

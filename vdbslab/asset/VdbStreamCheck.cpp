@@ -124,15 +124,19 @@ VdbLayout checkVdbStream(const std::vector<char>& bytes, const std::string& path
     return layout;
 }
 
-std::uint32_t gridChecksum(const std::vector<char>& b, const VdbLayout& layout)
+std::uint32_t fileChecksum(const std::vector<char>& b, std::uint64_t skipAt)
 {
     uLong crc = crc32(0L, Z_NULL, 0);
-    const auto* p = reinterpret_cast<const Bytef*>(b.data());
-    for (std::uint64_t at = std::min<std::uint64_t>(layout.gridsBegin, b.size()); at < b.size();) {
-        const uInt n = uInt(std::min<std::uint64_t>(b.size() - at, 1u << 30));
-        crc = crc32(crc, p + at, n);
-        at += n;
-    }
+    auto add = [&](std::uint64_t from, std::uint64_t to) {
+        for (std::uint64_t at = from; at < to;) {
+            const uInt n = uInt(std::min<std::uint64_t>(to - at, 1u << 30));
+            crc = crc32(crc, reinterpret_cast<const Bytef*>(b.data()) + at, n);
+            at += n;
+        }
+    };
+    const std::uint64_t size = b.size(), skip = std::min<std::uint64_t>(skipAt, size);
+    add(0, skip);
+    add(std::min<std::uint64_t>(skip + 8, size), size);
     return std::uint32_t(crc);
 }
 

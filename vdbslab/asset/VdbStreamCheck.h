@@ -23,14 +23,16 @@ struct VdbLayout
 /// and throws InputError when a count, string, value or offset reaches past the end of the file.
 /// OpenVDB 10 allocates whatever a stream declares (fuzz_asset: a 72 KB file asking for 1.6 GB
 /// strings), so these lengths are checked first. Topology and voxel data are not walked: the
-/// asset's grid checksum (gridChecksum) covers them.
+/// asset's checksum (fileChecksum) covers them.
 VdbLayout checkVdbStream(const std::vector<char>& b, const std::string& path);
 
 /// The whole file at `path` (InputError when it cannot be read).
 std::vector<char> readFileBytes(const std::string& path);
 
-/// CRC-32 (zlib's, ISO 3309) of the bytes from `layout.gridsBegin` to the end: every grid
-/// descriptor, topology and voxel buffer, which OpenVDB reads trusting each declared length.
-std::uint32_t gridChecksum(const std::vector<char>& b, const VdbLayout& layout);
+/// CRC-32 (zlib's, ISO 3309) of every byte of `b` except the 8 at `skipAt` (where the checksum
+/// itself is stored): the header, whose version decides how OpenVDB parses the rest, the
+/// metadata, and every grid descriptor, topology and voxel buffer, which OpenVDB reads trusting
+/// each declared length.
+std::uint32_t fileChecksum(const std::vector<char>& b, std::uint64_t skipAt);
 
 } // namespace vdbslab::asset_detail
