@@ -19,6 +19,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 
@@ -50,7 +51,7 @@ void stampGridChecksum(const std::string& path)
     const std::vector<char> bytes = asset_detail::readFileBytes(path);
     const asset_detail::VdbLayout layout = asset_detail::checkVdbStream(bytes, path);
     const auto it = layout.fileMetadata.find(kChecksumKey);
-    if (!layout.walked || it == layout.fileMetadata.end() || it->second.second != 8)
+    if (it == layout.fileMetadata.end() || it->second.second != 8)
         throw OutputError(path, "cannot place the checksum (unexpected OpenVDB file layout)");
     const std::string value = hex32(asset_detail::fileChecksum(bytes, it->second.first));
     std::fstream f(path, std::ios::binary | std::ios::in | std::ios::out);
@@ -203,28 +204,27 @@ Asset readAsset(const std::string& path)
         throw InputError(path, "is a directory, expected a .vdb asset");
     Asset asset;
     try {
+        // OpenVDB trusts every length inside the grids (fuzz_asset: a corrupt file can ask for up
+        // to 2^59 bytes), and the header decides how it parses them, so OpenVDB sees the file
+        // only once its bytes are the ones written: the format version and the checksum are read
+        // from the bytes at the places the walk found.
         const std::vector<char> bytes = asset_detail::readFileBytes(path);
         const asset_detail::VdbLayout layout = asset_detail::checkVdbStream(bytes, path);
-        openvdb::io::File file(path);
-        file.open(false); // no delayed loading: the file may be replaced while we render
-        openvdb::MetaMap::Ptr meta = file.getMetadata();
-        auto version = meta->getMetadata<openvdb::Int32Metadata>(kFormatKey);
-        if (!version)
+        const auto versionAt = layout.fileMetadata.find(kFormatKey);
+        if (versionAt == layout.fileMetadata.end() || versionAt->second.second != 4)
             throw InputError(path, "not a vdbslab asset (no " + std::string(kFormatKey) + " metadata)");
-        asset.formatVersion = version->value();
+        std::int32_t formatVersion;
+        std::memcpy(&formatVersion, bytes.data() + versionAt->second.first, 4); // little endian, as written
+        asset.formatVersion = formatVersion;
         if (asset.formatVersion > kAssetFormatVersion || asset.formatVersion < 1)
             throw InputError(path, "asset format version " + std::to_string(asset.formatVersion) +
                                        " is not supported by this vdbslab (reads up to " +
                                        std::to_string(kAssetFormatVersion) + ")");
-        // OpenVDB trusts every length inside the grids (fuzz_asset: a corrupt file can ask for up
-        // to 2^59 bytes), and the header's version decides how it parses them, so the grids are
-        // read only when the file's bytes are the ones written. (The header and metadata read so
-        // far had their lengths checked by the walk.)
         if (asset.formatVersion < kFirstChecksummedVersion)
             throw InputError(path, "asset format version " + std::to_string(asset.formatVersion) +
                                        " has no checksum and is no longer read: convert the CT again");
         const auto stored = layout.fileMetadata.find(kChecksumKey);
-        if (!layout.walked || stored == layout.fileMetadata.end() || stored->second.second != 8)
+        if (stored == layout.fileMetadata.end() || stored->second.second != 8)
             throw InputError(path, "asset has no checksum (" + std::string(kChecksumKey) + ")");
         const std::string expected(bytes.data() + stored->second.first, 8);
         const std::string actual = hex32(asset_detail::fileChecksum(bytes, stored->second.first));
@@ -233,6 +233,9 @@ Asset readAsset(const std::string& path)
                                        expected +
                                        " (truncated, corrupted, or rewritten by another tool "
                                        "without vdbslab)");
+        openvdb::io::File file(path);
+        file.open(false); // no delayed loading: the file may be replaced while we render
+        openvdb::MetaMap::Ptr meta = file.getMetadata();
         openvdb::GridPtrVecPtr grids = file.getGrids();
         file.close();
         for (const auto& g : *grids) {

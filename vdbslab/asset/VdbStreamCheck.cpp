@@ -88,18 +88,25 @@ VdbLayout checkVdbStream(const std::vector<char>& bytes, const std::string& path
 {
     VdbLayout layout;
     Cursor c(bytes, path);
-    constexpr std::int64_t kMagic = 0x56444220;                                  // "VDB "
-    if (c.size() < 8 || c.read<std::int64_t>("header") != kMagic) return layout; // OpenVDB: "not a VDB file"
+    constexpr std::int64_t kMagic = 0x56444220; // "VDB "
+    if (c.size() < 8 || c.read<std::int64_t>("header") != kMagic)
+        throw InputError(path, "not an OpenVDB file (no VDB magic number)");
     const std::uint32_t version = c.read<std::uint32_t>("header");
-    if (version < 211) return layout; // older layouts: OpenVDB alone
-    c.skip(8, "header");              // library major, minor
+    // OpenVDB 10 writes file version 224; older layouts hold no asset of ours, and their parsing
+    // (in OpenVDB) is not walked here.
+    if (version < 222)
+        throw InputError(path, "OpenVDB file version " + std::to_string(version) +
+                                   " is older than any vdbslab asset (222 and later)");
+    c.skip(8, "header"); // library major, minor
     bool hasGridOffsets = true;
     if (version >= 212) hasGridOffsets = c.read<char>("header") != 0;
     if (version < 222) c.skip(1, "header");   // isCompressed
     if (version >= 213) c.skip(36, "header"); // uuid
     c.metaMap("file metadata", &layout.fileMetadata);
     layout.gridsBegin = c.pos();
-    if (!hasGridOffsets) return layout;
+    // Without grid offsets OpenVDB parses every grid to find the next, before anything could be
+    // checked (fuzz_asset found that path); vdbslab always writes offsets.
+    if (!hasGridOffsets) throw InputError(path, "OpenVDB file without grid offsets: not a vdbslab asset");
     const std::uint32_t grids = c.read<std::uint32_t>("grid count");
     if (grids > c.size()) c.fail("grid count", grids);
     std::vector<std::int64_t> gridPos;
@@ -120,7 +127,6 @@ VdbLayout checkVdbStream(const std::vector<char>& bytes, const std::string& path
         if (version >= 222) c.skip(4, "grid compression");
         c.metaMap("grid metadata", nullptr);
     }
-    layout.walked = true;
     return layout;
 }
 

@@ -12,15 +12,15 @@ namespace vdbslab::asset_detail {
 /// Where things are in a .vdb file, as far as the walk below went.
 struct VdbLayout
 {
-    bool walked = false;          ///< false for layouts the walk leaves to OpenVDB (old versions, no offsets)
     std::uint64_t gridsBegin = 0; ///< offset of the grid count: the grid descriptors and grids follow
     /// File metadata entries: name -> (offset, byte count) of the serialized value.
     std::map<std::string, std::pair<std::uint64_t, std::uint32_t>> fileMetadata;
 };
 
 /// Walks the header, the file metadata, the grid descriptors and each grid's metadata of the
-/// .vdb bytes `b` (read from `path`; OpenVDB's io::Archive layout, file versions 211 and later)
-/// and throws InputError when a count, string, value or offset reaches past the end of the file.
+/// .vdb bytes `b` (read from `path`; OpenVDB's io::Archive layout, file versions 222 and later,
+/// with grid offsets) and throws InputError for any other layout and when a count, string, value
+/// or offset reaches past the end of the file.
 /// OpenVDB 10 allocates whatever a stream declares (fuzz_asset: a 72 KB file asking for 1.6 GB
 /// strings), so these lengths are checked first. Topology and voxel data are not walked: the
 /// asset's checksum (fileChecksum) covers them.
