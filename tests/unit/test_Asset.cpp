@@ -220,6 +220,20 @@ TEST(Asset, DamagedBytesAreAnInputErrorBeforeOpenVdbReadsTheGrids)
             }
         }
     }
+    // Grid offsets cleared (header byte 20): OpenVDB would parse every grid while opening.
+    {
+        std::string noOffsets = bytes;
+        ASSERT_EQ(noOffsets[20], 1);
+        noOffsets[20] = 0;
+        const std::string out = test::outputPath("no-offsets.vdb");
+        std::ofstream(out, std::ios::binary) << noOffsets;
+        try {
+            (void)readAsset(out);
+            FAIL() << "a file without grid offsets was opened";
+        } catch (const InputError& e) {
+            EXPECT_NE(std::string(e.what()).find("without grid offsets"), std::string::npos) << e.what();
+        }
+    }
     // An asset of format 1 (no checksum) is refused with what to do.
     Built old = build();
     old.asset.formatVersion = 1;
