@@ -2,9 +2,9 @@
 # clang and builds the library with -fsanitize=fuzzer-no-link (and ASan + UBSan).
 # Each target gets a CTest smoke run over its seed corpus in tests/fuzz/corpus/<name> plus a fixed
 # number of mutations from a fixed seed (-seed=1 -runs=N, about 30 s each on 2 cores): the same
-# inputs on every run, so CI is reproducible; the long runs (tests/fuzz/run-long.sh) explore. For
-# fuzz_dicom and fuzz_asset replay their corpora only: their mutation sequences were seen to vary
-# between runs (threaded reading makes coverage vary), which would make CI unreproducible.
+# inputs on every run, so CI is reproducible; the long runs (tests/fuzz/run-long.sh) explore.
+# fuzz_dicom's and fuzz_asset's mutation sequences vary a little between runs (threaded reading
+# makes their coverage vary), so their smoke runs are reproducible in length, not input by input.
 # New inputs go to a scratch corpus in the build folder, crashes to build/tests/fuzz/artifacts/.
 set(_artifacts ${CMAKE_CURRENT_BINARY_DIR}/artifacts)
 file(MAKE_DIRECTORY ${_artifacts})
@@ -22,8 +22,8 @@ endfunction()
 
 vdbslab_fuzz_target(fuzz_nifti 10000 fuzz_nifti.cpp)
 vdbslab_fuzz_target(fuzz_meta_nrrd 400 fuzz_meta_nrrd.cpp)
-vdbslab_fuzz_target(fuzz_dicom 1 fuzz_dicom.cpp DicomSynth.cpp) # corpus replay only: see above
+vdbslab_fuzz_target(fuzz_dicom 4000 fuzz_dicom.cpp DicomSynth.cpp)
 target_link_libraries(fuzz_dicom PRIVATE gdcmMSFF)
 set_source_files_properties(DicomSynth.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON) # GDCM alone
-vdbslab_fuzz_target(fuzz_asset 1 fuzz_asset.cpp) # corpus replay only: see below
+vdbslab_fuzz_target(fuzz_asset 1500 fuzz_asset.cpp)
 vdbslab_fuzz_target(fuzz_text 30000 fuzz_text.cpp)
