@@ -46,7 +46,7 @@ std::string hex32(std::uint32_t v)
 
 /// Fills in the checksum of the .vdb at `path`, written with an 8-character placeholder: OpenVDB
 /// writes the metadata before the grids, so the value is patched in place afterwards.
-void stampGridChecksum(const std::string& path)
+void stampChecksum(const std::string& path)
 {
     const std::vector<char> bytes = asset_detail::readFileBytes(path);
     const asset_detail::VdbLayout layout = asset_detail::checkVdbStream(bytes, path);
@@ -192,7 +192,7 @@ void writeAsset(const Asset& asset, const std::string& path)
         }
         std::error_code ec;
         if (std::filesystem::file_size(temp, ec) == 0 || ec) throw OutputError(path, "nothing was written");
-        stampGridChecksum(temp);
+        stampChecksum(temp);
     });
 }
 
