@@ -7,11 +7,14 @@
 #include <vdbslab/util/AtomicFile.h>
 
 #include <openvdb/io/File.h>
+#include <openvdb/io/Stream.h>
 #include <openvdb/tools/Morphology.h>
 #include <openvdb/tree/LeafManager.h>
 
 #include "asset/VdbStreamCheck.h"
 
+#include <boost/iostreams/device/array.hpp>
+#include <boost/iostreams/stream.hpp>
 #include <nlohmann/json.hpp>
 
 #include <tbb/parallel_for.h>
@@ -233,11 +236,13 @@ Asset readAsset(const std::string& path)
                                        expected +
                                        " (truncated, corrupted, or rewritten by another tool "
                                        "without vdbslab)");
-        openvdb::io::File file(path);
-        file.open(false); // no delayed loading: the file may be replaced while we render
-        openvdb::MetaMap::Ptr meta = file.getMetadata();
-        openvdb::GridPtrVecPtr grids = file.getGrids();
-        file.close();
+        // The grids come from the bytes just checked, not from a second read of the file, so a
+        // file replaced or damaged after the check cannot reach OpenVDB (no delayed loading either).
+        boost::iostreams::stream<boost::iostreams::array_source> in(bytes.data(), bytes.size());
+        openvdb::io::Stream stream(in, /*delayLoad=*/false);
+        openvdb::MetaMap::Ptr meta = stream.getMetadata();
+        openvdb::GridPtrVecPtr grids = stream.getGrids();
+        if (!meta || !grids) throw InputError(path, "OpenVDB read no grids from the file");
         for (const auto& g : *grids) {
             if (g->getName() == "density")
                 asset.density = openvdb::gridPtrCast<openvdb::FloatGrid>(g);
