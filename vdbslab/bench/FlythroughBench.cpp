@@ -7,6 +7,8 @@
 #include <vdbslab/segment/Centerline.h>
 #include <vdbslab/slab/SlabSet.h>
 
+#include "render/SkipStructure.h"
+
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -36,6 +38,17 @@ std::uint64_t peakRss()
     for (std::string line; std::getline(f, line);)
         if (line.rfind("VmHWM:", 0) == 0) return std::stoull(line.substr(6)) * 1024; // kB
     return 0;
+}
+
+/// Resets the kernel's resident-set high-water mark to the current resident set (Linux >= 4.0,
+/// proc(5) clear_refs "5"), so that the next peakRss() covers only what ran in between. False where
+/// the kernel does not allow it.
+bool resetPeakRss()
+{
+    std::ofstream f("/proc/self/clear_refs");
+    f << "5";
+    f.flush();
+    return bool(f);
 }
 
 BenchConfig slabConfig(const std::string& name, WarpMode warp, CacheMode cache, int exactLayers)
@@ -224,6 +237,14 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     std::vector<int> previousAxis(o.configs.size(), -1);
     std::vector<std::int64_t> previousLayer(o.configs.size(), 0);
     std::vector<std::vector<std::uint8_t>> events(o.configs.size()); // 1 plane crossed, 2 set switched
+    // Memory per configuration; the run's peak is the most of every window.
+    std::uint64_t runPeak = peakRss();
+    bool rssWindows = resetPeakRss();
+    auto heldBy = [&](std::size_t c, const SlabFrameStats& st) -> std::uint64_t {
+        if (!slab[c]) return reference.skipStructure().bytes();
+        return slab[c]->caster().skipStructure().bytes() + st.hostCacheBytes + st.meshCacheBytes +
+               st.gpuCacheBytes;
+    };
     for (const CameraPathPoint& p : poses) {
         checkInterrupt(o.interrupter);
         const Camera cam =
@@ -239,6 +260,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
             BenchResult& r = report.results[c];
             Image img;
             SlabFrameStats st;
+            if (rssWindows) rssWindows = resetPeakRss();
             t0 = Clock::now();
             if (bc.reference) {
                 ReferenceRenderOptions ro;
@@ -249,6 +271,10 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
                 img = slab[c]->render(cam, &st);
             }
             r.ms.push_back(ms(t0));
+            const std::uint64_t rss = peakRss();
+            runPeak = std::max(runPeak, rss);
+            if (rssWindows) r.peakRssBytes = std::max(r.peakRssBytes, rss);
+            r.heldBytesPeak = std::max(r.heldBytesPeak, heldBy(c, st));
             r.errors.push_back(compareImages(img, ref));
             r.change.push_back(previous[c].width ? meanAbsDifference(img, previous[c]) : 0.0);
             std::uint8_t event = 0;
@@ -266,7 +292,10 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
             if (o.progress) o.progress(++done, total);
         }
         previousRef = std::move(ref);
+        runPeak = std::max(runPeak, peakRss());
     }
+    if (!rssWindows)
+        for (BenchResult& r : report.results) r.peakRssBytes = 0; // some windows were not reset
 
     report.referenceMedianMs =
         quantile(std::vector<double>(refMs.begin() + (refMs.size() > 1), refMs.end()), 0.5);
@@ -274,6 +303,14 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
         const int n = std::min<int>(o.peerFrames, int(poses.size()));
         std::vector<Camera> cams;
         std::vector<double> ours;
+        auto timeOurs = [&] {
+            for (const Camera& cam : cams) {
+                checkInterrupt(o.interrupter);
+                const auto t = Clock::now();
+                (void)reference.render(cam);
+                ours.push_back(ms(t));
+            }
+        };
         for (int i = 0; i < n; ++i) {
             const int f =
                 n == 1 ? int(poses.size()) / 2 : int(std::lround(double(i) * (poses.size() - 1) / (n - 1)));
@@ -281,9 +318,8 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
             report.peerFrames.push_back(f);
             cams.push_back(
                 Camera::lookAt(p.position, p.position + p.direction, p.up, o.fovDeg, o.width, o.height));
-            ours.push_back(refMs[std::size_t(f)]);
         }
-        report.referenceMsAtPeerFrames = quantile(ours, 0.5);
+        timeOurs(); // before and after the peers: the machine's load may change during the sweep
         PeerSettings ps = o.peer;
         ps.stepVoxels = 0.5;
         if (o.assetPath.empty()) {
@@ -296,6 +332,8 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
         }
         checkInterrupt(o.interrupter);
         report.peers.push_back(timeVtk(asset, tf, ShadingParameters{}, cams, ps));
+        timeOurs();
+        report.referenceMsAtPeerFrames = quantile(ours, 0.5);
     }
     for (std::size_t c = 0; c < o.configs.size(); ++c) {
         BenchResult& r = report.results[c];
@@ -337,7 +375,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
         r.popWorstAtCrossing = quantile(atCrossing, 1.0), r.popWorstAtSwitch = quantile(atSwitch, 1.0);
         r.planeCrossings = int(atCrossing.size()), r.setSwitches = int(atSwitch.size());
     }
-    report.peakRssBytes = peakRss();
+    report.peakRssBytes = std::max(runPeak, peakRss());
     return report;
 }
 
@@ -347,7 +385,8 @@ std::string benchCsv(const BenchReport& rep)
     s << "config,median_ms,p95_ms,max_ms,fps,speedup_vs_reference,first_ms,psnr_median_db,psnr_worst_db,"
          "ssim_median,ssim_worst,max_abs_worst,off4_median,off4_worst,slabs_visible,slabs_rendered,"
          "host_hit_rate,texture_hit_rate,triangles,fragments,composite_ms,compositor,pop_median,pop_worst,"
-         "pop_worst_at_crossing,pop_worst_at_switch,plane_crossings,set_switches\n";
+         "pop_worst_at_crossing,pop_worst_at_switch,plane_crossings,set_switches,held_bytes_peak,"
+         "peak_rss_bytes\n";
     for (const BenchResult& r : rep.results)
         s << '"' << r.name << "\"," << r.medianMs << ',' << r.p95Ms << ',' << r.maxMs << ',' << r.fps << ','
           << r.speedup << ',' << r.firstMs << ',' << r.psnrMedian << ',' << r.psnrWorst << ',' << r.ssimMedian
@@ -355,7 +394,8 @@ std::string benchCsv(const BenchReport& rep)
           << r.slabsVisible << ',' << r.slabsRendered << ',' << r.hostHitRate << ',' << r.textureHitRate
           << ',' << r.triangles << ',' << r.fragments << ',' << r.compositeMs << ",\"" << r.compositor
           << "\"," << r.popMedian << ',' << r.popWorst << ',' << r.popWorstAtCrossing << ','
-          << r.popWorstAtSwitch << ',' << r.planeCrossings << ',' << r.setSwitches << "\n";
+          << r.popWorstAtSwitch << ',' << r.planeCrossings << ',' << r.setSwitches << ',' << r.heldBytesPeak
+          << ',' << r.peakRssBytes << "\n";
     return s.str();
 }
 
@@ -407,7 +447,9 @@ std::string benchJson(const BenchReport& rep)
                             {"pop_worst_at_crossing", r.popWorstAtCrossing},
                             {"pop_worst_at_switch", r.popWorstAtSwitch},
                             {"plane_crossings", r.planeCrossings},
-                            {"set_switches", r.setSwitches}};
+                            {"set_switches", r.setSwitches},
+                            {"held_bytes_peak", r.heldBytesPeak},
+                            {"peak_rss_bytes", r.peakRssBytes}};
         nlohmann::json frames = nlohmann::json::array();
         for (std::size_t f = 0; f < r.ms.size(); ++f)
             frames.push_back({{"ms", r.ms[f]},
@@ -460,14 +502,26 @@ std::string benchMarkdown(const BenchReport& rep)
     for (const BenchResult& r : rep.results)
         s << "| " << r.name << " | " << r.popMedian << " | " << r.popWorst << " | " << r.popWorstAtCrossing
           << " (" << r.planeCrossings << ") | " << r.popWorstAtSwitch << " (" << r.setSwitches << ") |\n";
+    s << "\nMemory: what each configuration's renderer holds (slab image, mesh and GL caches and its "
+         "caster's skip structure; reference rows: the shared reference's structure), the most over "
+         "the path, and the process's peak resident set while it rendered (high-water mark reset "
+         "before each of its frames; it includes every other renderer alive in the run).\n\n"
+         "| configuration | held MiB (peak) | peak RSS MiB while it rendered |\n| --- | --- | --- |\n";
+    for (const BenchResult& r : rep.results) {
+        s << "| " << r.name << " | " << double(r.heldBytesPeak) / double(1 << 20) << " | ";
+        if (r.peakRssBytes > 0)
+            s << double(r.peakRssBytes) / double(1 << 20) << " |\n";
+        else
+            s << "- |\n";
+    }
     if (!rep.peers.empty()) {
         const BenchResult* fastest = nullptr;
         for (const BenchResult& r : rep.results)
             if (r.compositor != "-" && (!fastest || r.medianMs < fastest->medianMs)) fastest = &r;
         s << std::setprecision(1) << "\nPeers on " << rep.peerFrames.size()
-          << " of the frames, after the sweep (their own per-frame times); our exact reference took a median "
-          << rep.referenceMsAtPeerFrames
-          << " ms on the same frames.\n\n| peer | median ms | reference × faster | "
+          << " of the frames, after the sweep (their own per-frame times); our exact reference, timed on the "
+             "same frames just before and just after them, took a median "
+          << rep.referenceMsAtPeerFrames << " ms.\n\n| peer | median ms | reference × faster | "
           << (fastest ? fastest->name : std::string("slab renderer")) << " × faster | note |\n";
         s << "| --- | --- | --- | --- | --- |\n";
         for (const PeerTiming& p : rep.peers) {

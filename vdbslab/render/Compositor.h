@@ -55,6 +55,7 @@ struct CompositeStats
 {
     std::uint64_t triangles = 0, fragments = 0, bytesUploaded = 0;
     std::uint64_t textureHits = 0, textureMisses = 0, textureEvictions = 0;
+    std::uint64_t gpuCacheBytes = 0; ///< texture and mesh buffer bytes the GL caches hold after it
 };
 
 /// The tiled multithreaded CPU rasterizer.
@@ -96,8 +97,8 @@ public:
 
     /// Composites into its own framebuffer (starting from `front`, as CpuCompositor) and reads
     /// it back into `out`.
-    void composite(const CameraMap& cam, const std::vector<DrawItem>& items, Image& out, CompositeStats& stats,
-                   const Image* front = nullptr);
+    void composite(const CameraMap& cam, const std::vector<DrawItem>& items, Image& out,
+                   CompositeStats& stats, const Image* front = nullptr);
     /// Composites into framebuffer `fbo` of the current context (y up), over its content.
     void compositeInto(unsigned int fbo, const CameraMap& cam, const std::vector<DrawItem>& items,
                        CompositeStats& stats, const Image* front = nullptr);

@@ -355,6 +355,7 @@ void GlCompositor::Impl::draw(const CameraMap& cam, const std::vector<DrawItem>&
         at += std::size_t(d.triangles) * 3;
         stats.triangles += d.triangles;
     }
+    stats.gpuCacheBytes = textures.bytes() + buffers.bytes();
     glBindVertexArray(0);
     const GLenum err = glGetError();
     if (err != GL_NO_ERROR) fail("GL error " + std::to_string(err) + " while compositing");

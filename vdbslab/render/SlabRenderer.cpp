@@ -501,6 +501,8 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
     st.triangles = cs.triangles;
     st.fragments = cs.fragments;
     st.bytesUploaded = cs.bytesUploaded;
+    st.hostCacheBytes = im.hostCache.bytes(), st.meshCacheBytes = im.meshCache.bytes();
+    st.gpuCacheBytes = cs.gpuCacheBytes;
     st.msComposite = msSince(t3);
     st.msTotal = msSince(t0);
     if (statsOut) *statsOut = st;

@@ -54,8 +54,9 @@ struct BenchOptions
     /// Called after every rendered frame with (frames done, frames in all), e.g. a progress bar.
     std::function<void(std::size_t, std::size_t)> progress;
     Interrupter* interrupter = nullptr;
-    /// Peers (vdb_render, VTK) on this many frames spread evenly over the path, after the sweep
-    /// (0: none). vdb_render needs the asset's file: `assetPath` (empty: vdb_render is skipped).
+    /// Peers (vdb_render, VTK) on this many frames spread evenly over the path, after the sweep,
+    /// between two timings of our reference on the same frames (0: none). vdb_render needs the asset's file:
+    /// `assetPath` (empty: vdb_render is skipped).
     int peerFrames = 0;
     std::string assetPath;
     PeerSettings peer; ///< its stepVoxels is set to the reference's 0.5 voxel
@@ -79,6 +80,11 @@ struct BenchResult
     std::vector<double> change; ///< per frame, mean |frame - previous frame| (frame 0: 0)
     double popMedian = 0, popWorst = 0, popWorstAtCrossing = 0, popWorstAtSwitch = 0;
     int planeCrossings = 0, setSwitches = 0;
+    // Memory: what the configuration's renderer holds (its slab image, mesh and GL caches and the
+    // skip structure of its caster; a reference row: the shared reference's structure), the most
+    // over the path; and the process's peak resident set while this configuration rendered (the
+    // kernel's high-water mark, reset before each of its frames; 0 where the kernel refuses).
+    std::uint64_t heldBytesPeak = 0, peakRssBytes = 0;
 };
 
 struct BenchReport
@@ -87,11 +93,13 @@ struct BenchReport
     int frames = 0, width = 0, height = 0;
     double referenceMedianMs = 0;        ///< the reference with skipping, the speedup's unit
     std::vector<double> referenceChange; ///< per frame, as BenchResult::change
-    std::uint64_t peakRssBytes = 0;
+    std::uint64_t peakRssBytes = 0;      ///< the whole run's
     std::vector<BenchResult> results;
     std::vector<PeerTiming> peers;
-    std::vector<int> peerFrames;        ///< frame indices the peers rendered
-    double referenceMsAtPeerFrames = 0; ///< our reference's median over those frames
+    std::vector<int> peerFrames; ///< frame indices the peers rendered
+    /// Our reference's median over those frames, timed just before and just after the peers so
+    /// that the ratios compare runs under the same load.
+    double referenceMsAtPeerFrames = 0;
 };
 
 /// Runs the sweep along `path` (resampled to options.frames poses). Throws Error on bad input.

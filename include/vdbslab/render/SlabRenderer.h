@@ -110,9 +110,12 @@ struct SlabFrameStats
     std::uint64_t triangles = 0;     ///< triangles handed to the compositor
     std::uint64_t fragments = 0;     ///< pixel-slab blends done (CPU path)
     std::uint64_t bytesUploaded = 0; ///< texture + geometry bytes sent to GL (GL path)
-    std::string compositor;          ///< "cpu" or "gl (<renderer string>)"
-    int fadeAxis = -1;               ///< the old set still faded in (switchFadeFrames), or -1
-    float fadeWeight = 0.0f;         ///< its weight in this frame
+    /// Bytes the caches hold after the frame: slab images (host, L2), warp meshes (host, L1) and
+    /// GL textures + mesh buffers (GL path, L1; driver memory, in host RAM on llvmpipe).
+    std::uint64_t hostCacheBytes = 0, meshCacheBytes = 0, gpuCacheBytes = 0;
+    std::string compositor;  ///< "cpu" or "gl (<renderer string>)"
+    int fadeAxis = -1;       ///< the old set still faded in (switchFadeFrames), or -1
+    float fadeWeight = 0.0f; ///< its weight in this frame
 };
 
 /// A camera in the visibility module's terms.
