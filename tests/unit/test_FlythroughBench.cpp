@@ -99,7 +99,7 @@ TEST(FlythroughBench, MeasuresEveryConfigurationAgainstTheReference)
     // configuration its caster's structure plus its cached slab images.
     EXPECT_GT(rep.results[0].heldBytesPeak, 0u);
     EXPECT_GT(rep.results[2].heldBytesPeak, rep.results[0].heldBytesPeak) << "the host cache holds images";
-    for (const BenchResult& r : rep.results) EXPECT_LE(r.peakRssBytes, rep.peakRssBytes) << r.name;
+    for (const BenchResult& r : rep.results) EXPECT_LE(r.peakTransientBytes, rep.peakRssBytes) << r.name;
     EXPECT_GT(rep.peakRssBytes, 0u);
     EXPECT_NE(md.find("held MiB"), std::string::npos);
     EXPECT_EQ(json.find("inf"), std::string::npos) << "JSON numbers must be finite (null for infinite PSNR)";

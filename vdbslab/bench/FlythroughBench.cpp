@@ -15,6 +15,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <iomanip>
 #include <map>
@@ -32,12 +33,19 @@ double quantile(std::vector<double> v, double q)
     return v[std::min(v.size() - 1, std::size_t(q * double(v.size() - 1) + 0.5))];
 }
 
-std::uint64_t peakRss()
+/// A "VmHWM:" or "VmRSS:" line of /proc/self/status, in bytes (0 where there is none).
+std::uint64_t statusBytes(const char* key)
 {
     std::ifstream f("/proc/self/status");
+    const std::size_t n = std::strlen(key);
     for (std::string line; std::getline(f, line);)
-        if (line.rfind("VmHWM:", 0) == 0) return std::stoull(line.substr(6)) * 1024; // kB
+        if (line.compare(0, n, key) == 0) return std::stoull(line.substr(n)) * 1024; // kB
     return 0;
+}
+
+std::uint64_t peakRss()
+{
+    return statusBytes("VmHWM:");
 }
 
 /// Resets the kernel's resident-set high-water mark to the current resident set (Linux >= 4.0,
@@ -261,6 +269,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
             Image img;
             SlabFrameStats st;
             if (rssWindows) rssWindows = resetPeakRss();
+            const std::uint64_t rssBefore = statusBytes("VmRSS:");
             t0 = Clock::now();
             if (bc.reference) {
                 ReferenceRenderOptions ro;
@@ -273,15 +282,14 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
             r.ms.push_back(ms(t0));
             const std::uint64_t rss = peakRss();
             runPeak = std::max(runPeak, rss);
-            if (rssWindows) r.peakRssBytes = std::max(r.peakRssBytes, rss);
+            if (rssWindows && rss > rssBefore)
+                r.peakTransientBytes = std::max(r.peakTransientBytes, rss - rssBefore);
             r.heldBytesPeak = std::max(r.heldBytesPeak, heldBy(c, st));
             r.errors.push_back(compareImages(img, ref));
             r.change.push_back(previous[c].width ? meanAbsDifference(img, previous[c]) : 0.0);
             std::uint8_t event = 0;
             if (!bc.reference && st.axis >= 0) {
-                // The layer as the boxes cut it: [L d - 0.5, (L + 1) d - 0.5).
-                const std::int64_t layer =
-                    std::int64_t(std::floor((eyeIndex[st.axis] + 0.5) / double(thickness[c])));
+                const std::int64_t layer = layerOfPosition(eyeIndex[st.axis], thickness[c]);
                 if (previousAxis[c] >= 0)
                     event = st.axis != previousAxis[c] ? 2 : (layer != previousLayer[c] ? 1 : 0);
                 previousAxis[c] = st.axis, previousLayer[c] = layer;
@@ -295,7 +303,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
         runPeak = std::max(runPeak, peakRss());
     }
     if (!rssWindows)
-        for (BenchResult& r : report.results) r.peakRssBytes = 0; // some windows were not reset
+        for (BenchResult& r : report.results) r.peakTransientBytes = 0; // some windows were not reset
 
     report.referenceMedianMs =
         quantile(std::vector<double>(refMs.begin() + (refMs.size() > 1), refMs.end()), 0.5);
@@ -395,7 +403,7 @@ std::string benchCsv(const BenchReport& rep)
           << ',' << r.triangles << ',' << r.fragments << ',' << r.compositeMs << ",\"" << r.compositor
           << "\"," << r.popMedian << ',' << r.popWorst << ',' << r.popWorstAtCrossing << ','
           << r.popWorstAtSwitch << ',' << r.planeCrossings << ',' << r.setSwitches << ',' << r.heldBytesPeak
-          << ',' << r.peakRssBytes << "\n";
+          << ',' << r.peakTransientBytes << "\n";
     return s.str();
 }
 
@@ -449,7 +457,7 @@ std::string benchJson(const BenchReport& rep)
                             {"plane_crossings", r.planeCrossings},
                             {"set_switches", r.setSwitches},
                             {"held_bytes_peak", r.heldBytesPeak},
-                            {"peak_rss_bytes", r.peakRssBytes}};
+                            {"peak_transient_bytes", r.peakTransientBytes}};
         nlohmann::json frames = nlohmann::json::array();
         for (std::size_t f = 0; f < r.ms.size(); ++f)
             frames.push_back({{"ms", r.ms[f]},
@@ -504,16 +512,12 @@ std::string benchMarkdown(const BenchReport& rep)
           << " (" << r.planeCrossings << ") | " << r.popWorstAtSwitch << " (" << r.setSwitches << ") |\n";
     s << "\nMemory: what each configuration's renderer holds (slab image, mesh and GL caches and its "
          "caster's skip structure; reference rows: the shared reference's structure), the most over "
-         "the path, and the process's peak resident set while it rendered (high-water mark reset "
-         "before each of its frames; it includes every other renderer alive in the run).\n\n"
-         "| configuration | held MiB (peak) | peak RSS MiB while it rendered |\n| --- | --- | --- |\n";
-    for (const BenchResult& r : rep.results) {
-        s << "| " << r.name << " | " << double(r.heldBytesPeak) / double(1 << 20) << " | ";
-        if (r.peakRssBytes > 0)
-            s << double(r.peakRssBytes) / double(1 << 20) << " |\n";
-        else
-            s << "- |\n";
-    }
+         "the path, and the most its frames raised the process's resident set above where it stood "
+         "before them (the kernel's high-water mark, reset before each frame: transient buffers).\n\n"
+         "| configuration | held MiB (peak) | transient MiB (peak) |\n| --- | --- | --- |\n";
+    for (const BenchResult& r : rep.results)
+        s << "| " << r.name << " | " << double(r.heldBytesPeak) / double(1 << 20) << " | "
+          << double(r.peakTransientBytes) / double(1 << 20) << " |\n";
     if (!rep.peers.empty()) {
         const BenchResult* fastest = nullptr;
         for (const BenchResult& r : rep.results)

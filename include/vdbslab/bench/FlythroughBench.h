@@ -82,9 +82,10 @@ struct BenchResult
     int planeCrossings = 0, setSwitches = 0;
     // Memory: what the configuration's renderer holds (its slab image, mesh and GL caches and the
     // skip structure of its caster; a reference row: the shared reference's structure), the most
-    // over the path; and the process's peak resident set while this configuration rendered (the
-    // kernel's high-water mark, reset before each of its frames; 0 where the kernel refuses).
-    std::uint64_t heldBytesPeak = 0, peakRssBytes = 0;
+    // over the path; and the most one of its frames raised the process's resident set above where
+    // it stood before that frame (the kernel's high-water mark, reset before each frame; 0 where
+    // the kernel does not allow the reset).
+    std::uint64_t heldBytesPeak = 0, peakTransientBytes = 0;
 };
 
 struct BenchReport
