@@ -361,8 +361,7 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
     if (o.exactLayers > 0) {
         openvdb::BBoxd clip;
         std::size_t kept = 0;
-        // The layer whose continuous range [L d - 0.5, (L + 1) d - 0.5) holds the eye, as the boxes.
-        const std::int64_t eyeLayer = std::int64_t(std::floor((eye[axis] + 0.5) / set.thickness));
+        const std::int64_t eyeLayer = layerOfPosition(eye[axis], set.thickness);
         for (const Entry& e : entries) {
             const std::int64_t dl = std::abs(std::int64_t(set.slabs[e.slab].layer) - eyeLayer);
             if (dl < o.exactLayers) {

@@ -19,6 +19,7 @@
 #include <openvdb/openvdb.h>
 
 #include <array>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <optional>
@@ -79,6 +80,13 @@ struct Portal
     std::int32_t u1 = 0, v1 = 0;
     std::uint32_t columns = 0; ///< crossing columns (lumen voxel pairs across the plane)
 };
+
+/// The layer whose continuous range [L d - 0.5, (L + 1) d - 0.5) holds the index-space coordinate
+/// `w` along the set's axis (voxel centres at integers, so a layer's voxels and its boxes' extent).
+inline std::int64_t layerOfPosition(double w, int thickness)
+{
+    return std::int64_t(std::floor((w + 0.5) / double(thickness)));
+}
 
 struct SlabSet
 {
