@@ -11,6 +11,7 @@
 
 #include "io/FileChecks.h"
 #include "io/MetaImageReader.h"
+#include "io/PathText.h"
 
 #include <itkImage.h>
 #include <itkImageFileReader.h>
@@ -29,29 +30,20 @@ namespace vdbslab {
 
 namespace {
 
-std::string lower(std::string s)
-{
-    std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-    return s;
-}
-
-bool endsWith(const std::string& s, const std::string& suffix)
-{
-    return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
-}
+using io_detail::hasExtension;
 
 itk::ImageIOBase::Pointer ioFor(const std::string& path, std::string& formatName)
 {
-    const std::string p = lower(path);
-    if (endsWith(p, ".nii") || endsWith(p, ".nii.gz")) {
+    const std::string& p = path;
+    if (hasExtension(p, ".nii") || hasExtension(p, ".nii.gz")) {
         formatName = "NIfTI";
         return itk::NiftiImageIO::New().GetPointer();
     }
-    if (endsWith(p, ".mhd") || endsWith(p, ".mha")) {
+    if (hasExtension(p, ".mhd") || hasExtension(p, ".mha")) {
         formatName = "MetaImage";
         return itk::MetaImageIO::New().GetPointer();
     }
-    if (endsWith(p, ".nrrd") || endsWith(p, ".nhdr")) {
+    if (hasExtension(p, ".nrrd") || hasExtension(p, ".nhdr")) {
         formatName = "NRRD";
         return itk::NrrdImageIO::New().GetPointer();
     }
@@ -69,10 +61,11 @@ std::string describe(const itk::ExceptionObject& e)
 
 CtVolume readImageFile(const std::string& path, const ReadOptions& options)
 {
+    // MetaImage goes to our own reader, not ITK's MetaIO (see MetaImageReader.h).
+    if (hasExtension(path, ".mha") || hasExtension(path, ".mhd")) return readMetaImage(path, options);
     std::string format;
     itk::ImageIOBase::Pointer io = ioFor(path, format);
     if (!io) throw InputError(path, "unsupported file type");
-    if (format == "MetaImage") return readMetaImage(path, options); // not ITK's MetaIO: see there
     io->SetFileName(path);
     if (format == "NIfTI") checkNiftiHeaderNumbers(path);
     if (!io->CanReadFile(path.c_str()))
@@ -119,12 +112,11 @@ CtVolume readImageFile(const std::string& path, const ReadOptions& options)
     if (io->GetComponentType() == itk::IOComponentEnum::UNKNOWNCOMPONENTTYPE)
         throw InputError(path, "unknown or unsupported voxel type in the " + format + " header");
     const std::uint64_t dataBytes = io->GetImageSizeInBytes();
-    const std::string lowerPath = lower(path);
     // The gzip check decompresses the whole file once more; it runs beside ITK's own read, so on
     // two or more cores it costs no wall time. Its verdict is taken before the voxels are used (a
     // std::async future also waits in its destructor, so nothing outlives this function).
     std::future<void> gzipCheck;
-    if (endsWith(lowerPath, ".gz"))
+    if (hasExtension(path, ".gz"))
         gzipCheck = std::async(std::launch::async, [path, dataBytes] { checkGzipComplete(path, dataBytes); });
     checkInterrupt(options.interrupter, 20);
 
@@ -168,7 +160,7 @@ void writeVolume(const CtVolume& volume, const std::string& path, bool asFloat)
     itk::ImageIOBase::Pointer io = ioFor(path, format);
     // .mhd keeps its voxels in a second file named after the header, which an atomic rename of
     // the header alone would orphan; .mha is the single-file MetaImage.
-    if (!io || endsWith(lower(path), ".mhd") || endsWith(lower(path), ".nhdr"))
+    if (!io || hasExtension(path, ".mhd") || hasExtension(path, ".nhdr"))
         throw OutputError(path, "unsupported output type (use .nii, .nii.gz, .mha or .nrrd)");
     validateVolume(volume, "volume for " + path);
 

@@ -3,6 +3,7 @@
 // x fastest. Keys are matched without case, as are True/False values; unknown keys are ignored
 // (MetaIO ignores them too).
 #include "io/MetaImageReader.h"
+#include "io/PathText.h"
 
 #include <zlib.h>
 
@@ -27,11 +28,7 @@ namespace {
 constexpr std::size_t kMaxHeaderBytes = 1 << 20;
 constexpr std::size_t kChunkBytes = 1 << 20;
 
-std::string lower(std::string s)
-{
-    std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-    return s;
-}
+using io_detail::lowerCase;
 
 std::string trim(const std::string& s)
 {
@@ -60,15 +57,15 @@ public:
 
     void set(const std::string& key, const std::string& value, int line)
     {
-        if (!mValues.emplace(lower(key), std::make_pair(key, value)).second)
+        if (!mValues.emplace(lowerCase(key), std::make_pair(key, value)).second)
             fail("line " + std::to_string(line) + ": " + key + " is given twice");
     }
-    bool has(const std::string& key) const { return mValues.count(lower(key)) != 0; }
+    bool has(const std::string& key) const { return mValues.count(lowerCase(key)) != 0; }
     /// The value of the first of `keys` present (MetaIO's synonyms), or "".
     std::string get(std::initializer_list<const char*> keys, std::string* which = nullptr) const
     {
         for (const char* k : keys)
-            if (auto it = mValues.find(lower(k)); it != mValues.end()) {
+            if (auto it = mValues.find(lowerCase(k)); it != mValues.end()) {
                 if (which) *which = it->second.first; // as the file spells it, for messages
                 return it->second.second;
             }
@@ -101,7 +98,7 @@ public:
     bool flag(std::initializer_list<const char*> keys, bool fallback) const
     {
         std::string key;
-        const std::string v = lower(get(keys, &key));
+        const std::string v = lowerCase(get(keys, &key));
         if (v.empty()) return fallback;
         if (v == "true" || v == "1" || v == "yes") return true;
         if (v == "false" || v == "0" || v == "no") return false;
@@ -139,7 +136,7 @@ std::uint64_t readHeader(const std::string& path, Header& h)
             std::any_of(key.begin(), key.end(), [](unsigned char c) { return !std::isgraph(c); }))
             h.fail("line " + std::to_string(line) + " is not 'Key = Value'");
         h.set(key, trim(text.substr(eq + 1)), line);
-        if (lower(key) == "elementdatafile") return pos;
+        if (lowerCase(key) == "elementdatafile") return pos;
     }
     h.fail(head.size() == kMaxHeaderBytes ? "no ElementDataFile line in the first 1 MiB"
                                           : "no ElementDataFile line (the header's last line)");
@@ -193,7 +190,7 @@ CtVolume readMetaImage(const std::string& path, const ReadOptions& options)
 {
     Header h(path);
     const std::uint64_t localStart = readHeader(path, h);
-    if (h.has("ObjectType") && lower(h.get({"ObjectType"})) != "image")
+    if (h.has("ObjectType") && lowerCase(h.get({"ObjectType"})) != "image")
         h.fail("ObjectType is '" + h.get({"ObjectType"}).substr(0, 40) + "', not Image");
     const std::vector<double> nd = h.numbers({"NDims"}, 1);
     if (nd[0] != std::floor(nd[0]) || nd[0] < 2 || nd[0] > 4)
@@ -214,7 +211,7 @@ CtVolume readMetaImage(const std::string& path, const ReadOptions& options)
         throw InputError(path, "header claims " + std::to_string(voxels) +
                                    " voxels (over 2^31): refusing an absurd size");
     checkMemoryBudget(voxels, options, path);
-    const std::string typeName = lower(h.get({"ElementType"}));
+    const std::string typeName = lowerCase(h.get({"ElementType"}));
     if (typeName.empty()) h.fail("no ElementType");
     const auto type = std::find_if(std::begin(kElementTypes), std::end(kElementTypes),
                                    [&](const ElementType& t) { return typeName == t.name; });
@@ -258,8 +255,8 @@ CtVolume readMetaImage(const std::string& path, const ReadOptions& options)
     const std::string dataFile = h.get({"ElementDataFile"});
     std::string dataPath = path;
     std::uint64_t start = localStart;
-    if (lower(dataFile) != "local") {
-        if (lower(dataFile).rfind("list", 0) == 0 || dataFile.find('%') != std::string::npos)
+    if (lowerCase(dataFile) != "local") {
+        if (lowerCase(dataFile).rfind("list", 0) == 0 || dataFile.find('%') != std::string::npos)
             throw InputError(path, "per-slice data files (ElementDataFile " + dataFile.substr(0, 40) +
                                        ") are not supported: save the image as one .mha");
         const fs::path data(dataFile);

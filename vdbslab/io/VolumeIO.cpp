@@ -1,6 +1,8 @@
 // Format dispatch and shared checks for the volume readers.
 #include <vdbslab/io/VolumeIO.h>
 
+#include "io/PathText.h"
+
 #include <algorithm>
 #include <filesystem>
 #include <sstream>
@@ -8,16 +10,6 @@
 namespace fs = std::filesystem;
 
 namespace vdbslab {
-
-namespace {
-
-bool endsWith(std::string s, const std::string& suffix)
-{
-    std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-    return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
-}
-
-} // namespace
 
 void checkMemoryBudget(std::uint64_t voxels, const ReadOptions& options, const std::string& path)
 {
@@ -40,7 +32,7 @@ CtVolume readVolume(const std::string& path, const ReadOptions& options)
     if (!fs::exists(path, ec)) throw InputError(path, "no such file or directory");
     if (fs::is_directory(path, ec)) return readDicomSeries(path, options);
     for (const char* ext : {".nii", ".nii.gz", ".mhd", ".mha", ".nrrd", ".nhdr"})
-        if (endsWith(path, ext)) return readImageFile(path, options);
+        if (io_detail::hasExtension(path, ext)) return readImageFile(path, options);
     throw InputError(
         path, "unsupported file type (expected a DICOM folder, .nii, .nii.gz, .mhd, .mha, .nrrd or .nhdr)");
 }
