@@ -56,14 +56,17 @@ void bindSlabRenderer(py::module_& m)
                                R"(The slab renderer (Li, Kaufman, Kreeger 2001; docs/slab-renderer.md).
 
 SlabRenderer(asset, warp='mesh', cache='host+texture', compositor='auto', tolerance=3.0,
-exact_layers=0, step=0.5, preset='ctc', per_slab_direction=False, threaded=True). warp: 'plane',
+exact_layers=0, step=0.5, preset='ctc', per_slab_direction=False, threaded=True,
+exact_pixel_pitch=1). warp: 'plane',
 'portal', 'mesh', 'mipmesh'; cache: 'none', 'host', 'host+texture'; compositor: 'auto' (GL when a
 context opens), 'cpu', 'gl'; tolerance: slab image reuse, degrees; exact_layers: layers
-nearest the eye ray cast exactly in perspective. Uses the asset's stored slab sets (or builds
+nearest the eye ray cast exactly in perspective, with one ray per exact_pixel_pitch^2 pixels
+(upsampled). Uses the asset's stored slab sets (or builds
 them). Keeps caches between frames: one renderer per thread.)")
         .def(py::init([](std::shared_ptr<PyAsset> asset, const std::string& warp, const std::string& cache,
                          const std::string& compositor, double tolerance, int exactLayers, double step,
-                         const std::string& preset, bool perSlabDirection, bool threaded) {
+                         const std::string& preset, bool perSlabDirection, bool threaded,
+                         int exactPixelPitch) {
                  if (!asset) throw py::type_error("SlabRenderer: asset must be a vdbslab.Asset");
                  SlabRenderOptions o;
                  o.warp = parseWarpMode(warp);
@@ -71,6 +74,7 @@ them). Keeps caches between frames: one renderer per thread.)")
                  o.compositor = parseCompositor(compositor);
                  o.toleranceDeg = tolerance;
                  o.exactLayers = exactLayers;
+                 o.exactPixelPitch = exactPixelPitch;
                  o.stepVoxels = step;
                  o.perSlabDirection = perSlabDirection;
                  o.threaded = threaded;
@@ -84,7 +88,7 @@ them). Keeps caches between frames: one renderer per thread.)")
              py::arg("asset"), py::arg("warp") = "mesh", py::arg("cache") = "host+texture",
              py::arg("compositor") = "auto", py::arg("tolerance") = 3.0, py::arg("exact_layers") = 0,
              py::arg("step") = 0.5, py::arg("preset") = "ctc", py::arg("per_slab_direction") = false,
-             py::arg("threaded") = true)
+             py::arg("threaded") = true, py::arg("exact_pixel_pitch") = 1)
         .def(
             "render",
             [](PySlabRenderer& self, const Camera& camera, bool withDepth) -> py::object {

@@ -278,6 +278,39 @@ TEST(SlabRenderer, RejectsBadOptions)
     o = cpuOptions(WarpMode::Mesh);
     o.switchFadeFrames = -1;
     EXPECT_THROW(makeRenderer(o), Error);
+    for (int pitch : {0, 17}) {
+        o = cpuOptions(WarpMode::Mesh);
+        o.exactPixelPitch = pitch;
+        EXPECT_THROW(makeRenderer(o), Error) << pitch;
+    }
     EXPECT_THROW(parseWarpMode("warp"), Error);
     EXPECT_THROW(parseCacheMode("l3"), Error);
+}
+
+TEST(SlabRenderer, CoarseExactLayersStayCloseToTheExactImage)
+{
+    // Every layer exact at one ray per pitch^2 pixels: the reference's own rays on a coarser grid
+    // of the same image plane, upsampled. Pitch 1 is the reference bit for bit (stability suite);
+    // coarser pitches lose only detail finer than the grid. Thresholds: measured worst PSNR over
+    // the six views minus 0.3 dB (measured when written, 128x128 frames: 40.46 and 36.42 dB).
+    const Scene& s = scene();
+    const double threshold[] = {0.0, 0.0, 40.1, 36.1};
+    for (int pitch : {2, 3}) {
+        SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
+        o.exactLayers = 1 << 20;
+        o.exactPixelPitch = pitch;
+        auto r = makeRenderer(o);
+        double worst = INFINITY;
+        for (std::size_t i = 0; i < s.cameras.size(); ++i) {
+            const Image img = r->render(s.cameras[i]);
+            ASSERT_TRUE(isValidFrame(img));
+            worst = std::min(worst, compareImages(img, s.reference[i]).psnrDb);
+        }
+        std::printf("[ measured ] every layer exact at pitch %d: worst PSNR %.2f dB\n", pitch, worst);
+        EXPECT_GE(worst, threshold[pitch]) << pitch;
+        o.threaded = false;
+        auto single = makeRenderer(o);
+        EXPECT_EQ(maxRgbaDifference(single->render(s.cameras[2]), r->render(s.cameras[2])), 0.0f)
+            << "pitch " << pitch << ": deterministic across thread counts";
+    }
 }

@@ -8,6 +8,7 @@
 #include <vdbslab/slab/SlabSet.h>
 
 #include "render/SkipStructure.h"
+#include "render/SlabImage.h"
 
 #include <nlohmann/json.hpp>
 
@@ -100,7 +101,7 @@ std::vector<BenchConfig> defaultBenchConfigs()
 
 std::vector<std::string> benchSweepFamilies()
 {
-    return {"default", "thickness", "tolerance", "step", "grid", "switch"};
+    return {"default", "thickness", "tolerance", "step", "grid", "switch", "pitch"};
 }
 
 namespace {
@@ -148,6 +149,23 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
             b.slab.switchFadeFrames = n;
             c.push_back(b);
         }
+    } else if (family == "pitch") {
+        for (int p : {2, 4, 8}) {
+            BenchConfig ref;
+            ref.name = "reference, 1 ray per " + std::to_string(p) + "x" + std::to_string(p) + " px";
+            ref.reference = true;
+            ref.pixelPitch = p;
+            c.push_back(ref);
+        }
+        for (int layers : {1, 2})
+            for (int p : {2, 4}) {
+                BenchConfig b =
+                    mesh("slab mesh, " + std::to_string(layers) + " exact layer" + (layers > 1 ? "s" : "") +
+                         " at 1 ray per " + std::to_string(p) + "x" + std::to_string(p) + " px");
+                b.slab.exactLayers = layers;
+                b.slab.exactPixelPitch = p;
+                c.push_back(b);
+            }
     } else {
         std::string known;
         for (const std::string& f : benchSweepFamilies()) known += (known.empty() ? "" : ", ") + f;
@@ -245,6 +263,8 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     std::vector<int> previousAxis(o.configs.size(), -1);
     std::vector<std::int64_t> previousLayer(o.configs.size(), 0);
     std::vector<std::vector<std::uint8_t>> events(o.configs.size()); // 1 plane crossed, 2 set switched
+    openvdb::BBoxd everything = reference.indexBounds();             // the reference clips to it anyway
+    everything.expand(1.0);
     // Memory per configuration; the run's peak is the most of every window.
     std::uint64_t runPeak = peakRss();
     bool rssWindows = resetPeakRss();
@@ -275,7 +295,9 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
                 ReferenceRenderOptions ro;
                 ro.exhaustive = bc.exhaustive;
                 ro.stepVoxels = bc.stepVoxels;
-                img = reference.render(cam, ro);
+                img = bc.pixelPitch > 1
+                          ? render_detail::renderClipped(reference, cam, everything, ro, bc.pixelPitch)
+                          : reference.render(cam, ro);
             } else {
                 img = slab[c]->render(cam, &st);
             }

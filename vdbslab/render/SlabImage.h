@@ -96,8 +96,10 @@ SlabImage renderSlabImage(const ReferenceRenderer& caster, const SlabProjection&
 
 /// The camera's own rays, clipped to the index-space box `clip` on the reference's sample lattice
 /// (samples at the same depths as a full reference frame): the exact image of what lies in the
-/// box, for the slabs around the eye where no parallel projection is adequate.
+/// box, for the slabs around the eye where no parallel projection is adequate. `pixelPitch` > 1:
+/// one ray per pitch x pitch pixels (ceil of the size over the pitch, on the same image plane),
+/// upsampled bilinearly to the camera's size (depth: the nearest ray's).
 Image renderClipped(const ReferenceRenderer& caster, const Camera& camera, const openvdb::BBoxd& clip,
-                    const ReferenceRenderOptions& options);
+                    const ReferenceRenderOptions& options, int pixelPitch = 1);
 
 } // namespace vdbslab::render_detail

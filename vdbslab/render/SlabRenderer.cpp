@@ -158,6 +158,8 @@ SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGr
         o.mipmeshBaseGridPixels > 256)
         throw Error("slab renderer: mesh grids must be in [1, 256] pixels");
     if (!(o.mipmeshScreenErrorPx > 0.0)) throw Error("slab renderer: mipmesh screen error must be > 0");
+    if (o.exactPixelPitch < 1 || o.exactPixelPitch > 16)
+        throw Error("slab renderer: exact layers' pixel pitch must be in [1, 16]");
     if (o.switchFadeFrames < 0 || o.switchFadeFrames > 1000)
         throw Error("slab renderer: switch fade must be in [0, 1000] frames");
     for (int a = 0; a < 3; ++a)
@@ -372,7 +374,7 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
             }
         }
         entries.resize(kept);
-        if (st.slabsExact > 0) front = renderClipped(*im.caster, camera, clip, ro);
+        if (st.slabsExact > 0) front = renderClipped(*im.caster, camera, clip, ro, o.exactPixelPitch);
     }
     st.msEyeLayer = msSince(te);
 

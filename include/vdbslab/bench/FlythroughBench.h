@@ -28,6 +28,10 @@ struct BenchConfig
     SlabRenderOptions slab;  ///< the slab renderer's settings (reference == false)
     double stepVoxels = 0.5; ///< sample distance of this configuration
     int thickness = 0;       ///< slab thickness (voxels); 0: the run's own slab sets
+    /// Reference rows: one ray per pixelPitch x pitch pixels, upsampled bilinearly (the plain
+    /// speed-for-error baseline any approximate renderer has to beat). Slab rows use
+    /// slab.exactPixelPitch for their exact layers.
+    int pixelPitch = 1;
 };
 
 /// The default sweep: reference exhaustive / skipping; slab renderer Table 1 (none, host,
@@ -40,7 +44,9 @@ std::vector<std::string> benchSweepFamilies();
 /// "thickness" (slab mesh at 8, 16, 32 voxels), "tolerance" (2, 5, 10 degrees), "step" (the
 /// reference and slab mesh at 1.0 / 0.5 / 0.25 voxel; errors stay against the run's 0.5-voxel
 /// reference, so the reference rows show its own discretisation error), "grid" (mesh vertex
-/// spacing 4, 2, 1 pixels), "switch" (slab-set switches cross-faded over 4 and 8 frames), or "all".
+/// spacing 4, 2, 1 pixels), "switch" (slab-set switches cross-faded over 4 and 8 frames), "pitch"
+/// (the reference at one ray per 2x2, 4x4 and 8x8 pixels, upsampled; slab mesh with 1 and 2 exact
+/// layers cast at pitch 2 and 4), or "all".
 /// Configurations repeated across families appear once. Throws Error on an unknown family.
 std::vector<BenchConfig> benchSweep(const std::string& families);
 

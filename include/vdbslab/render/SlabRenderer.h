@@ -78,6 +78,10 @@ struct SlabRenderOptions
     /// to them) instead of warping parallel images of them: the knob between the paper's method
     /// (0) and the exact image (all layers). See docs/slab-renderer.md for what each costs.
     int exactLayers = 0;
+    /// Those exact layers are cast with one ray per `exactPixelPitch` x `exactPixelPitch` pixels
+    /// and upsampled bilinearly (1: every pixel, the exact image). The near wall they show is
+    /// smooth at screen scale, and their cost is per ray (docs/slab-renderer.md).
+    int exactPixelPitch = 1;
     double pixelSpacingVoxels = 0.5;   ///< slab image pixel spacing (paper: 0.5 voxel)
     double stepVoxels = 0.5;           ///< sample distance of the slab ray casts
     int marginVoxels = 2;              ///< slab boxes grow by this much (the wall beyond the lumen)
