@@ -23,6 +23,8 @@ FrameRenderer::FrameRenderer(const RenderArgs& a, const Asset& asset, Interrupte
     o.compositor = parseCompositor(a.compositor);
     o.toleranceDeg = a.tolerance;
     o.stepVoxels = a.step;
+    o.exactLayers = a.exactLayers;
+    o.exactPixelPitch = a.pitch;
     auto sets = std::make_shared<const SlabSets>(slabSetsOf(asset, a.thickness, interrupter));
     mSlab = std::make_unique<SlabRenderer>(asset.density, asset.lumen, std::move(sets), tf, o);
 }
@@ -35,10 +37,17 @@ Image FrameRenderer::render(const Camera& camera)
 
 std::string FrameRenderer::describe() const
 {
-    if (!mSlab) return std::string("reference (") + (mArgs.exhaustive ? "exhaustive" : "skipping") + ")";
+    const std::string pitch = mArgs.pitch > 1 ? ", 1 ray per " + std::to_string(mArgs.pitch) + "x" +
+                                                    std::to_string(mArgs.pitch) + " px"
+                                              : std::string();
+    if (!mSlab)
+        return std::string("reference (") + (mArgs.exhaustive ? "exhaustive" : "skipping") + pitch + ")";
     const SlabRenderOptions& o = mSlab->options();
+    const std::string exact =
+        o.exactLayers > 0 ? ", " + std::to_string(o.exactLayers) + " exact layers" + pitch : std::string();
     return std::string("slab (warp ") + toString(o.warp) + ", cache " + toString(o.cache) + ", thickness " +
-           std::to_string(mSlab->slabSets().thickness) + ", " + mSlab->compositorName() + " compositor)";
+           std::to_string(mSlab->slabSets().thickness) + exact + ", " + mSlab->compositorName() +
+           " compositor)";
 }
 
 std::string FrameRenderer::compositorReason() const

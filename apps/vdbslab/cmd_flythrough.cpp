@@ -89,10 +89,10 @@ int runFly(const FlyArgs& a, const Context& ctx)
     double total = 0.0;
     for (double m : ms) total += m;
     std::ostringstream s;
-    s << std::fixed << std::setprecision(1) << "flythrough " << poses.size() << " frames " << a.res << " step "
-      << a.step << " vox preset " << a.preset << " " << renderer.describe() << ": " << total / double(ms.size())
-      << " ms/frame mean, median " << median << " (" << 1e3 / median << " fps), worst " << worst << ", first "
-      << ms.front();
+    s << std::fixed << std::setprecision(1) << "flythrough " << poses.size() << " frames " << a.res
+      << " step " << a.step << " vox preset " << a.preset << " " << renderer.describe() << ": "
+      << total / double(ms.size()) << " ms/frame mean, median " << median << " (" << 1e3 / median
+      << " fps), worst " << worst << ", first " << ms.front();
     std::cout << s.str() << "\n";
     return kOk;
 }

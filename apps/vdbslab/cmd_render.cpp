@@ -57,6 +57,14 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a)
         ->capture_default_str();
     sub->add_option("--thickness", a.thickness, "Slab thickness, voxels (0 = stored sets or 16)")
         ->check(CLI::Range(0, 4096));
+    sub->add_option("--exact-layers", a.exactLayers,
+                    "Slab layers nearest the eye ray cast exactly (0 = the paper's method)")
+        ->check(CLI::Range(0, 1 << 20))
+        ->capture_default_str();
+    sub->add_option("--pitch", a.pitch,
+                    "One ray per NxN pixels, upsampled (reference: the whole frame; slab: its exact layers)")
+        ->check(CLI::Range(1, 16))
+        ->capture_default_str();
 }
 
 void parseResolution(const std::string& text, int& w, int& h)
@@ -111,6 +119,7 @@ ReferenceRenderOptions renderOptions(const RenderArgs& a, Interrupter* interrupt
     o.stepVoxels = a.step;
     o.exhaustive = a.exhaustive;
     o.tileSize = a.tile;
+    o.pixelPitch = a.pitch;
     o.interrupter = interrupter;
     return o;
 }

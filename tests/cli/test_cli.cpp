@@ -132,6 +132,19 @@ TEST(Cli, SlabRenderFlythroughAndBench)
         EXPECT_NE(r.output.find(std::string("warp ") + warp), std::string::npos) << r.output;
         EXPECT_TRUE(fs::exists(png));
     }
+    // A coarse ray grid: the reference's whole frame, the slab renderer's exact layers.
+    for (const char* renderer : {"reference", "slab"}) {
+        const std::string png = outputPath(std::string("pitch-") + renderer + ".png");
+        const CommandResult p =
+            runCli("render " + quote(vdb) + " -o " + quote(png) + " --res 48x48 --pitch 3 " +
+                   "--exact-layers 1 --compositor cpu --renderer " + renderer);
+        ASSERT_EQ(p.exitCode, 0) << p.output;
+        EXPECT_NE(p.output.find("1 ray per 3x3 px"), std::string::npos) << p.output;
+        EXPECT_TRUE(fs::exists(png));
+    }
+    EXPECT_EQ(
+        runCli("render " + quote(vdb) + " -o " + quote(outputPath("pitch-bad.png")) + " --pitch 17").exitCode,
+        2);
     CommandResult r = runCli("flythrough " + quote(vdb) + " -o " + quote(outputPath("slab-fly")) +
                              " --frames 5 --res 32x32 --renderer slab --no-write");
     ASSERT_EQ(r.exitCode, 0) << r.output;

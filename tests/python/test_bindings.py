@@ -184,6 +184,14 @@ def test_render_small_frame(asset):
     # Exhaustive rendering gives the same bits (empty-space skipping is exact).
     ex = vdbslab.ReferenceRenderer(asset, exhaustive=True).render(cam)
     assert np.array_equal(ex, img)
+    # One ray per 2x2 pixels, upsampled: a quarter of the rays, the same frame size, close to it.
+    coarse = vdbslab.ReferenceRenderer(asset, pixel_pitch=2)
+    low = coarse.render(cam)
+    assert low.shape == img.shape and np.isfinite(low).all()
+    assert coarse.stats["rays"] == 32 * 32
+    assert np.abs(low - img).mean() < 0.05
+    with pytest.raises(vdbslab.Error):
+        vdbslab.ReferenceRenderer(asset, pixel_pitch=0).render(cam)
 
 
 def test_slab_renderer_frame(asset):

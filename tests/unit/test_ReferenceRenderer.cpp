@@ -5,6 +5,7 @@
 
 #include "../../vdbslab/render/SkipStructure.h"    // internal
 #include "../../vdbslab/render/TrilinearSampler.h" // internal, header-only
+#include "../../vdbslab/render/Upsample.h"         // internal
 
 #include "ReferenceScenes.h"
 #include "TestSupport.h"
@@ -172,6 +173,36 @@ TEST(ReferenceRenderer, RejectsBadOptions)
     EXPECT_THROW(r.render(cam, o), Error);
     o.stepVoxels = NAN;
     EXPECT_THROW(r.render(cam, o), Error);
+    for (int pitch : {0, 17}) {
+        o = ReferenceRenderOptions{};
+        o.pixelPitch = pitch;
+        EXPECT_THROW(r.render(cam, o), Error) << pitch;
+    }
+}
+
+TEST(ReferenceRenderer, CoarsePitchIsTheCoarseCameraUpsampled)
+{
+    // One ray per 2x2 pixels of a 64x48 frame: exactly the 32x24 camera's frame (same frustum),
+    // upsampled; every pixel stays a convex combination of its four coarse neighbours.
+    const TubeScene tube = makeTube(Vec3d(0.9, 0.9, 1.2), 25.0);
+    const ReferenceRenderer r(tube.grid, TransferFunction::preset("ctc"));
+    const Camera fine = Camera::lookAt(Vec3d(0, 0, -20), Vec3d(0, 0.3, 10), Vec3d(0, 1, 0), 70, 64, 48);
+    Camera coarse = fine;
+    coarse.width = 32, coarse.height = 24;
+    ReferenceRenderOptions o;
+    o.pixelPitch = 2;
+    const Image img = r.render(fine, o);
+    const Image low = r.render(coarse);
+    ASSERT_EQ(img.width, 64);
+    ASSERT_EQ(img.height, 48);
+    EXPECT_LE(maxRgbaDifference(img, render_detail::upsample(low, 64, 48, false)), 1e-6f);
+    EXPECT_FALSE(hasNaN(img));
+    // Pitch 3 on a size it does not divide: ceil(64 / 3) x ceil(48 / 3) rays, still finite, and
+    // the same for one and many threads.
+    o.pixelPitch = 3;
+    ReferenceRenderOptions single = o;
+    single.threaded = false;
+    EXPECT_TRUE(bitIdentical(r.render(fine, o), r.render(fine, single)));
 }
 
 TEST(ReferenceRenderer, WritesPngAndExr)

@@ -8,7 +8,6 @@
 #include <vdbslab/slab/SlabSet.h>
 
 #include "render/SkipStructure.h"
-#include "render/SlabImage.h"
 
 #include <nlohmann/json.hpp>
 
@@ -263,8 +262,6 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     std::vector<int> previousAxis(o.configs.size(), -1);
     std::vector<std::int64_t> previousLayer(o.configs.size(), 0);
     std::vector<std::vector<std::uint8_t>> events(o.configs.size()); // 1 plane crossed, 2 set switched
-    openvdb::BBoxd everything = reference.indexBounds();             // the reference clips to it anyway
-    everything.expand(1.0);
     // Memory per configuration; the run's peak is the most of every window.
     std::uint64_t runPeak = peakRss();
     bool rssWindows = resetPeakRss();
@@ -295,9 +292,8 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
                 ReferenceRenderOptions ro;
                 ro.exhaustive = bc.exhaustive;
                 ro.stepVoxels = bc.stepVoxels;
-                img = bc.pixelPitch > 1
-                          ? render_detail::renderClipped(reference, cam, everything, ro, bc.pixelPitch)
-                          : reference.render(cam, ro);
+                ro.pixelPitch = bc.pixelPitch;
+                img = reference.render(cam, ro);
             } else {
                 img = slab[c]->render(cam, &st);
             }

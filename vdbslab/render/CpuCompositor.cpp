@@ -107,7 +107,8 @@ void CpuCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>&
 {
     State& st = *mState;
     const int W = cam.width, H = cam.height;
-    if (front && (front->width != W || front->height != H)) throw Error("CPU compositor: front image size differs");
+    if (front && (front->width != W || front->height != H))
+        throw Error("CPU compositor: front image size differs");
     out = front ? *front : Image(W, H);
     const int ntx = (W + kTile - 1) / kTile, nty = (H + kTile - 1) / kTile;
     st.bins.resize(std::size_t(ntx) * nty);

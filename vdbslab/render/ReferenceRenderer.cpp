@@ -10,6 +10,7 @@
 #include "render/FrameCheck.h"
 #include "render/RayContext.h"
 #include "render/SkipStructure.h"
+#include "render/Upsample.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -43,14 +44,23 @@ bool clipToBox(const openvdb::Vec3d& o, const openvdb::Vec3d& d, const openvdb::
 }
 
 /// The camera's pinhole or orthographic rays.
+/// The camera's rays; with a pitch, those of a coarser grid on the same image plane (pixel (x, y)
+/// of it has its centre at image point ((x + 0.5) pitchX, (y + 0.5) pitchY)).
 class CameraRays final : public ReferenceRenderer::RaySource
 {
 public:
-    explicit CameraRays(const Camera& camera) : mGen(camera) {}
-    CameraRay ray(int x, int y) const override { return mGen.generate(x + 0.5, y + 0.5); }
+    explicit CameraRays(const Camera& camera, double pitchX = 1.0, double pitchY = 1.0)
+        : mGen(camera), mPitchX(pitchX), mPitchY(pitchY)
+    {
+    }
+    CameraRay ray(int x, int y) const override
+    {
+        return mGen.generate((x + 0.5) * mPitchX, (y + 0.5) * mPitchY);
+    }
 
 private:
     RayGenerator mGen;
+    double mPitchX, mPitchY;
 };
 
 } // namespace
@@ -157,7 +167,14 @@ Image ReferenceRenderer::render(const Camera& camera, const ReferenceRenderOptio
                                 ReferenceRenderStats* stats) const
 {
     camera.validate();
-    return renderRays(camera.width, camera.height, CameraRays(camera), opt, stats);
+    if (opt.pixelPitch < 1 || opt.pixelPitch > 16)
+        throw Error("reference renderer: pixel pitch must be in 1..16");
+    if (opt.pixelPitch == 1) return renderRays(camera.width, camera.height, CameraRays(camera), opt, stats);
+    const int w = render_detail::coarseSize(camera.width, opt.pixelPitch),
+              h = render_detail::coarseSize(camera.height, opt.pixelPitch);
+    const CameraRays rays(camera, double(camera.width) / w, double(camera.height) / h);
+    return render_detail::upsample(renderRays(w, h, rays, opt, stats), camera.width, camera.height,
+                                   opt.threaded);
 }
 
 Image ReferenceRenderer::renderRays(int width, int height, const RaySource& rays,

@@ -1,7 +1,6 @@
 // vdbslab (internal): slab image projection and ray casting (see SlabImage.h).
 #include "render/SlabImage.h"
-
-#include <tbb/parallel_for.h>
+#include "render/Upsample.h"
 
 #include <algorithm>
 #include <cmath>
@@ -121,38 +120,6 @@ private:
     double mPitchX, mPitchY;
 };
 
-/// `low` resampled to width x height over the same image rectangle: premultiplied RGBA bilinear
-/// (clamped at the border), depth from the nearest low-resolution pixel (depths of different
-/// surfaces must not be averaged).
-Image upsample(const Image& low, int width, int height, bool threaded)
-{
-    Image out(width, height);
-    const double sx = double(low.width) / width, sy = double(low.height) / height;
-    auto row = [&](int y) {
-        const double fy = std::clamp((y + 0.5) * sy - 0.5, 0.0, double(low.height - 1));
-        const int y0 = int(fy), y1 = std::min(y0 + 1, low.height - 1);
-        const float wy = float(fy - y0);
-        const int yn = std::min(int((y + 0.5) * sy), low.height - 1);
-        for (int x = 0; x < width; ++x) {
-            const double fx = std::clamp((x + 0.5) * sx - 0.5, 0.0, double(low.width - 1));
-            const int x0 = int(fx), x1 = std::min(x0 + 1, low.width - 1);
-            const float wx = float(fx - x0);
-            const float *a = low.pixel(x0, y0), *b = low.pixel(x1, y0), *c = low.pixel(x0, y1),
-                        *d = low.pixel(x1, y1);
-            float* o = out.pixel(x, y);
-            for (int k = 0; k < 4; ++k)
-                o[k] = (1.0f - wy) * ((1.0f - wx) * a[k] + wx * b[k]) + wy * ((1.0f - wx) * c[k] + wx * d[k]);
-            out.depth[out.index(x, y)] =
-                low.depth[low.index(std::min(int((x + 0.5) * sx), low.width - 1), yn)];
-        }
-    };
-    if (threaded)
-        tbb::parallel_for(0, height, row);
-    else
-        for (int y = 0; y < height; ++y) row(y);
-    return out;
-}
-
 /// Does the union of the next layer's slab boxes (towards `side`), grown by `margin` in-plane,
 /// hold every column of slab s's region? Then the wall beyond s's face is in their sub-volumes.
 bool faceCovered(const SlabSet& set, std::uint32_t s, int side, int margin)
@@ -196,8 +163,7 @@ Image renderClipped(const ReferenceRenderer& caster, const Camera& camera, const
         const ClippedCameraRays rays(camera, caster.grid().transform(), clip);
         return caster.renderRays(camera.width, camera.height, rays, options);
     }
-    const int w = (camera.width + pixelPitch - 1) / pixelPitch,
-              h = (camera.height + pixelPitch - 1) / pixelPitch;
+    const int w = coarseSize(camera.width, pixelPitch), h = coarseSize(camera.height, pixelPitch);
     const ClippedCameraRays rays(camera, caster.grid().transform(), clip, double(camera.width) / w,
                                  double(camera.height) / h);
     return upsample(caster.renderRays(w, h, rays, options), camera.width, camera.height, options.threaded);

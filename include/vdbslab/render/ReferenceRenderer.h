@@ -44,6 +44,11 @@ struct ReferenceRenderOptions
     bool threaded = true;
     int tileSize = 32;              ///< square tiles of pixels, one TBB task each
     float terminationAlpha = 0.99f; ///< early ray termination threshold (1 = never)
+    /// render(): one ray per pixelPitch x pixelPitch pixels of the same image plane, upsampled
+    /// bilinearly (1..16; 1: every pixel, the exact image). A preview speed for the price of
+    /// detail finer than the coarse grid (docs/bench-report.md measures the error). renderRays
+    /// ignores it.
+    int pixelPitch = 1;
     Interrupter* interrupter = nullptr;
 };
 
