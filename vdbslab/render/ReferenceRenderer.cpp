@@ -43,9 +43,8 @@ bool clipToBox(const openvdb::Vec3d& o, const openvdb::Vec3d& d, const openvdb::
     return t0 < t1;
 }
 
-/// The camera's pinhole or orthographic rays.
-/// The camera's rays; with a pitch, those of a coarser grid on the same image plane (pixel (x, y)
-/// of it has its centre at image point ((x + 0.5) pitchX, (y + 0.5) pitchY)).
+/// The camera's pinhole or orthographic rays; with a pitch, those of a coarser grid on the same image plane
+/// (pixel (x, y) of it has its centre at image point ((x + 0.5) pitchX, (y + 0.5) pitchY)).
 class CameraRays final : public ReferenceRenderer::RaySource
 {
 public:
