@@ -102,6 +102,7 @@ TEST(FlythroughBench, MeasuresEveryConfigurationAgainstTheReference)
     for (const BenchResult& r : rep.results) EXPECT_LE(r.peakTransientBytes, rep.peakRssBytes) << r.name;
     EXPECT_GT(rep.peakRssBytes, 0u);
     EXPECT_NE(md.find("held MiB"), std::string::npos);
+    EXPECT_NE(csv.find(",held_bytes_peak,peak_transient_bytes\n"), std::string::npos) << "CSV header names";
     EXPECT_EQ(json.find("inf"), std::string::npos) << "JSON numbers must be finite (null for infinite PSNR)";
 }
 
