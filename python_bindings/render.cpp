@@ -152,12 +152,14 @@ orthographic window width in mm (its height is frame * height / width). Image ro
     py::class_<PyRenderer>(m, "ReferenceRenderer", R"(The exact reference ray caster of an asset's density.
 
 ReferenceRenderer(asset, step=0.5, preset='ctc', exhaustive=False, shading=True, tile=32,
-termination_alpha=0.99, threaded=True, pixel_pitch=1). step: sample distance in voxels of the smallest spacing;
+termination_alpha=0.99, threaded=True, pixel_pitch=1, refine_threshold=0). step: sample distance in voxels of the smallest spacing;
 preset: transfer function ('ctc' endoluminal, 'soft-tissue'); exhaustive: no empty-space skipping
-(same bits, slower); pixel_pitch: one ray per pitch x pitch pixels, upsampled (a preview speed).)")
+(same bits, slower); pixel_pitch: one ray per pitch x pitch pixels, upsampled (a preview speed);
+refine_threshold: with pixel_pitch > 1, pixels whose coarse neighbours differ by more than this
+(premultiplied RGBA, 0..1) are cast exactly (adaptive refinement).)")
         .def(py::init([](std::shared_ptr<PyAsset> asset, double step, const std::string& preset,
                          bool exhaustive, bool shading, int tile, float terminationAlpha, bool threaded,
-                         int pixelPitch) {
+                         int pixelPitch, float refineThreshold) {
                  if (!asset) throw py::type_error("ReferenceRenderer: asset must be a vdbslab.Asset");
                  auto r = std::make_unique<PyRenderer>();
                  r->asset = asset;
@@ -171,11 +173,13 @@ preset: transfer function ('ctc' endoluminal, 'soft-tissue'); exhaustive: no emp
                  r->options.terminationAlpha = terminationAlpha;
                  r->options.threaded = threaded;
                  r->options.pixelPitch = pixelPitch;
+                 r->options.refineThreshold = refineThreshold;
                  return r;
              }),
              py::arg("asset"), py::arg("step") = 0.5, py::arg("preset") = "ctc",
              py::arg("exhaustive") = false, py::arg("shading") = true, py::arg("tile") = 32,
-             py::arg("termination_alpha") = 0.99f, py::arg("threaded") = true, py::arg("pixel_pitch") = 1)
+             py::arg("termination_alpha") = 0.99f, py::arg("threaded") = true, py::arg("pixel_pitch") = 1,
+             py::arg("refine_threshold") = 0.0f)
         .def(
             "render",
             [](PyRenderer& self, const Camera& camera, bool withDepth) -> py::object {

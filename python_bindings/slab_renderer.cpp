@@ -57,16 +57,18 @@ void bindSlabRenderer(py::module_& m)
 
 SlabRenderer(asset, warp='mesh', cache='host+texture', compositor='auto', tolerance=3.0,
 exact_layers=0, step=0.5, preset='ctc', per_slab_direction=False, threaded=True,
-exact_pixel_pitch=1). warp: 'plane',
+exact_pixel_pitch=1, shading=True, exact_refine_threshold=0). warp: 'plane',
 'portal', 'mesh', 'mipmesh'; cache: 'none', 'host', 'host+texture'; compositor: 'auto' (GL when a
 context opens), 'cpu', 'gl'; tolerance: slab image reuse, degrees; exact_layers: layers
 nearest the eye ray cast exactly in perspective, with one ray per exact_pixel_pitch^2 pixels
-(upsampled). Uses the asset's stored slab sets (or builds
+(upsampled), refining pixels whose coarse neighbours differ by more than exact_refine_threshold
+(as ReferenceRenderer's refine_threshold); shading: gradient Phong shading of the slab images
+(as ReferenceRenderer's). Uses the asset's stored slab sets (or builds
 them). Keeps caches between frames: one renderer per thread.)")
         .def(py::init([](std::shared_ptr<PyAsset> asset, const std::string& warp, const std::string& cache,
                          const std::string& compositor, double tolerance, int exactLayers, double step,
-                         const std::string& preset, bool perSlabDirection, bool threaded,
-                         int exactPixelPitch) {
+                         const std::string& preset, bool perSlabDirection, bool threaded, int exactPixelPitch,
+                         bool shading, float exactRefineThreshold) {
                  if (!asset) throw py::type_error("SlabRenderer: asset must be a vdbslab.Asset");
                  SlabRenderOptions o;
                  o.warp = parseWarpMode(warp);
@@ -75,9 +77,11 @@ them). Keeps caches between frames: one renderer per thread.)")
                  o.toleranceDeg = tolerance;
                  o.exactLayers = exactLayers;
                  o.exactPixelPitch = exactPixelPitch;
+                 o.exactRefineThreshold = exactRefineThreshold;
                  o.stepVoxels = step;
                  o.perSlabDirection = perSlabDirection;
                  o.threaded = threaded;
+                 o.shading = shading;
                  auto r = std::make_unique<PySlabRenderer>();
                  r->asset = asset;
                  const TransferFunction tf = TransferFunction::preset(preset);
@@ -88,7 +92,8 @@ them). Keeps caches between frames: one renderer per thread.)")
              py::arg("asset"), py::arg("warp") = "mesh", py::arg("cache") = "host+texture",
              py::arg("compositor") = "auto", py::arg("tolerance") = 3.0, py::arg("exact_layers") = 0,
              py::arg("step") = 0.5, py::arg("preset") = "ctc", py::arg("per_slab_direction") = false,
-             py::arg("threaded") = true, py::arg("exact_pixel_pitch") = 1)
+             py::arg("threaded") = true, py::arg("exact_pixel_pitch") = 1, py::arg("shading") = true,
+             py::arg("exact_refine_threshold") = 0.0f)
         .def(
             "render",
             [](PySlabRenderer& self, const Camera& camera, bool withDepth) -> py::object {

@@ -25,6 +25,7 @@ FrameRenderer::FrameRenderer(const RenderArgs& a, const Asset& asset, Interrupte
     o.stepVoxels = a.step;
     o.exactLayers = a.exactLayers;
     o.exactPixelPitch = a.pitch;
+    o.exactRefineThreshold = a.refine;
     auto sets = std::make_shared<const SlabSets>(slabSetsOf(asset, a.thickness, interrupter));
     mSlab = std::make_unique<SlabRenderer>(asset.density, asset.lumen, std::move(sets), tf, o);
 }
@@ -37,8 +38,14 @@ Image FrameRenderer::render(const Camera& camera)
 
 std::string FrameRenderer::describe() const
 {
+    auto refined = [this] {
+        if (!(mArgs.refine > 0.0f)) return std::string();
+        std::ostringstream s;
+        s << ", refined at " << mArgs.refine;
+        return s.str();
+    };
     const std::string pitch = mArgs.pitch > 1 ? ", 1 ray per " + std::to_string(mArgs.pitch) + "x" +
-                                                    std::to_string(mArgs.pitch) + " px"
+                                                    std::to_string(mArgs.pitch) + " px" + refined()
                                               : std::string();
     if (!mSlab)
         return std::string("reference (") + (mArgs.exhaustive ? "exhaustive" : "skipping") + pitch + ")";
@@ -61,9 +68,10 @@ std::string FrameRenderer::lastFrameStats() const
     s << std::fixed << std::setprecision(2);
     if (!mSlab) {
         const ReferenceRenderStats& r = mReferenceStats;
-        s << "samples/ray " << double(r.samples) / double(std::max<std::uint64_t>(1, r.rays))
-          << "  shaded/ray " << double(r.shadedSamples) / double(std::max<std::uint64_t>(1, r.rays))
-          << "  terminated " << r.terminatedRays;
+        s << "rays " << r.rays << "  samples/ray "
+          << double(r.samples) / double(std::max<std::uint64_t>(1, r.rays)) << "  shaded/ray "
+          << double(r.shadedSamples) / double(std::max<std::uint64_t>(1, r.rays)) << "  terminated "
+          << r.terminatedRays;
         return s.str();
     }
     const SlabFrameStats& t = mSlabStats;

@@ -37,6 +37,7 @@ struct RenderArgs
     int thickness = 0;      ///< slab thickness; 0 = the asset's stored sets (or the default)
     int exactLayers = 0;    ///< slab layers nearest the eye cast exactly
     int pitch = 1;          ///< one ray per pitch x pitch pixels (reference; slab: exact layers)
+    float refine = 0.0f;    ///< with pitch > 1: refine threshold (premultiplied RGBA, 0..1)
 };
 
 void addRenderOptions(CLI::App* sub, RenderArgs& a);

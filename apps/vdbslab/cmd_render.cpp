@@ -65,6 +65,11 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a)
                     "One ray per NxN pixels, upsampled (reference: the whole frame; slab: its exact layers)")
         ->check(CLI::Range(1, 16))
         ->capture_default_str();
+    sub->add_option("--refine", a.refine,
+                    "With --pitch: cast exactly the pixels whose coarse neighbours differ by more than T "
+                    "(RGBA, 0..1; 0 = none)")
+        ->check(CLI::Range(0.0f, 1.0f))
+        ->capture_default_str();
 }
 
 void parseResolution(const std::string& text, int& w, int& h)
@@ -120,6 +125,7 @@ ReferenceRenderOptions renderOptions(const RenderArgs& a, Interrupter* interrupt
     o.exhaustive = a.exhaustive;
     o.tileSize = a.tile;
     o.pixelPitch = a.pitch;
+    o.refineThreshold = a.refine;
     o.interrupter = interrupter;
     return o;
 }

@@ -141,7 +141,17 @@ TEST(Cli, SlabRenderFlythroughAndBench)
         ASSERT_EQ(p.exitCode, 0) << p.output;
         EXPECT_NE(p.output.find("1 ray per 3x3 px"), std::string::npos) << p.output;
         EXPECT_TRUE(fs::exists(png));
+        // Adaptive refinement of the coarse grid.
+        const CommandResult q =
+            runCli("render " + quote(vdb) + " -o " + quote(png) + " --res 48x48 --pitch 3 --refine 0.03 " +
+                   "--exact-layers 1 --compositor cpu --renderer " + renderer);
+        ASSERT_EQ(q.exitCode, 0) << q.output;
+        EXPECT_NE(q.output.find("1 ray per 3x3 px, refined at 0.03"), std::string::npos) << q.output;
     }
+    EXPECT_EQ(runCli("render " + quote(vdb) + " -o " + quote(outputPath("refine-bad.png")) +
+                     " --pitch 2 --refine 2")
+                  .exitCode,
+              2);
     EXPECT_EQ(
         runCli("render " + quote(vdb) + " -o " + quote(outputPath("pitch-bad.png")) + " --pitch 17").exitCode,
         2);

@@ -192,6 +192,15 @@ def test_render_small_frame(asset):
     assert np.abs(low - img).mean() < 0.05
     with pytest.raises(vdbslab.Error):
         vdbslab.ReferenceRenderer(asset, pixel_pitch=0).render(cam)
+    # Adaptive refinement: the pixels it casts are the exact frame's, and it only gets closer.
+    fine = vdbslab.ReferenceRenderer(asset, pixel_pitch=2, refine_threshold=4 / 255)
+    ref = fine.render(cam)
+    assert fine.stats["rays"] > 32 * 32
+    changed = np.any(ref != low, axis=2)
+    assert changed.any() and np.array_equal(ref[changed], img[changed])
+    assert np.abs(ref - img).mean() <= np.abs(low - img).mean()
+    with pytest.raises(vdbslab.Error):
+        vdbslab.ReferenceRenderer(asset, pixel_pitch=2, refine_threshold=-1).render(cam)
 
 
 def test_slab_renderer_frame(asset):
@@ -213,8 +222,18 @@ def test_slab_renderer_frame(asset):
     # Every layer cast exactly: the slab renderer reproduces the reference frame.
     exact = vdbslab.SlabRenderer(asset, exact_layers=1000, compositor="cpu").render(cam)
     assert np.abs(exact - ref).max() < 1e-6
+    # ... on a coarse grid, refined: the pixels the refinement casts are the reference's.
+    coarse = vdbslab.SlabRenderer(asset, exact_layers=1000, exact_pixel_pitch=2, compositor="cpu").render(cam)
+    refined = vdbslab.SlabRenderer(asset, exact_layers=1000, exact_pixel_pitch=2, exact_refine_threshold=4 / 255,
+                                   compositor="cpu").render(cam)
+    changed = np.any(refined != coarse, axis=2)
+    assert changed.any() and np.abs(refined[changed] - ref[changed]).max() < 1e-6
+    # Unshaded slab images: pure emission-absorption, still a frame.
+    assert np.isfinite(vdbslab.SlabRenderer(asset, shading=False, compositor="cpu").render(cam)).all()
     with pytest.raises(vdbslab.Error):
         vdbslab.SlabRenderer(asset, warp="nope")
+    with pytest.raises(vdbslab.Error):
+        vdbslab.SlabRenderer(asset, exact_refine_threshold=2)
 
 
 def test_bench_report(asset):

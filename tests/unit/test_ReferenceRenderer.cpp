@@ -1,6 +1,7 @@
 // Tests for vdbslab/render/ReferenceRenderer.h: the sampler, exact skipping against the
 // exhaustive march, determinism, hard inputs, options and image output. Accuracy on analytic
 // scenes is in test_ReferenceRendererAccuracy.cpp, the skip structure in test_SkipStructure.cpp.
+#include <vdbslab/render/ImageMetrics.h>
 #include <vdbslab/render/ReferenceRenderer.h>
 
 #include "../../vdbslab/render/SkipStructure.h"    // internal
@@ -178,6 +179,12 @@ TEST(ReferenceRenderer, RejectsBadOptions)
         o.pixelPitch = pitch;
         EXPECT_THROW(r.render(cam, o), Error) << pitch;
     }
+    for (float threshold : {-0.1f, 1.5f, NAN}) {
+        o = ReferenceRenderOptions{};
+        o.pixelPitch = 2;
+        o.refineThreshold = threshold;
+        EXPECT_THROW(r.render(cam, o), Error) << threshold;
+    }
 }
 
 TEST(ReferenceRenderer, CoarsePitchIsTheCoarseCameraUpsampled)
@@ -203,6 +210,53 @@ TEST(ReferenceRenderer, CoarsePitchIsTheCoarseCameraUpsampled)
     ReferenceRenderOptions single = o;
     single.threaded = false;
     EXPECT_TRUE(bitIdentical(r.render(fine, o), r.render(fine, single)));
+}
+
+TEST(ReferenceRenderer, RefinementCastsTheDisagreeingPixelsExactly)
+{
+    // A smooth tube seen along its axis and off-centre: the far opening is a silhouette, the
+    // wall's shading bends towards it. Every pixel of a refined coarse frame is either the exact
+    // frame's (bit for bit, depth too) or the plain coarse frame's; the refined ones are counted
+    // in the stats and pull the error down. Measured when written: 29.16 dB plain, 54.36 dB
+    // refined with 976 of 6912 pixels cast (thresholds: 0.3 dB below, a quarter of the pixels).
+    const TubeScene tube = makeTube(Vec3d(1.0, 1.0, 1.0), 0.0);
+    const ReferenceRenderer r(tube.grid, TransferFunction::preset("ctc"));
+    const Camera cam = Camera::lookAt(Vec3d(-3, 2, -24), Vec3d(0, 0.5, 10), Vec3d(0, 1, 0), 70, 96, 72);
+    const Image exact = r.render(cam);
+    ReferenceRenderOptions o;
+    o.pixelPitch = 4;
+    ReferenceRenderStats plainStats, refinedStats;
+    const Image plain = r.render(cam, o, &plainStats);
+    o.refineThreshold = 8.0f / 255.0f;
+    const Image refined = r.render(cam, o, &refinedStats);
+    ASSERT_EQ(plainStats.rays, 24u * 18u);
+    std::uint64_t fromExact = 0;
+    for (int y = 0; y < cam.height; ++y)
+        for (int x = 0; x < cam.width; ++x) {
+            const std::size_t i = refined.index(x, y);
+            const bool isExact = std::memcmp(refined.pixel(x, y), exact.pixel(x, y), 16) == 0 &&
+                                 std::memcmp(&refined.depth[i], &exact.depth[i], 4) == 0;
+            const bool isPlain = std::memcmp(refined.pixel(x, y), plain.pixel(x, y), 16) == 0 &&
+                                 std::memcmp(&refined.depth[i], &plain.depth[i], 4) == 0;
+            ASSERT_TRUE(isExact || isPlain) << x << "," << y;
+            if (isExact && !isPlain) ++fromExact;
+        }
+    const std::uint64_t refinedRays = refinedStats.rays - plainStats.rays;
+    EXPECT_GE(refinedRays, fromExact);
+    EXPECT_GT(fromExact, 0u);
+    EXPECT_LT(refinedRays, std::uint64_t(cam.width) * cam.height / 4); // selective
+    const double plainDb = compareImages(plain, exact).psnrDb,
+                 refinedDb = compareImages(refined, exact).psnrDb;
+    std::printf("[ measured ] pitch 4: %.2f dB plain, %.2f dB refined at 8/255 (%llu of %d pixels cast)\n",
+                plainDb, refinedDb, static_cast<unsigned long long>(refinedRays), cam.width * cam.height);
+    EXPECT_GE(refinedDb, 54.06);
+    EXPECT_GT(refinedDb, plainDb + 20.0);
+    // Threads do not change it; threshold 0 is the plain frame.
+    ReferenceRenderOptions single = o;
+    single.threaded = false;
+    EXPECT_TRUE(bitIdentical(refined, r.render(cam, single)));
+    o.refineThreshold = 0.0f;
+    EXPECT_TRUE(bitIdentical(plain, r.render(cam, o)));
 }
 
 TEST(ReferenceRenderer, WritesPngAndExr)

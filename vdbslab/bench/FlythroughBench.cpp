@@ -156,6 +156,14 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
             ref.pixelPitch = p;
             c.push_back(ref);
         }
+        for (int p : {4, 8}) { // adaptive refinement (Levoy 1990) at 8/255
+            BenchConfig ref;
+            ref.name = "reference, 1 ray per " + std::to_string(p) + "x" + std::to_string(p) + " px, refined";
+            ref.reference = true;
+            ref.pixelPitch = p;
+            ref.refineThreshold = 8.0f / 255.0f;
+            c.push_back(ref);
+        }
         for (int layers : {1, 2})
             for (int p : {2, 4}) {
                 BenchConfig b =
@@ -293,6 +301,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
                 ro.exhaustive = bc.exhaustive;
                 ro.stepVoxels = bc.stepVoxels;
                 ro.pixelPitch = bc.pixelPitch;
+                ro.refineThreshold = bc.refineThreshold;
                 img = reference.render(cam, ro);
             } else {
                 img = slab[c]->render(cam, &st);

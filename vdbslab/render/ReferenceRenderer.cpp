@@ -43,23 +43,15 @@ bool clipToBox(const openvdb::Vec3d& o, const openvdb::Vec3d& d, const openvdb::
     return t0 < t1;
 }
 
-/// The camera's pinhole or orthographic rays; with a pitch, those of a coarser grid on the same image plane
-/// (pixel (x, y) of it has its centre at image point ((x + 0.5) pitchX, (y + 0.5) pitchY)).
+/// The camera's pinhole or orthographic rays, one per pixel.
 class CameraRays final : public ReferenceRenderer::RaySource
 {
 public:
-    explicit CameraRays(const Camera& camera, double pitchX = 1.0, double pitchY = 1.0)
-        : mGen(camera), mPitchX(pitchX), mPitchY(pitchY)
-    {
-    }
-    CameraRay ray(int x, int y) const override
-    {
-        return mGen.generate((x + 0.5) * mPitchX, (y + 0.5) * mPitchY);
-    }
+    explicit CameraRays(const Camera& camera) : mGen(camera) {}
+    CameraRay ray(int x, int y) const override { return mGen.generate(x + 0.5, y + 0.5); }
 
 private:
     RayGenerator mGen;
-    double mPitchX, mPitchY;
 };
 
 } // namespace
@@ -168,12 +160,13 @@ Image ReferenceRenderer::render(const Camera& camera, const ReferenceRenderOptio
     camera.validate();
     if (opt.pixelPitch < 1 || opt.pixelPitch > 16)
         throw Error("reference renderer: pixel pitch must be in 1..16");
+    if (!(opt.refineThreshold >= 0.0f && opt.refineThreshold <= 1.0f))
+        throw Error("reference renderer: refine threshold must be in [0, 1]");
     if (opt.pixelPitch == 1) return renderRays(camera.width, camera.height, CameraRays(camera), opt, stats);
-    const int w = render_detail::coarseSize(camera.width, opt.pixelPitch),
-              h = render_detail::coarseSize(camera.height, opt.pixelPitch);
-    const CameraRays rays(camera, double(camera.width) / w, double(camera.height) / h);
-    return render_detail::upsample(renderRays(w, h, rays, opt, stats), camera.width, camera.height,
-                                   opt.threaded);
+    const RayGenerator gen(camera);
+    return render_detail::renderPitched(
+        *this, camera.width, camera.height, opt.pixelPitch,
+        [&gen](double px, double py) { return gen.generate(px, py); }, opt, stats);
 }
 
 Image ReferenceRenderer::renderRays(int width, int height, const RaySource& rays,

@@ -80,45 +80,26 @@ private:
     double mMmPerLambda = 1.0;
 };
 
-/// Camera rays restricted to an index-space box; the lattice stays where the camera puts it.
-class ClippedCameraRays final : public ReferenceRenderer::RaySource
+/// A camera ray restricted to an index-space box; the lattice stays where the camera puts it.
+CameraRay clipRay(CameraRay r, const openvdb::math::Transform& xf, const openvdb::BBoxd& clip)
 {
-public:
-    /// Pixel (x, y) of a grid `pitchX` x `pitchY` times coarser than the camera's, on the same
-    /// image plane (so the same frustum): its centre is image point ((x + 0.5) pitchX, ...).
-    ClippedCameraRays(const Camera& c, const openvdb::math::Transform& xf, const openvdb::BBoxd& clip,
-                      double pitchX = 1.0, double pitchY = 1.0)
-        : mGen(c), mXf(xf), mClip(clip), mPitchX(pitchX), mPitchY(pitchY)
-    {
-    }
-
-    CameraRay ray(int x, int y) const override
-    {
-        CameraRay r = mGen.generate((x + 0.5) * mPitchX, (y + 0.5) * mPitchY);
-        r.tLattice = r.tMin;
-        const openvdb::Vec3d o = mXf.worldToIndex(r.origin);
-        const openvdb::Vec3d d = mXf.worldToIndex(r.origin + r.direction) - o; // affine: t is kept
-        double t0 = r.tMin, t1 = r.tMax;
-        for (int a = 0; a < 3 && t0 < t1; ++a) {
-            if (d[a] == 0.0) {
-                if (o[a] < mClip.min()[a] || o[a] > mClip.max()[a]) t1 = t0;
-                continue;
-            }
-            double ta = (mClip.min()[a] - o[a]) / d[a], tb = (mClip.max()[a] - o[a]) / d[a];
-            if (ta > tb) std::swap(ta, tb);
-            t0 = std::max(t0, ta), t1 = std::min(t1, tb);
+    r.tLattice = r.tMin;
+    const openvdb::Vec3d o = xf.worldToIndex(r.origin);
+    const openvdb::Vec3d d = xf.worldToIndex(r.origin + r.direction) - o; // affine: t is kept
+    double t0 = r.tMin, t1 = r.tMax;
+    for (int a = 0; a < 3 && t0 < t1; ++a) {
+        if (d[a] == 0.0) {
+            if (o[a] < clip.min()[a] || o[a] > clip.max()[a]) t1 = t0;
+            continue;
         }
-        r.tMin = t0;
-        r.tMax = std::max(t0, t1);
-        return r;
+        double ta = (clip.min()[a] - o[a]) / d[a], tb = (clip.max()[a] - o[a]) / d[a];
+        if (ta > tb) std::swap(ta, tb);
+        t0 = std::max(t0, ta), t1 = std::min(t1, tb);
     }
-
-private:
-    RayGenerator mGen;
-    const openvdb::math::Transform& mXf;
-    openvdb::BBoxd mClip;
-    double mPitchX, mPitchY;
-};
+    r.tMin = t0;
+    r.tMax = std::max(t0, t1);
+    return r;
+}
 
 /// Does the union of the next layer's slab boxes (towards `side`), grown by `margin` in-plane,
 /// hold every column of slab s's region? Then the wall beyond s's face is in their sub-volumes.
@@ -159,14 +140,11 @@ bool faceCovered(const SlabSet& set, std::uint32_t s, int side, int margin)
 Image renderClipped(const ReferenceRenderer& caster, const Camera& camera, const openvdb::BBoxd& clip,
                     const ReferenceRenderOptions& options, int pixelPitch)
 {
-    if (pixelPitch <= 1) {
-        const ClippedCameraRays rays(camera, caster.grid().transform(), clip);
-        return caster.renderRays(camera.width, camera.height, rays, options);
-    }
-    const int w = coarseSize(camera.width, pixelPitch), h = coarseSize(camera.height, pixelPitch);
-    const ClippedCameraRays rays(camera, caster.grid().transform(), clip, double(camera.width) / w,
-                                 double(camera.height) / h);
-    return upsample(caster.renderRays(w, h, rays, options), camera.width, camera.height, options.threaded);
+    const RayGenerator gen(camera);
+    const openvdb::math::Transform& xf = caster.grid().transform();
+    return renderPitched(
+        caster, camera.width, camera.height, pixelPitch,
+        [&](double px, double py) { return clipRay(gen.generate(px, py), xf, clip); }, options);
 }
 
 SlabDirection quantizeDirection(const openvdb::Vec3d& d, int axis, double stepDeg)

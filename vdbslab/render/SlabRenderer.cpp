@@ -160,6 +160,8 @@ SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGr
     if (!(o.mipmeshScreenErrorPx > 0.0)) throw Error("slab renderer: mipmesh screen error must be > 0");
     if (o.exactPixelPitch < 1 || o.exactPixelPitch > 16)
         throw Error("slab renderer: exact layers' pixel pitch must be in [1, 16]");
+    if (!(o.exactRefineThreshold >= 0.0f && o.exactRefineThreshold <= 1.0f))
+        throw Error("slab renderer: exact layers' refine threshold must be in [0, 1]");
     if (o.switchFadeFrames < 0 || o.switchFadeFrames > 1000)
         throw Error("slab renderer: switch fade must be in [0, 1000] frames");
     for (int a = 0; a < 3; ++a)
@@ -356,6 +358,7 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
     ro.shading = o.shading;
     ro.threaded = o.threaded;
     ro.terminationAlpha = o.terminationAlpha;
+    ro.refineThreshold = o.exactRefineThreshold; // renderClipped's coarse grid only
 
     // 2a. The eye's layer, exactly: the camera's rays clipped to the union of its slabs.
     const auto te = Clock::now();

@@ -1,8 +1,12 @@
-// Bilinear upsampling of a coarse frame: the reference renderer's and the slab renderer's exact
-// layers' coarse ray grids (ReferenceRenderOptions::pixelPitch, SlabRenderOptions::exactPixelPitch).
+// Coarse ray grids: one ray per pitch x pitch pixels, bilinear upsampling and adaptive refinement
+// (the reference renderer's ReferenceRenderOptions::pixelPitch / refineThreshold and the slab
+// renderer's exact layers). Refinement follows Levoy, "Volume rendering by adaptive refinement",
+// The Visual Computer 6(1), 1990: where the coarse samples around a pixel disagree, cast it.
 #pragma once
 
-#include <vdbslab/render/Image.h>
+#include <vdbslab/render/ReferenceRenderer.h>
+
+#include <functional>
 
 namespace vdbslab::render_detail {
 
@@ -16,5 +20,19 @@ inline int coarseSize(int size, int pitch)
 {
     return (size + pitch - 1) / pitch;
 }
+
+/// The ray through image point (px, py) in pixel units (pixel (x, y) has its centre at
+/// (x + 0.5, y + 0.5)); called from several threads at once.
+using ImageRayFn = std::function<CameraRay(double px, double py)>;
+
+/// A width x height frame of `caster` from the rays of `rayAt`: one ray per pitch x pitch pixels
+/// (coarseSize of each side, on the same image rectangle), upsampled. With
+/// `options.refineThreshold` > 0, every pixel whose four bilinear neighbours on the coarse grid
+/// differ by more than it in some premultiplied RGBA channel, or disagree on hitting anything, is
+/// then cast exactly: it gets the same bits as a pitch-1 frame. Pitch 1 casts every pixel.
+/// Deterministic (independent of threads); `stats` sums both passes.
+Image renderPitched(const ReferenceRenderer& caster, int width, int height, int pitch,
+                    const ImageRayFn& rayAt, const ReferenceRenderOptions& options,
+                    ReferenceRenderStats* stats = nullptr);
 
 } // namespace vdbslab::render_detail

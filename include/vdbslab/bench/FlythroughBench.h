@@ -32,6 +32,7 @@ struct BenchConfig
     /// speed-for-error baseline any approximate renderer has to beat). Slab rows use
     /// slab.exactPixelPitch for their exact layers.
     int pixelPitch = 1;
+    float refineThreshold = 0.0f; ///< reference rows with pixelPitch > 1: adaptive refinement
 };
 
 /// The default sweep: reference exhaustive / skipping; slab renderer Table 1 (none, host,
@@ -45,7 +46,8 @@ std::vector<std::string> benchSweepFamilies();
 /// reference and slab mesh at 1.0 / 0.5 / 0.25 voxel; errors stay against the run's 0.5-voxel
 /// reference, so the reference rows show its own discretisation error), "grid" (mesh vertex
 /// spacing 4, 2, 1 pixels), "switch" (slab-set switches cross-faded over 4 and 8 frames), "pitch"
-/// (the reference at one ray per 2x2, 4x4 and 8x8 pixels, upsampled; slab mesh with 1 and 2 exact
+/// (the reference at one ray per 2x2, 4x4 and 8x8 pixels, upsampled, and at 4x4 and 8x8 with
+/// adaptive refinement at 8/255; slab mesh with 1 and 2 exact
 /// layers cast at pitch 2 and 4), or "all".
 /// Configurations repeated across families appear once. Throws Error on an unknown family.
 std::vector<BenchConfig> benchSweep(const std::string& families);

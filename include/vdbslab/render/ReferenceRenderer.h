@@ -49,6 +49,11 @@ struct ReferenceRenderOptions
     /// detail finer than the coarse grid (docs/bench-report.md measures the error). renderRays
     /// ignores it.
     int pixelPitch = 1;
+    /// With pixelPitch > 1: pixels whose four coarse neighbours differ by more than this in some
+    /// premultiplied RGBA channel (0..1), or disagree on hitting anything, are then cast exactly
+    /// (adaptive refinement, Levoy 1990): silhouettes and fold edges get the exact image, smooth
+    /// wall keeps the interpolation. 0: none. docs/reference-renderer.md measures it.
+    float refineThreshold = 0.0f;
     Interrupter* interrupter = nullptr;
 };
 
