@@ -155,8 +155,8 @@ ReferenceRenderer(asset, step=0.5, preset='ctc', exhaustive=False, shading=True,
 termination_alpha=0.99, threaded=True, pixel_pitch=1, refine_threshold=0). step: sample distance in voxels of the smallest spacing;
 preset: transfer function ('ctc' endoluminal, 'soft-tissue'); exhaustive: no empty-space skipping
 (same bits, slower); pixel_pitch: one ray per pitch x pitch pixels, upsampled (a preview speed);
-refine_threshold: with pixel_pitch > 1, pixels whose coarse neighbours differ by more than this
-(premultiplied RGBA, 0..1) are cast exactly (adaptive refinement).)")
+refine_threshold: with pixel_pitch > 1, adaptive refinement: rays are cast level by level where
+the coarser image bends by more than this (premultiplied RGBA, 0..1).)")
         .def(py::init([](std::shared_ptr<PyAsset> asset, double step, const std::string& preset,
                          bool exhaustive, bool shading, int tile, float terminationAlpha, bool threaded,
                          int pixelPitch, float refineThreshold) {

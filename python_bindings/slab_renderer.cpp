@@ -61,8 +61,8 @@ exact_pixel_pitch=1, shading=True, exact_refine_threshold=0). warp: 'plane',
 'portal', 'mesh', 'mipmesh'; cache: 'none', 'host', 'host+texture'; compositor: 'auto' (GL when a
 context opens), 'cpu', 'gl'; tolerance: slab image reuse, degrees; exact_layers: layers
 nearest the eye ray cast exactly in perspective, with one ray per exact_pixel_pitch^2 pixels
-(upsampled), refining pixels whose coarse neighbours differ by more than exact_refine_threshold
-(as ReferenceRenderer's refine_threshold); shading: gradient Phong shading of the slab images
+(upsampled), refined adaptively with exact_refine_threshold (as ReferenceRenderer's
+refine_threshold); shading: gradient Phong shading of the slab images
 (as ReferenceRenderer's). Uses the asset's stored slab sets (or builds
 them). Keeps caches between frames: one renderer per thread.)")
         .def(py::init([](std::shared_ptr<PyAsset> asset, const std::string& warp, const std::string& cache,

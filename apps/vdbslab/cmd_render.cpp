@@ -65,9 +65,10 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a)
                     "One ray per NxN pixels, upsampled (reference: the whole frame; slab: its exact layers)")
         ->check(CLI::Range(1, 16))
         ->capture_default_str();
-    sub->add_option("--refine", a.refine,
-                    "With --pitch: cast exactly the pixels whose coarse neighbours differ by more than T "
-                    "(RGBA, 0..1; 0 = none)")
+    sub->add_option(
+           "--refine", a.refine,
+           "With --pitch: refine adaptively, casting rays where the coarse image bends by more than T "
+           "(RGBA, 0..1; 0 = none)")
         ->check(CLI::Range(0.0f, 1.0f))
         ->capture_default_str();
 }

@@ -212,13 +212,14 @@ TEST(ReferenceRenderer, CoarsePitchIsTheCoarseCameraUpsampled)
     EXPECT_TRUE(bitIdentical(r.render(fine, o), r.render(fine, single)));
 }
 
-TEST(ReferenceRenderer, RefinementCastsTheDisagreeingPixelsExactly)
+TEST(ReferenceRenderer, RefinementCastsWhereTheCoarseGridBends)
 {
     // A smooth tube seen along its axis and off-centre: the far opening is a silhouette, the
-    // wall's shading bends towards it. Every pixel of a refined coarse frame is either the exact
-    // frame's (bit for bit, depth too) or the plain coarse frame's; the refined ones are counted
-    // in the stats and pull the error down. Measured when written: 29.16 dB plain, 54.36 dB
-    // refined with 976 of 6912 pixels cast (thresholds: 0.3 dB below, a quarter of the pixels).
+    // wall's shading bends towards it. Refinement (pitch 4 -> 2 -> 1) casts rays only near them;
+    // the pixels cast at the last level are the exact frame's bits (depth too), the rest are
+    // interpolated. Measured when written: 29.16 dB plain; refined at 8/255, 54.05 dB with 764
+    // rays beyond the plain grid's 432 for 6912 pixels, 520 of them bit-exact (thresholds: 0.3
+    // dB below, a quarter of the pixels).
     const TubeScene tube = makeTube(Vec3d(1.0, 1.0, 1.0), 0.0);
     const ReferenceRenderer r(tube.grid, TransferFunction::preset("ctc"));
     const Camera cam = Camera::lookAt(Vec3d(-3, 2, -24), Vec3d(0, 0.5, 10), Vec3d(0, 1, 0), 70, 96, 72);
@@ -230,33 +231,34 @@ TEST(ReferenceRenderer, RefinementCastsTheDisagreeingPixelsExactly)
     o.refineThreshold = 8.0f / 255.0f;
     const Image refined = r.render(cam, o, &refinedStats);
     ASSERT_EQ(plainStats.rays, 24u * 18u);
-    std::uint64_t fromExact = 0;
-    for (int y = 0; y < cam.height; ++y)
-        for (int x = 0; x < cam.width; ++x) {
-            const std::size_t i = refined.index(x, y);
-            const bool isExact = std::memcmp(refined.pixel(x, y), exact.pixel(x, y), 16) == 0 &&
-                                 std::memcmp(&refined.depth[i], &exact.depth[i], 4) == 0;
-            const bool isPlain = std::memcmp(refined.pixel(x, y), plain.pixel(x, y), 16) == 0 &&
-                                 std::memcmp(&refined.depth[i], &plain.depth[i], 4) == 0;
-            ASSERT_TRUE(isExact || isPlain) << x << "," << y;
-            if (isExact && !isPlain) ++fromExact;
-        }
-    const std::uint64_t refinedRays = refinedStats.rays - plainStats.rays;
-    EXPECT_GE(refinedRays, fromExact);
-    EXPECT_GT(fromExact, 0u);
-    EXPECT_LT(refinedRays, std::uint64_t(cam.width) * cam.height / 4); // selective
+    auto exactPixels = [&](const Image& img) {
+        std::uint64_t n = 0;
+        for (std::size_t i = 0; i < img.depth.size(); ++i)
+            n += std::memcmp(&img.rgba[4 * i], &exact.rgba[4 * i], 16) == 0 &&
+                 std::memcmp(&img.depth[i], &exact.depth[i], 4) == 0;
+        return n;
+    };
+    const std::uint64_t refinedRays = refinedStats.rays - plainStats.rays, bitExact = exactPixels(refined);
     const double plainDb = compareImages(plain, exact).psnrDb,
                  refinedDb = compareImages(refined, exact).psnrDb;
-    std::printf("[ measured ] pitch 4: %.2f dB plain, %.2f dB refined at 8/255 (%llu of %d pixels cast)\n",
-                plainDb, refinedDb, static_cast<unsigned long long>(refinedRays), cam.width * cam.height);
-    EXPECT_GE(refinedDb, 54.06);
-    EXPECT_GT(refinedDb, plainDb + 20.0);
-    // Threads do not change it; threshold 0 is the plain frame.
+    std::printf(
+        "[ measured ] pitch 4: %.2f dB plain, %.2f dB refined at 8/255 (%llu more rays for %d pixels, "
+        "%llu pixels bit-exact)\n",
+        plainDb, refinedDb, static_cast<unsigned long long>(refinedRays), cam.width * cam.height,
+        static_cast<unsigned long long>(bitExact));
+    EXPECT_GT(bitExact, exactPixels(plain) + 100);
+    EXPECT_LT(refinedRays, std::uint64_t(cam.width) * cam.height / 4); // selective
+    EXPECT_GE(refinedDb, 53.75);
+    EXPECT_FALSE(hasNaN(refined));
+    // Threads do not change it; threshold 0 is the plain frame; pitch 3 (3 -> 2 -> 1) works on
+    // sizes it does not divide.
     ReferenceRenderOptions single = o;
     single.threaded = false;
     EXPECT_TRUE(bitIdentical(refined, r.render(cam, single)));
     o.refineThreshold = 0.0f;
     EXPECT_TRUE(bitIdentical(plain, r.render(cam, o)));
+    o.pixelPitch = 3, o.refineThreshold = 8.0f / 255.0f;
+    EXPECT_GT(compareImages(r.render(cam, o), exact).psnrDb, plainDb + 20.0);
 }
 
 TEST(ReferenceRenderer, WritesPngAndExr)

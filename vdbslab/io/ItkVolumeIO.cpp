@@ -34,16 +34,15 @@ using io_detail::hasExtension;
 
 itk::ImageIOBase::Pointer ioFor(const std::string& path, std::string& formatName)
 {
-    const std::string& p = path;
-    if (hasExtension(p, ".nii") || hasExtension(p, ".nii.gz")) {
+    if (hasExtension(path, ".nii") || hasExtension(path, ".nii.gz")) {
         formatName = "NIfTI";
         return itk::NiftiImageIO::New().GetPointer();
     }
-    if (hasExtension(p, ".mhd") || hasExtension(p, ".mha")) {
+    if (hasExtension(path, ".mhd") || hasExtension(path, ".mha")) {
         formatName = "MetaImage";
         return itk::MetaImageIO::New().GetPointer();
     }
-    if (hasExtension(p, ".nrrd") || hasExtension(p, ".nhdr")) {
+    if (hasExtension(path, ".nrrd") || hasExtension(path, ".nhdr")) {
         formatName = "NRRD";
         return itk::NrrdImageIO::New().GetPointer();
     }

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cstddef>
 #include <string>
 
 namespace vdbslab::io_detail {
@@ -14,11 +15,13 @@ inline std::string lowerCase(std::string s)
     return s;
 }
 
-/// Does `path` end with `suffix` (lower case), ignoring the case of `path`?
+/// Does `path` end with `suffix` (lower case), ignoring the case of `path`? (No copy: the
+/// readers dispatch on several suffixes per path.)
 inline bool hasExtension(const std::string& path, const std::string& suffix)
 {
-    const std::string p = lowerCase(path);
-    return p.size() >= suffix.size() && p.compare(p.size() - suffix.size(), suffix.size(), suffix) == 0;
+    if (path.size() < suffix.size()) return false;
+    return std::equal(suffix.begin(), suffix.end(), path.end() - std::ptrdiff_t(suffix.size()),
+                      [](char s, char p) { return s == char(std::tolower(static_cast<unsigned char>(p))); });
 }
 
 } // namespace vdbslab::io_detail

@@ -40,34 +40,71 @@ private:
     double mPitchX, mPitchY;
 };
 
-/// The refinement pass: listed pixel k of the frame is ray (k % kListWidth, k / kListWidth); the
-/// positions past the list's end get empty rays.
+/// A refinement pass: listed point k of a grid (index y * gridWidth + x, pitches pitchX, pitchY)
+/// is ray (k % kListWidth, k / kListWidth); positions past the list's end get empty rays.
 constexpr int kListWidth = 1024;
 
-class ListedPixelRays final : public ReferenceRenderer::RaySource
+class ListedPointRays final : public ReferenceRenderer::RaySource
 {
 public:
-    ListedPixelRays(const ImageRayFn& fn, const std::vector<int>& pixels, int width)
-        : mFn(fn), mPixels(pixels), mWidth(width)
+    ListedPointRays(const ImageRayFn& fn, const std::vector<int>& points, int gridWidth, double pitchX,
+                    double pitchY)
+        : mFn(fn), mPoints(points), mGridWidth(gridWidth), mPitchX(pitchX), mPitchY(pitchY)
     {
     }
     CameraRay ray(int x, int y) const override
     {
         const std::size_t k = std::size_t(y) * kListWidth + x;
-        if (k >= mPixels.size()) {
+        if (k >= mPoints.size()) {
             CameraRay none = mFn(0.5, 0.5);
             none.tMax = none.tMin;
             return none;
         }
-        const int p = mPixels[k];
-        return mFn(p % mWidth + 0.5, p / mWidth + 0.5);
+        const int p = mPoints[k];
+        return mFn((p % mGridWidth + 0.5) * mPitchX, (p / mGridWidth + 0.5) * mPitchY);
     }
 
 private:
     const ImageRayFn& mFn;
-    const std::vector<int>& mPixels;
-    int mWidth;
+    const std::vector<int>& mPoints;
+    int mGridWidth;
+    double mPitchX, mPitchY;
 };
+
+/// Cells (c, c + 1) x (r, r + 1) of `g` to refine. Bilinear interpolation is exact where the
+/// image is linear between samples and its error grows with the curvature, so a sample is
+/// suspect where a second difference along x or y (any channel) exceeds the threshold: the
+/// image bends there (a fold's edge, a silhouette). A cell is refined when a corner is suspect
+/// or its corners disagree on hitting anything.
+std::vector<char> cellsToRefine(const Image& g, float threshold)
+{
+    const int w = g.width, h = g.height;
+    auto at = [&](int c, int r) { return g.pixel(std::clamp(c, 0, w - 1), std::clamp(r, 0, h - 1)); };
+    std::vector<char> suspect(std::size_t(w) * h, 0);
+    for (int r = 0; r < h; ++r)
+        for (int c = 0; c < w; ++c) {
+            const float *p = at(c, r), *xm = at(c - 1, r), *xp = at(c + 1, r), *ym = at(c, r - 1),
+                        *yp = at(c, r + 1);
+            bool bends = false;
+            for (int k = 0; k < 4 && !bends; ++k)
+                bends = std::abs(xm[k] - 2.0f * p[k] + xp[k]) > threshold ||
+                        std::abs(ym[k] - 2.0f * p[k] + yp[k]) > threshold;
+            suspect[g.index(c, r)] = bends;
+        }
+    std::vector<char> refine(std::size_t(w) * h, 0);
+    for (int r = 0; r < h; ++r)
+        for (int c = 0; c < w; ++c) {
+            const int c1 = std::min(c + 1, w - 1), r1 = std::min(r + 1, h - 1);
+            int hits = 0;
+            bool anySuspect = false;
+            for (const std::size_t i : {g.index(c, r), g.index(c1, r), g.index(c, r1), g.index(c1, r1)}) {
+                hits += g.depth[i] != Image::kNoHit ? 1 : 0;
+                anySuspect = anySuspect || suspect[i];
+            }
+            refine[g.index(c, r)] = anySuspect || (hits != 0 && hits != 4);
+        }
+    return refine;
+}
 
 void addStats(ReferenceRenderStats& to, const ReferenceRenderStats& s)
 {
@@ -111,66 +148,48 @@ Image renderPitched(const ReferenceRenderer& caster, int width, int height, int 
     if (!(threshold >= 0.0f && threshold <= 1.0f))
         throw Error("reference renderer: refine threshold must be in [0, 1]");
     if (pitch <= 1) return caster.renderRays(width, height, FunctionRays(rayAt, 1.0, 1.0), options, stats);
-    const int w = coarseSize(width, pitch), h = coarseSize(height, pitch);
-    ReferenceRenderStats coarseStats;
-    const Image low = caster.renderRays(w, h, FunctionRays(rayAt, double(width) / w, double(height) / h),
-                                        options, &coarseStats);
-    Image out = upsample(low, width, height, options.threaded);
-    if (stats) *stats = coarseStats;
-    if (!(threshold > 0.0f)) return out;
+    int w = coarseSize(width, pitch), h = coarseSize(height, pitch);
+    ReferenceRenderStats passStats;
+    Image grid = caster.renderRays(w, h, FunctionRays(rayAt, double(width) / w, double(height) / h), options,
+                                   &passStats);
+    if (stats) *stats = passStats;
+    if (!(threshold > 0.0f)) return upsample(grid, width, height, options.threaded);
 
-    // Bilinear interpolation is exact where the image is linear between coarse samples; its error
-    // grows with the curvature. A coarse sample is suspect where a second difference along x or
-    // y (any channel) exceeds the threshold, i.e. the image bends there (a fold's edge, a
-    // silhouette); a cell is refined when a corner is suspect or its corners disagree on a hit.
-    auto at = [&](int c, int r) { return low.pixel(std::clamp(c, 0, w - 1), std::clamp(r, 0, h - 1)); };
-    std::vector<char> suspect(std::size_t(w) * h, 0);
-    for (int r = 0; r < h; ++r)
-        for (int c = 0; c < w; ++c) {
-            const float *p = at(c, r), *xm = at(c - 1, r), *xp = at(c + 1, r), *ym = at(c, r - 1),
-                        *yp = at(c, r + 1);
-            bool bends = false;
-            for (int k = 0; k < 4 && !bends; ++k)
-                bends = std::abs(xm[k] - 2.0f * p[k] + xp[k]) > threshold ||
-                        std::abs(ym[k] - 2.0f * p[k] + yp[k]) > threshold;
-            suspect[std::size_t(r) * w + c] = bends;
+    // Levoy's refinement, level by level: the pitch halves (rounded up) down to 1; each finer
+    // grid is the coarser one interpolated, then cast where the coarser grid's cells bend, so a
+    // smooth region costs the coarse rays only and an edge costs rays near it at each level.
+    while (pitch > 1) {
+        pitch = (pitch + 1) / 2;
+        const std::vector<char> refine = cellsToRefine(grid, threshold);
+        const int wn = coarseSize(width, pitch), hn = coarseSize(height, pitch);
+        Image finer = upsample(grid, wn, hn, options.threaded);
+        const double sx = double(w) / wn, sy = double(h) / hn;
+        std::vector<int> colCell(std::size_t(wn), 0);
+        for (int x = 0; x < wn; ++x) colCell[std::size_t(x)] = footprint(x, sx, w).c0;
+        std::vector<int> points;
+        for (int y = 0; y < hn; ++y) {
+            const char* row = refine.data() + std::size_t(footprint(y, sy, h).c0) * w;
+            for (int x = 0; x < wn; ++x)
+                if (row[colCell[std::size_t(x)]]) points.push_back(y * wn + x);
         }
-    std::vector<char> cellDiffers(std::size_t(w) * h, 0);
-    for (int r = 0; r < h; ++r)
-        for (int c = 0; c < w; ++c) {
-            const int c1 = std::min(c + 1, w - 1), r1 = std::min(r + 1, h - 1);
-            int hits = 0;
-            bool anySuspect = false;
-            for (const auto& [cc, rr] :
-                 {std::pair{c, r}, std::pair{c1, r}, std::pair{c, r1}, std::pair{c1, r1}}) {
-                hits += low.depth[low.index(cc, rr)] != Image::kNoHit ? 1 : 0;
-                anySuspect = anySuspect || suspect[std::size_t(rr) * w + cc];
+        if (!points.empty()) {
+            const int listW = std::min(int(points.size()), kListWidth);
+            const int listH = int((points.size() + kListWidth - 1) / kListWidth);
+            const Image cast = caster.renderRays(
+                listW, listH, ListedPointRays(rayAt, points, wn, double(width) / wn, double(height) / hn),
+                options, &passStats);
+            for (std::size_t k = 0; k < points.size(); ++k) {
+                const std::size_t p = std::size_t(points[k]);
+                std::copy_n(cast.rgba.data() + 4 * k, 4, finer.rgba.data() + 4 * p);
+                finer.depth[p] = cast.depth[k];
             }
-            cellDiffers[std::size_t(r) * w + c] = anySuspect || (hits != 0 && hits != 4);
+            passStats.rays -= std::uint64_t(listW) * listH - points.size(); // the empty padding rays
+            if (stats) addStats(*stats, passStats);
         }
-    const double sx = double(w) / width, sy = double(h) / height;
-    std::vector<int> colCell(std::size_t(width), 0);
-    for (int x = 0; x < width; ++x) colCell[std::size_t(x)] = footprint(x, sx, w).c0;
-    std::vector<int> pixels;
-    for (int y = 0; y < height; ++y) {
-        const char* row = cellDiffers.data() + std::size_t(footprint(y, sy, h).c0) * w;
-        for (int x = 0; x < width; ++x)
-            if (row[colCell[std::size_t(x)]]) pixels.push_back(y * width + x);
+        grid = std::move(finer);
+        w = wn, h = hn;
     }
-    if (pixels.empty()) return out;
-    const int listW = std::min(int(pixels.size()), kListWidth);
-    const int listH = int((pixels.size() + kListWidth - 1) / kListWidth);
-    ReferenceRenderStats refineStats;
-    const Image exact =
-        caster.renderRays(listW, listH, ListedPixelRays(rayAt, pixels, width), options, &refineStats);
-    for (std::size_t k = 0; k < pixels.size(); ++k) {
-        const std::size_t p = std::size_t(pixels[k]);
-        std::copy_n(exact.rgba.data() + 4 * k, 4, out.rgba.data() + 4 * p);
-        out.depth[p] = exact.depth[k];
-    }
-    refineStats.rays -= std::uint64_t(listW) * listH - pixels.size(); // the empty padding rays
-    if (stats) addStats(*stats, refineStats);
-    return out;
+    return grid;
 }
 
 } // namespace vdbslab::render_detail

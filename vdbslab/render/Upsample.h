@@ -27,9 +27,11 @@ using ImageRayFn = std::function<CameraRay(double px, double py)>;
 
 /// A width x height frame of `caster` from the rays of `rayAt`: one ray per pitch x pitch pixels
 /// (coarseSize of each side, on the same image rectangle), upsampled. With
-/// `options.refineThreshold` > 0, every pixel whose four bilinear neighbours on the coarse grid
-/// differ by more than it in some premultiplied RGBA channel, or disagree on hitting anything, is
-/// then cast exactly: it gets the same bits as a pitch-1 frame. Pitch 1 casts every pixel.
+/// `options.refineThreshold` > 0 the pitch is halved level by level down to 1, each level the
+/// previous one interpolated and then cast where the previous grid bends (a second difference
+/// above the threshold in some premultiplied RGBA channel) or its samples disagree on hitting
+/// anything; pixels cast at the last level get the same bits as a pitch-1 frame. Pitch 1 casts
+/// every pixel.
 /// Deterministic (independent of threads); `stats` sums both passes.
 Image renderPitched(const ReferenceRenderer& caster, int width, int height, int pitch,
                     const ImageRayFn& rayAt, const ReferenceRenderOptions& options,

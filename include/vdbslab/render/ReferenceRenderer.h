@@ -49,10 +49,11 @@ struct ReferenceRenderOptions
     /// detail finer than the coarse grid (docs/bench-report.md measures the error). renderRays
     /// ignores it.
     int pixelPitch = 1;
-    /// With pixelPitch > 1: pixels whose four coarse neighbours differ by more than this in some
-    /// premultiplied RGBA channel (0..1), or disagree on hitting anything, are then cast exactly
-    /// (adaptive refinement, Levoy 1990): silhouettes and fold edges get the exact image, smooth
-    /// wall keeps the interpolation. 0: none. docs/reference-renderer.md measures it.
+    /// With pixelPitch > 1: adaptive refinement (Levoy 1990). The pitch halves level by level
+    /// down to 1, casting rays only where the coarser grid bends by more than this (a second
+    /// difference of some premultiplied RGBA channel, 0..1) or its rays disagree on hitting
+    /// anything: silhouettes and fold edges get the exact image, smooth wall keeps the
+    /// interpolation. 0: none. docs/reference-renderer.md measures it.
     float refineThreshold = 0.0f;
     Interrupter* interrupter = nullptr;
 };

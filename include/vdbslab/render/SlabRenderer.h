@@ -82,8 +82,8 @@ struct SlabRenderOptions
     /// and upsampled bilinearly (1: every pixel, the exact image). The near wall they show is
     /// smooth at screen scale, and their cost is per ray (docs/slab-renderer.md).
     int exactPixelPitch = 1;
-    /// With exactPixelPitch > 1: their pixels whose coarse neighbours differ by more than this are
-    /// cast exactly (ReferenceRenderOptions::refineThreshold; 0: none).
+    /// With exactPixelPitch > 1: their coarse grid is refined adaptively at this threshold
+    /// (ReferenceRenderOptions::refineThreshold; 0: none).
     float exactRefineThreshold = 0.0f;
     double pixelSpacingVoxels = 0.5;   ///< slab image pixel spacing (paper: 0.5 voxel)
     double stepVoxels = 0.5;           ///< sample distance of the slab ray casts
