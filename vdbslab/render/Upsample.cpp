@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <vector>
 
 namespace vdbslab::render_detail {
@@ -47,8 +48,8 @@ constexpr int kListWidth = 1024;
 class ListedPointRays final : public ReferenceRenderer::RaySource
 {
 public:
-    ListedPointRays(const ImageRayFn& fn, const std::vector<int>& points, int gridWidth, double pitchX,
-                    double pitchY)
+    ListedPointRays(const ImageRayFn& fn, const std::vector<std::int64_t>& points, int gridWidth,
+                    double pitchX, double pitchY)
         : mFn(fn), mPoints(points), mGridWidth(gridWidth), mPitchX(pitchX), mPitchY(pitchY)
     {
     }
@@ -60,13 +61,13 @@ public:
             none.tMax = none.tMin;
             return none;
         }
-        const int p = mPoints[k];
-        return mFn((p % mGridWidth + 0.5) * mPitchX, (p / mGridWidth + 0.5) * mPitchY);
+        const std::int64_t p = mPoints[k];
+        return mFn((double(p % mGridWidth) + 0.5) * mPitchX, (double(p / mGridWidth) + 0.5) * mPitchY);
     }
 
 private:
     const ImageRayFn& mFn;
-    const std::vector<int>& mPoints;
+    const std::vector<std::int64_t>& mPoints; ///< y * gridWidth + x (65536^2 exceeds int)
     int mGridWidth;
     double mPitchX, mPitchY;
 };
@@ -166,11 +167,11 @@ Image renderPitched(const ReferenceRenderer& caster, int width, int height, int 
         const double sx = double(w) / wn, sy = double(h) / hn;
         std::vector<int> colCell(std::size_t(wn), 0);
         for (int x = 0; x < wn; ++x) colCell[std::size_t(x)] = footprint(x, sx, w).c0;
-        std::vector<int> points;
+        std::vector<std::int64_t> points;
         for (int y = 0; y < hn; ++y) {
             const char* row = refine.data() + std::size_t(footprint(y, sy, h).c0) * w;
             for (int x = 0; x < wn; ++x)
-                if (row[colCell[std::size_t(x)]]) points.push_back(y * wn + x);
+                if (row[colCell[std::size_t(x)]]) points.push_back(std::int64_t(y) * wn + x);
         }
         if (!points.empty()) {
             const int listW = std::min(int(points.size()), kListWidth);
