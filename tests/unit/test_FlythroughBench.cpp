@@ -81,6 +81,8 @@ TEST(FlythroughBench, MeasuresEveryConfigurationAgainstTheReference)
         EXPECT_EQ(rep.results[i].change, rep.referenceChange) << rep.results[i].name;
     }
     EXPECT_EQ(rep.results[0].planeCrossings + rep.results[0].setSwitches, 0) << "the reference has no slabs";
+    EXPECT_EQ(rep.results[0].raysPerPixel, 1.0) << "one ray per pixel at pitch 1";
+    EXPECT_EQ(rep.results[2].raysPerPixel, 0.0) << "slab rows do not count rays";
     EXPECT_GT(rep.results[2].slabsVisible, 0.0);
     EXPECT_GT(rep.referenceMedianMs, 0.0);
     for (const BenchResult& r : rep.results) {
@@ -102,7 +104,8 @@ TEST(FlythroughBench, MeasuresEveryConfigurationAgainstTheReference)
     for (const BenchResult& r : rep.results) EXPECT_LE(r.peakTransientBytes, rep.peakRssBytes) << r.name;
     EXPECT_GT(rep.peakRssBytes, 0u);
     EXPECT_NE(md.find("held MiB"), std::string::npos);
-    EXPECT_NE(csv.find(",held_bytes_peak,peak_transient_bytes\n"), std::string::npos) << "CSV header names";
+    EXPECT_NE(csv.find(",held_bytes_peak,peak_transient_bytes,rays_per_pixel\n"), std::string::npos)
+        << "CSV header names";
     EXPECT_EQ(json.find("inf"), std::string::npos) << "JSON numbers must be finite (null for infinite PSNR)";
 }
 

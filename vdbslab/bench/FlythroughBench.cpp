@@ -302,7 +302,9 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
                 ro.stepVoxels = bc.stepVoxels;
                 ro.pixelPitch = bc.pixelPitch;
                 ro.refineThreshold = bc.refineThreshold;
-                img = reference.render(cam, ro);
+                ReferenceRenderStats rs;
+                img = reference.render(cam, ro, &rs);
+                r.raysPerPixel += double(rs.rays) / (double(o.width) * o.height);
             } else {
                 img = slab[c]->render(cam, &st);
             }
@@ -396,6 +398,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
         }
         const double n = double(stats[c].size());
         r.slabsVisible /= n, r.slabsRendered /= n, r.triangles /= n, r.fragments /= n, r.compositeMs /= n;
+        r.raysPerPixel /= n;
         r.hostHitRate = hostAll > 0 ? hostHits / hostAll : 0.0;
         r.textureHitRate = texAll > 0 ? texHits / texAll : 0.0;
         r.compositor = slab[c] ? slab[c]->compositorName() : "-";
@@ -421,7 +424,7 @@ std::string benchCsv(const BenchReport& rep)
          "ssim_median,ssim_worst,max_abs_worst,off4_median,off4_worst,slabs_visible,slabs_rendered,"
          "host_hit_rate,texture_hit_rate,triangles,fragments,composite_ms,compositor,pop_median,pop_worst,"
          "pop_worst_at_crossing,pop_worst_at_switch,plane_crossings,set_switches,held_bytes_peak,"
-         "peak_transient_bytes\n";
+         "peak_transient_bytes,rays_per_pixel\n";
     for (const BenchResult& r : rep.results)
         s << '"' << r.name << "\"," << r.medianMs << ',' << r.p95Ms << ',' << r.maxMs << ',' << r.fps << ','
           << r.speedup << ',' << r.firstMs << ',' << r.psnrMedian << ',' << r.psnrWorst << ',' << r.ssimMedian
@@ -430,7 +433,7 @@ std::string benchCsv(const BenchReport& rep)
           << ',' << r.triangles << ',' << r.fragments << ',' << r.compositeMs << ",\"" << r.compositor
           << "\"," << r.popMedian << ',' << r.popWorst << ',' << r.popWorstAtCrossing << ','
           << r.popWorstAtSwitch << ',' << r.planeCrossings << ',' << r.setSwitches << ',' << r.heldBytesPeak
-          << ',' << r.peakTransientBytes << "\n";
+          << ',' << r.peakTransientBytes << ',' << r.raysPerPixel << "\n";
     return s.str();
 }
 
@@ -484,7 +487,8 @@ std::string benchJson(const BenchReport& rep)
                             {"plane_crossings", r.planeCrossings},
                             {"set_switches", r.setSwitches},
                             {"held_bytes_peak", r.heldBytesPeak},
-                            {"peak_transient_bytes", r.peakTransientBytes}};
+                            {"peak_transient_bytes", r.peakTransientBytes},
+                            {"rays_per_pixel", r.raysPerPixel}};
         nlohmann::json frames = nlohmann::json::array();
         for (std::size_t f = 0; f < r.ms.size(); ++f)
             frames.push_back({{"ms", r.ms[f]},

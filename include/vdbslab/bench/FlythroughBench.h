@@ -94,6 +94,9 @@ struct BenchResult
     // it stood before that frame (the kernel's high-water mark, reset before each frame; 0 where
     // the kernel does not allow the reset).
     std::uint64_t heldBytesPeak = 0, peakTransientBytes = 0;
+    /// Reference rows: rays cast per image pixel, mean over the frames (1 at pitch 1; a coarse
+    /// grid's 1 / pitch^2 plus what refinement adds). Slab rows: 0 (their casts are not counted).
+    double raysPerPixel = 0;
 };
 
 struct BenchReport
