@@ -207,14 +207,7 @@ Image ReferenceRenderer::renderRays(int width, int height, const RaySource& rays
     }
     if (stats) {
         *stats = {};
-        for (const ReferenceRenderStats& s : tileStats) {
-            stats->rays += s.rays;
-            stats->samples += s.samples;
-            stats->shadedSamples += s.shadedSamples;
-            stats->terminatedRays += s.terminatedRays;
-            stats->leaps += s.leaps;
-            stats->cellTests += s.cellTests;
-        }
+        for (const ReferenceRenderStats& s : tileStats) *stats += s;
     }
     render_detail::checkFrame(image, "reference renderer");
     return image;

@@ -107,12 +107,6 @@ std::vector<char> cellsToRefine(const Image& g, float threshold)
     return refine;
 }
 
-void addStats(ReferenceRenderStats& to, const ReferenceRenderStats& s)
-{
-    to.rays += s.rays, to.samples += s.samples, to.shadedSamples += s.shadedSamples;
-    to.terminatedRays += s.terminatedRays, to.leaps += s.leaps, to.cellTests += s.cellTests;
-}
-
 } // namespace
 
 Image upsample(const Image& low, int width, int height, bool threaded)
@@ -185,7 +179,7 @@ Image renderPitched(const ReferenceRenderer& caster, int width, int height, int 
                 finer.depth[p] = cast.depth[k];
             }
             passStats.rays -= std::uint64_t(listW) * listH - points.size(); // the empty padding rays
-            if (stats) addStats(*stats, passStats);
+            if (stats) *stats += passStats;
         }
         grid = std::move(finer);
         w = wn, h = hn;

@@ -66,6 +66,14 @@ struct ReferenceRenderStats
     std::uint64_t terminatedRays = 0; ///< rays stopped by early termination
     std::uint64_t leaps = 0;          ///< proximity-cloud leaps over transparent blocks
     std::uint64_t cellTests = 0;      ///< lattice positions tested against occupancy bits
+
+    /// Sums another pass's or tile's counts (one place to extend with a new counter).
+    ReferenceRenderStats& operator+=(const ReferenceRenderStats& s)
+    {
+        rays += s.rays, samples += s.samples, shadedSamples += s.shadedSamples;
+        terminatedRays += s.terminatedRays, leaps += s.leaps, cellTests += s.cellTests;
+        return *this;
+    }
 };
 
 /// Phong coefficients of the headlight (the usual endoluminal look).
