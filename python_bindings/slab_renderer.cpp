@@ -35,6 +35,7 @@ py::dict statsDict(const PySlabRenderer& r)
     d["slabs_exact"] = s.slabsExact;
     d["slabs_rendered"] = s.slabsRendered;
     d["slabs_reused"] = s.slabsReused;
+    d["prefetch_hits"] = s.prefetchHits;
     d["host_hits"] = s.hostHits;
     d["host_misses"] = s.hostMisses;
     d["host_evictions"] = s.hostEvictions;
@@ -114,6 +115,17 @@ them). Keeps caches between frames: one renderer per thread.)")
             py::arg("camera"), py::arg("depth") = false,
             R"(Renders one frame: float32 (height, width, 4) premultiplied RGBA, row 0 = top, as
 ReferenceRenderer.render (depth=True: also the first-hit distance in mm, inf where none).)")
+        .def(
+            "prefetch",
+            [](PySlabRenderer& self, const std::vector<Camera>& upcoming, std::size_t maxImages) {
+                py::gil_scoped_release nogil;
+                return self.renderer->prefetch(upcoming, maxImages);
+            },
+            py::arg("cameras"), py::arg("max_images") = 4,
+            R"(Casts into the host cache, ahead, the slab images that render() will need for `cameras`
+(nearest first: the next frames of a path) and does not hold yet, at most max_images of them;
+returns how many (the paper's future work; frames are the same with or without it). stats
+['prefetch_hits'] counts the later hits on them.)")
         .def_property_readonly(
             "stats", [](const PySlabRenderer& r) { return statsDict(r); },
             "Of the last frame: slabs visible / exact / rendered / reused, cache hits and misses, "

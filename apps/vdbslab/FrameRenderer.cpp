@@ -36,6 +36,11 @@ Image FrameRenderer::render(const Camera& camera)
     return mReference->render(camera, mReferenceOptions, &mReferenceStats);
 }
 
+std::size_t FrameRenderer::prefetch(const std::vector<Camera>& upcoming, std::size_t maxImages)
+{
+    return mSlab ? mSlab->prefetch(upcoming, maxImages) : 0;
+}
+
 std::string FrameRenderer::describe() const
 {
     auto refined = [this] {

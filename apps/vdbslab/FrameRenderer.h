@@ -8,6 +8,7 @@
 
 #include <memory>
 #include <string>
+#include <vector>
 
 namespace vdbslab::cli {
 
@@ -17,6 +18,8 @@ public:
     /// Builds the asked renderer (slab: loads or builds the slab sets, chooses the compositor).
     FrameRenderer(const RenderArgs& args, const Asset& asset, Interrupter* interrupter);
     Image render(const Camera& camera);
+    /// Slab renderer: SlabRenderer::prefetch (the images cast); the reference caches nothing: 0.
+    std::size_t prefetch(const std::vector<Camera>& upcoming, std::size_t maxImages);
     bool isSlab() const { return bool(mSlab); }
     /// e.g. "reference (skipping)" or "slab (warp mesh, cache host+texture, cpu compositor)".
     std::string describe() const;

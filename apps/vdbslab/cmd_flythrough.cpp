@@ -28,6 +28,7 @@ struct FlyArgs : RenderArgs
     int path = 0;
     std::string format = "png";
     bool noWrite = false;
+    int prefetch = 0, prefetchBudget = 4;
 };
 
 struct Pose
@@ -67,14 +68,23 @@ int runFly(const FlyArgs& a, const Context& ctx)
             poses.push_back({p.position, p.direction, p.up});
     }
 
+    if (a.prefetch > 0 && a.renderer != "slab")
+        throw CLI::ValidationError("--prefetch", "needs --renderer slab (the reference caches nothing)");
     Progress progress(ctx);
     FrameRenderer renderer(a, asset, &progress);
     if (renderer.isSlab()) note(ctx, "compositor: " + renderer.compositorReason());
     std::vector<double> ms;
+    std::size_t prefetched = 0;
+    auto cameraAt = [&](std::size_t f) { return makeCamera(a, poses[f].eye, poses[f].dir, poses[f].up); };
     for (std::size_t f = 0; f < poses.size(); ++f) {
-        const Camera cam = makeCamera(a, poses[f].eye, poses[f].dir, poses[f].up);
         const auto t0 = std::chrono::steady_clock::now();
-        const Image img = renderer.render(cam);
+        const Image img = renderer.render(cameraAt(f));
+        if (a.prefetch > 0) { // part of the frame's time: the casts move earlier, they are not free
+            std::vector<Camera> next;
+            for (std::size_t g = f + 1; g < poses.size() && g <= f + std::size_t(a.prefetch); ++g)
+                next.push_back(cameraAt(g));
+            prefetched += renderer.prefetch(next, std::size_t(a.prefetchBudget));
+        }
         ms.push_back(1e3 * secondsSince(t0));
         if (!a.noWrite) {
             char name[64];
@@ -93,6 +103,7 @@ int runFly(const FlyArgs& a, const Context& ctx)
       << " step " << a.step << " vox preset " << a.preset << " " << renderer.describe() << ": "
       << total / double(ms.size()) << " ms/frame mean, median " << median << " (" << 1e3 / median
       << " fps), worst " << worst << ", first " << ms.front();
+    if (a.prefetch > 0) s << "; " << prefetched << " slab images cast ahead";
     std::cout << s.str() << "\n";
     return kOk;
 }
@@ -112,6 +123,14 @@ void addFlythroughCommand(CLI::App& app, Context& ctx)
     sub->add_option("--to", a->to, "Straight path end x,y,z (world mm)");
     sub->add_option("--path", a->path, "Centerline path index (0 = largest component)");
     sub->add_flag("--no-write", a->noWrite, "Render and time the frames without writing them");
+    sub->add_option("--prefetch", a->prefetch,
+                    "Slab renderer: after each frame, cast the slab images the next N frames need ahead "
+                    "(the paper's future work; timed with the frame)")
+        ->check(CLI::Range(0, 1000));
+    sub->add_option("--prefetch-budget", a->prefetchBudget,
+                    "At most this many slab images cast ahead per frame")
+        ->check(CLI::Range(1, 100000))
+        ->capture_default_str();
     sub->add_option("--format", a->format, "Frame file type")->check(CLI::IsMember({"png", "exr"}));
     sub->callback([a, &ctx] { ctx.exitCode = runFly(*a, ctx); });
 }

@@ -159,6 +159,15 @@ TEST(Cli, SlabRenderFlythroughAndBench)
                              " --frames 5 --res 32x32 --renderer slab --no-write");
     ASSERT_EQ(r.exitCode, 0) << r.output;
     EXPECT_NE(r.output.find("fps"), std::string::npos) << r.output;
+    r = runCli("flythrough " + quote(vdb) + " -o " + quote(outputPath("slab-fly")) +
+               " --frames 5 --res 32x32 --renderer slab --no-write --prefetch 3");
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    EXPECT_NE(r.output.find("slab images cast ahead"), std::string::npos) << r.output;
+    EXPECT_EQ(runCli("flythrough " + quote(vdb) + " -o " + quote(outputPath("ref-fly")) +
+                     " --frames 2 --res 32x32 --no-write --prefetch 3")
+                  .exitCode,
+              2)
+        << "the reference caches nothing to prefetch";
     const std::string dir = outputPath("bench");
     r = runCli("-q bench " + quote(vdb) + " --frames 3 --res 32x32 --peers 1 --sweep default,thickness -o " +
                quote(dir));

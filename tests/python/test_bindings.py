@@ -234,6 +234,16 @@ def test_slab_renderer_frame(asset):
         vdbslab.SlabRenderer(asset, warp="nope")
     with pytest.raises(vdbslab.Error):
         vdbslab.SlabRenderer(asset, exact_refine_threshold=2)
+    # Prefetch: the images of a frame cast ahead; the frame then finds them all, the same image.
+    ahead = vdbslab.SlabRenderer(asset, compositor="cpu")
+    turned = vdbslab.Camera(eye=view["eye"], direction=[view["direction"][0] + 0.3, view["direction"][1],
+                                                       view["direction"][2]], up=view["up"], fov=70,
+                            width=64, height=64)
+    assert ahead.prefetch([cam, turned], max_images=100) >= 1
+    assert ahead.prefetch([cam, turned]) == 0  # nothing left to cast
+    frame = ahead.render(cam)
+    assert ahead.stats["host_misses"] == 0 and ahead.stats["prefetch_hits"] >= 1
+    assert np.array_equal(frame, vdbslab.SlabRenderer(asset, compositor="cpu").render(cam))
 
 
 def test_bench_report(asset):

@@ -104,7 +104,9 @@ TEST(FlythroughBench, MeasuresEveryConfigurationAgainstTheReference)
     for (const BenchResult& r : rep.results) EXPECT_LE(r.peakTransientBytes, rep.peakRssBytes) << r.name;
     EXPECT_GT(rep.peakRssBytes, 0u);
     EXPECT_NE(md.find("held MiB"), std::string::npos);
-    EXPECT_NE(csv.find(",held_bytes_peak,peak_transient_bytes,rays_per_pixel\n"), std::string::npos)
+    EXPECT_NE(csv.find(",held_bytes_peak,peak_transient_bytes,rays_per_pixel,prefetched_per_frame,"
+                       "prefetch_hit_share\n"),
+              std::string::npos)
         << "CSV header names";
     EXPECT_EQ(json.find("inf"), std::string::npos) << "JSON numbers must be finite (null for infinite PSNR)";
 }
@@ -140,6 +142,34 @@ TEST(FlythroughBench, SweepsOwnTheirSlabSets)
     EXPECT_THROW(runFlythroughBench(asset, sets, cl.paths.at(0), o), Error);
 }
 
+TEST(FlythroughBench, PrefetchRowsRenderTheSameFramesFromTheCache)
+{
+    const BenchScene sc(48);
+    BenchOptions o;
+    o.frames = 6;
+    o.width = o.height = 32;
+    o.configs.clear();
+    BenchConfig b;
+    b.name = "mesh";
+    b.slab.compositor = CompositorKind::Cpu;
+    o.configs.push_back(b);
+    b.name = "mesh, prefetch";
+    b.prefetchFrames = 2;
+    b.prefetchBudget = 100;
+    o.configs.push_back(b);
+    const BenchReport rep = runFlythroughBench(sc.asset, sc.sets, sc.cl.paths.at(0), o);
+    ASSERT_EQ(rep.results.size(), 2u);
+    const BenchResult &plain = rep.results[0], &ahead = rep.results[1];
+    for (std::size_t f = 0; f < plain.errors.size(); ++f)
+        EXPECT_EQ(plain.errors[f].psnrDb, ahead.errors[f].psnrDb) << "frame " << f << ": the same image";
+    EXPECT_EQ(plain.prefetchedPerFrame, 0.0);
+    EXPECT_GT(ahead.prefetchedPerFrame, 0.0);
+    EXPECT_GT(ahead.prefetchHitShare, 0.0);
+    EXPECT_LT(ahead.slabsRendered, plain.slabsRendered) << "the frames find what was cast ahead";
+    EXPECT_GT(ahead.hostHitRate, plain.hostHitRate);
+    EXPECT_NE(benchMarkdown(rep).find(" ahead |"), std::string::npos);
+}
+
 TEST(FlythroughBench, SweepFamilies)
 {
     const std::vector<BenchConfig> all = benchSweep("all");
@@ -155,6 +185,10 @@ TEST(FlythroughBench, SweepFamilies)
     for (const BenchConfig& c : benchSweep("step")) steps += c.stepVoxels == 0.25 ? 1 : 0;
     EXPECT_EQ(steps, 2u); // the reference and the slab renderer
     EXPECT_EQ(benchSweep("grid").back().slab.meshGridPixels, 1);
+    const std::vector<BenchConfig> pre = benchSweep("prefetch");
+    ASSERT_EQ(pre.size(), 2u);
+    EXPECT_EQ(pre[0].prefetchFrames, 8);
+    EXPECT_EQ(pre[1].prefetchBudget, 4);
     EXPECT_GT(all.size(), defaultBenchConfigs().size() + 10);
     EXPECT_THROW(benchSweep("thickness,warp"), Error);
     EXPECT_THROW(benchSweep(" , "), Error);

@@ -267,6 +267,58 @@ TEST(SlabRenderer, SetSwitchCrossFades)
     EXPECT_EQ(weights, (std::vector<float>{0.75f, 0.5f, 0.25f}));
 }
 
+TEST(SlabRenderer, PrefetchCastsTheNextFramesImagesAheadWithoutChangingThem)
+{
+    // The turn of SetSwitchCrossFades (one set switch): after each frame, prefetch the next three.
+    const Scene& s = scene();
+    const openvdb::Vec3d c = s.cameras[2].eye;
+    std::vector<Camera> turn;
+    for (int deg = 0; deg <= 90; deg += 5) {
+        const double a = deg * M_PI / 180.0;
+        turn.push_back(
+            Camera::lookAt(c, c + openvdb::Vec3d(std::sin(a), 0, std::cos(a)), {0, 1, 0}, 60, 48, 48));
+    }
+    SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
+    auto plain = makeRenderer(o), ahead = makeRenderer(o);
+    std::size_t prefetched = 0, prefetchHits = 0, plainCasts = 0, aheadCasts = 0;
+    for (std::size_t f = 0; f < turn.size(); ++f) {
+        SlabFrameStats a, b;
+        const Image ia = plain->render(turn[f], &a), ib = ahead->render(turn[f], &b);
+        EXPECT_EQ(a.axis, b.axis) << "prefetch leaves the set choice alone";
+        EXPECT_EQ(maxRgbaDifference(ia, ib), 0.0f) << "frame " << f;
+        if (f > 0) EXPECT_EQ(b.hostMisses, 0u) << "frame " << f << " was prefetched in full";
+        plainCasts += a.slabsRendered;
+        aheadCasts += b.slabsRendered;
+        prefetchHits += b.prefetchHits;
+        const std::vector<Camera> next(turn.begin() + std::ptrdiff_t(std::min(turn.size(), f + 1)),
+                                       turn.begin() + std::ptrdiff_t(std::min(turn.size(), f + 4)));
+        prefetched += ahead->prefetch(next, 1000);
+    }
+    std::printf("[ measured ] %zu frames: %zu casts without prefetch; with it %zu in frames + %zu ahead, "
+                "%zu prefetch hits\n",
+                turn.size(), plainCasts, aheadCasts, prefetched, prefetchHits);
+    EXPECT_GT(prefetched, 0u);
+    EXPECT_EQ(prefetchHits, prefetched) << "every image cast ahead is used by a later frame";
+    EXPECT_EQ(aheadCasts + prefetched, plainCasts) << "the same casts, earlier";
+
+    // The budget holds; nothing is cast twice, for an empty list, or without a host cache.
+    auto budget = makeRenderer(o);
+    budget->render(turn[0]);
+    EXPECT_EQ(budget->prefetch({turn[18]}, 1), 1u);
+    const std::size_t rest = budget->prefetch({turn[18]}, 1000);
+    EXPECT_EQ(budget->prefetch({turn[18]}, 1000), 0u);
+    EXPECT_EQ(budget->prefetch({}, 1000), 0u);
+    SlabFrameStats st;
+    budget->render(turn[18], &st);
+    EXPECT_EQ(st.hostMisses, 0u);
+    EXPECT_EQ(st.prefetchHits, 1u + rest);
+    o.cache = CacheMode::None;
+    EXPECT_EQ(makeRenderer(o)->prefetch({turn[1]}, 1000), 0u);
+    Camera bad = turn[1];
+    bad.width = 0;
+    EXPECT_THROW(makeRenderer(cpuOptions(WarpMode::Mesh))->prefetch({bad}, 1), Error);
+}
+
 TEST(SlabRenderer, RejectsBadOptions)
 {
     SlabRenderOptions o = cpuOptions(WarpMode::Mesh);

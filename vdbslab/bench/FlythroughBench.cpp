@@ -100,7 +100,7 @@ std::vector<BenchConfig> defaultBenchConfigs()
 
 std::vector<std::string> benchSweepFamilies()
 {
-    return {"default", "thickness", "tolerance", "step", "grid", "switch", "pitch"};
+    return {"default", "thickness", "tolerance", "step", "grid", "switch", "pitch", "prefetch"};
 }
 
 namespace {
@@ -173,6 +173,14 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
                 b.slab.exactPixelPitch = p;
                 c.push_back(b);
             }
+    } else if (family == "prefetch") {
+        for (int budget : {2, 4}) {
+            BenchConfig b =
+                mesh("slab mesh, prefetch 8 frames ahead, " + std::to_string(budget) + " images per frame");
+            b.prefetchFrames = 8;
+            b.prefetchBudget = budget;
+            c.push_back(b);
+        }
     } else {
         std::string known;
         for (const std::string& f : benchSweepFamilies()) known += (known.empty() ? "" : ", ") + f;
@@ -278,10 +286,15 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
         return slab[c]->caster().skipStructure().bytes() + st.hostCacheBytes + st.meshCacheBytes +
                st.gpuCacheBytes;
     };
-    for (const CameraPathPoint& p : poses) {
+    auto cameraAt = [&](std::size_t f) {
+        const CameraPathPoint& p = poses[f];
+        return Camera::lookAt(p.position, p.position + p.direction, p.up, o.fovDeg, o.width, o.height);
+    };
+    std::vector<double> prefetched(o.configs.size(), 0.0);
+    for (std::size_t f = 0; f < poses.size(); ++f) {
         checkInterrupt(o.interrupter);
-        const Camera cam =
-            Camera::lookAt(p.position, p.position + p.direction, p.up, o.fovDeg, o.width, o.height);
+        const CameraPathPoint& p = poses[f];
+        const Camera cam = cameraAt(f);
         auto t0 = Clock::now();
         Image ref = reference.render(cam);
         refMs.push_back(ms(t0));
@@ -307,6 +320,14 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
                 r.raysPerPixel += double(rs.rays) / (double(o.width) * o.height);
             } else {
                 img = slab[c]->render(cam, &st);
+                if (bc.prefetchFrames > 0) {
+                    std::vector<Camera> next;
+                    for (std::size_t g = f + 1; g < poses.size() && g <= f + std::size_t(bc.prefetchFrames);
+                         ++g)
+                        next.push_back(cameraAt(g));
+                    prefetched[c] +=
+                        double(slab[c]->prefetch(next, std::size_t(std::max(0, bc.prefetchBudget))));
+                }
             }
             r.ms.push_back(ms(t0));
             const std::uint64_t rss = peakRss();
@@ -388,8 +409,9 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
         r.psnrMedian = quantile(psnr, 0.5), r.psnrWorst = quantile(psnr, 0.0);
         r.ssimMedian = quantile(ssim, 0.5), r.ssimWorst = quantile(ssim, 0.0);
         r.off4Median = quantile(off, 0.5), r.off4Worst = quantile(off, 1.0);
-        double hostHits = 0, hostAll = 0, texHits = 0, texAll = 0;
+        double hostHits = 0, hostAll = 0, texHits = 0, texAll = 0, prefetchHits = 0;
         for (const SlabFrameStats& s : stats[c]) {
+            prefetchHits += double(s.prefetchHits);
             r.slabsVisible += s.slabsVisible, r.slabsRendered += s.slabsRendered;
             r.triangles += double(s.triangles), r.fragments += double(s.fragments),
                 r.compositeMs += s.msComposite;
@@ -400,6 +422,8 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
         r.slabsVisible /= n, r.slabsRendered /= n, r.triangles /= n, r.fragments /= n, r.compositeMs /= n;
         r.raysPerPixel /= n;
         r.hostHitRate = hostAll > 0 ? hostHits / hostAll : 0.0;
+        r.prefetchedPerFrame = prefetched[c] / n;
+        r.prefetchHitShare = hostHits > 0 ? prefetchHits / hostHits : 0.0;
         r.textureHitRate = texAll > 0 ? texHits / texAll : 0.0;
         r.compositor = slab[c] ? slab[c]->compositorName() : "-";
         std::vector<double> excess, atCrossing, atSwitch;
@@ -424,7 +448,7 @@ std::string benchCsv(const BenchReport& rep)
          "ssim_median,ssim_worst,max_abs_worst,off4_median,off4_worst,slabs_visible,slabs_rendered,"
          "host_hit_rate,texture_hit_rate,triangles,fragments,composite_ms,compositor,pop_median,pop_worst,"
          "pop_worst_at_crossing,pop_worst_at_switch,plane_crossings,set_switches,held_bytes_peak,"
-         "peak_transient_bytes,rays_per_pixel\n";
+         "peak_transient_bytes,rays_per_pixel,prefetched_per_frame,prefetch_hit_share\n";
     for (const BenchResult& r : rep.results)
         s << '"' << r.name << "\"," << r.medianMs << ',' << r.p95Ms << ',' << r.maxMs << ',' << r.fps << ','
           << r.speedup << ',' << r.firstMs << ',' << r.psnrMedian << ',' << r.psnrWorst << ',' << r.ssimMedian
@@ -433,7 +457,8 @@ std::string benchCsv(const BenchReport& rep)
           << ',' << r.triangles << ',' << r.fragments << ',' << r.compositeMs << ",\"" << r.compositor
           << "\"," << r.popMedian << ',' << r.popWorst << ',' << r.popWorstAtCrossing << ','
           << r.popWorstAtSwitch << ',' << r.planeCrossings << ',' << r.setSwitches << ',' << r.heldBytesPeak
-          << ',' << r.peakTransientBytes << ',' << r.raysPerPixel << "\n";
+          << ',' << r.peakTransientBytes << ',' << r.raysPerPixel << ',' << r.prefetchedPerFrame << ','
+          << r.prefetchHitShare << "\n";
     return s.str();
 }
 
@@ -488,7 +513,9 @@ std::string benchJson(const BenchReport& rep)
                             {"set_switches", r.setSwitches},
                             {"held_bytes_peak", r.heldBytesPeak},
                             {"peak_transient_bytes", r.peakTransientBytes},
-                            {"rays_per_pixel", r.raysPerPixel}};
+                            {"rays_per_pixel", r.raysPerPixel},
+                            {"prefetched_per_frame", r.prefetchedPerFrame},
+                            {"prefetch_hit_share", r.prefetchHitShare}};
         nlohmann::json frames = nlohmann::json::array();
         for (std::size_t f = 0; f < r.ms.size(); ++f)
             frames.push_back({{"ms", r.ms[f]},
@@ -526,7 +553,9 @@ std::string benchMarkdown(const BenchReport& rep)
           << std::setprecision(2) << r.speedup << std::setprecision(1) << " | " << db(r.psnrMedian) << " / "
           << db(r.psnrWorst) << " | " << std::setprecision(3) << r.ssimMedian << " / " << r.ssimWorst
           << std::setprecision(1) << " | " << 100.0 * r.off4Median << " | " << r.slabsVisible << " / "
-          << r.slabsRendered << " | " << std::setprecision(2) << r.hostHitRate << " / " << r.textureHitRate
+          << r.slabsRendered;
+        if (r.prefetchedPerFrame > 0) s << " + " << r.prefetchedPerFrame << " ahead";
+        s << " | " << std::setprecision(2) << r.hostHitRate << " / " << r.textureHitRate
           << std::setprecision(0) << " | " << r.triangles << std::setprecision(1) << " |\n";
     }
     std::vector<double> refChange(rep.referenceChange.begin() + (rep.referenceChange.size() > 1),

@@ -46,6 +46,9 @@ public:
         }
     }
 
+    /// Whether `key` is held (no effect on the order or the counts).
+    bool contains(std::uint64_t key) const { return mMap.count(key) != 0; }
+
     void erase(std::uint64_t key)
     {
         const auto it = mMap.find(key);

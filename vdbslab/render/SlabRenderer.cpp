@@ -19,6 +19,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <unordered_set>
 
 namespace vdbslab {
 
@@ -121,6 +122,15 @@ struct WarpSet
     }
 };
 
+/// One visible slab of a frame: its front-to-back distances, quantized projection and cache key.
+struct Entry
+{
+    std::uint32_t slab;
+    double layerDist, boxDist;
+    SlabDirection dir;
+    std::uint64_t key;
+};
+
 } // namespace
 
 struct SlabRenderer::Impl
@@ -136,6 +146,8 @@ struct SlabRenderer::Impl
     int previousAxis = -1;
     int fadeAxis = -1, fadeLeft = 0; ///< switchFadeFrames: the old set and frames still to fade
     VisibleSet visible;
+    /// Keys of L2 images that prefetch() cast and no frame has used yet (SlabFrameStats::prefetchHits).
+    std::unordered_set<std::uint64_t> prefetched;
     std::vector<std::vector<std::uint32_t>> orders;
     std::vector<float> orderScratch;
 };
@@ -232,6 +244,7 @@ void SlabRenderer::clearCaches()
 {
     mImpl->hostCache.clear();
     mImpl->meshCache.clear();
+    mImpl->prefetched.clear();
     if (mImpl->gl) mImpl->gl->clearCache();
 }
 
@@ -244,6 +257,108 @@ struct FramePlan
     std::vector<std::shared_ptr<const WarpSet>> meshes;
     std::vector<DrawItem> items;
 };
+
+/// Step 1 of a frame: the visible slabs of set `axis` (orthographic views: every slab of the set),
+/// front to back by the distance from the eye to the slab's layer along the axis, then to its box,
+/// each with its quantized projection direction and cache key.
+std::vector<Entry> planSlabs(SlabRenderer::Impl& im, const SlabSet& set, const SlabRenderOptions& o,
+                             const Camera& camera, int axis)
+{
+    const openvdb::math::Transform& xf = im.lumen->transform();
+    const openvdb::Vec3d eye = xf.worldToIndex(camera.eye);
+    const openvdb::Vec3d viewDir =
+        (xf.worldToIndex(camera.eye + camera.direction.unitSafe()) - eye).unitSafe();
+    if (camera.orthographic) {
+        im.visible.slabs.resize(set.slabs.size());
+        for (std::uint32_t s = 0; s < set.slabs.size(); ++s) im.visible.slabs[s] = s;
+    } else {
+        im.visibility->query(toViewFrustum(camera), axis, im.visible);
+    }
+    const std::vector<std::uint32_t>& vis = im.visible.slabs;
+    std::vector<Entry> entries;
+    entries.reserve(vis.size());
+    for (const std::uint32_t s : vis) {
+        const Slab& sl = set.slabs[s];
+        const double w0 = sl.box.min()[axis] - 0.5, w1 = sl.box.max()[axis] + 0.5;
+        const double layerDist = std::max({0.0, w0 - eye[axis], eye[axis] - w1});
+        double boxDist2 = 0.0;
+        openvdb::Vec3d centre;
+        for (int a = 0; a < 3; ++a) {
+            const double lo = sl.box.min()[a] - 0.5, hi = sl.box.max()[a] + 0.5;
+            const double d = std::max({0.0, lo - eye[a], eye[a] - hi});
+            boxDist2 += d * d;
+            centre[a] = 0.5 * (lo + hi);
+        }
+        // Projection direction: towards the slab (default) or the view direction, pointing away
+        // from the eye along the axis whenever the eye is outside the slab's layer range.
+        openvdb::Vec3d d = viewDir;
+        if (layerDist > 0.0) {
+            if (o.perSlabDirection) d = centre - eye;
+            const double side = centre[axis] - eye[axis];
+            if (d[axis] * side < 0.0) d[axis] = -d[axis];
+        }
+        SlabDirection q = quantizeDirection(d, axis, o.toleranceDeg);
+        // A slab around the eye's plane: only what lies ahead of the eye can be seen along q.
+        if (layerDist == 0.0)
+            q.front2 = q.sigma > 0 ? int(std::floor(2.0 * eye[axis])) : int(std::ceil(2.0 * eye[axis]));
+        entries.push_back({s, layerDist, std::sqrt(boxDist2), q, imageKey(axis, s, q, sl)});
+    }
+    std::stable_sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) {
+        return a.layerDist != b.layerDist ? a.layerDist < b.layerDist : a.boxDist < b.boxDist;
+    });
+    return entries;
+}
+
+/// Takes the slabs of the `exactLayers` layers nearest the eye (index position `eyeAxis` along
+/// the set's axis) out of `entries`; returns how many, with the union of their sub-volumes in `clip`.
+std::uint32_t takeExactLayers(std::vector<Entry>& entries, const SlabSet& set, const SlabRenderOptions& o,
+                              double eyeAxis, openvdb::BBoxd& clip)
+{
+    if (o.exactLayers <= 0) return 0;
+    std::uint32_t taken = 0;
+    std::size_t kept = 0;
+    const std::int64_t eyeLayer = layerOfPosition(eyeAxis, set.thickness);
+    for (const Entry& e : entries) {
+        const std::int64_t dl = std::abs(std::int64_t(set.slabs[e.slab].layer) - eyeLayer);
+        if (dl < o.exactLayers) {
+            clip.expand(slabSubVolume(set, e.slab, o.marginVoxels));
+            ++taken;
+        } else {
+            entries[kept++] = e;
+        }
+    }
+    entries.resize(kept);
+    return taken;
+}
+
+ReferenceRenderOptions castOptions(const SlabRenderOptions& o)
+{
+    ReferenceRenderOptions ro;
+    ro.stepVoxels = o.stepVoxels;
+    ro.shading = o.shading;
+    ro.threaded = o.threaded;
+    ro.terminationAlpha = o.terminationAlpha;
+    ro.refineThreshold = o.exactRefineThreshold; // renderClipped's coarse grid only
+    return ro;
+}
+
+/// Ray casts the slab images of entries[which[k]] into images[which[k]] (in parallel).
+void castImages(const ReferenceRenderer& caster, const SlabSet& set, const SlabRenderOptions& o,
+                const std::vector<Entry>& entries, const std::vector<std::size_t>& which,
+                std::vector<std::shared_ptr<const SlabImage>>& images)
+{
+    const ReferenceRenderOptions ro = castOptions(o);
+    auto renderOne = [&](std::size_t k) {
+        const Entry& e = entries[which[k]];
+        const SlabProjection proj =
+            makeProjection(set, e.slab, e.dir, o.toleranceDeg, o.pixelSpacingVoxels, o.marginVoxels);
+        images[which[k]] = std::make_shared<const SlabImage>(renderSlabImage(caster, proj, ro));
+    };
+    if (o.threaded)
+        tbb::parallel_for(std::size_t(0), which.size(), renderOne);
+    else
+        for (std::size_t k = 0; k < which.size(); ++k) renderOne(k);
+}
 
 } // namespace
 
@@ -283,6 +398,50 @@ void SlabRenderer::renderToFramebuffer(const Camera& camera, unsigned int fbo, S
     frame(camera, nullptr, fbo, stats);
 }
 
+std::size_t SlabRenderer::prefetch(const std::vector<Camera>& upcoming, std::size_t maxImages)
+{
+    Impl& im = *mImpl;
+    const SlabRenderOptions& o = mOptions;
+    if (o.cache == CacheMode::None || maxImages == 0) return 0;
+    for (const Camera& c : upcoming) c.validate();
+    // The images the upcoming frames will look up, nearest frame first: each frame's set is the
+    // hysteresis choice run forward from the current one (frame() keeps its own history).
+    std::vector<Entry> wanted[3];
+    std::unordered_set<std::uint64_t> seen;
+    std::size_t count = 0;
+    int axis = im.previousAxis;
+    const openvdb::math::Transform& xf = im.lumen->transform();
+    for (std::size_t f = 0; f < upcoming.size() && count < maxImages; ++f) {
+        const Camera& camera = upcoming[f];
+        axis = im.visibility->chooseAxis(toViewFrustum(camera), axis);
+        const SlabSet& set = (*mSets)[axis];
+        std::vector<Entry> entries = planSlabs(im, set, o, camera, axis);
+        openvdb::BBoxd clip; // the exact layers are cast per frame, never cached
+        takeExactLayers(entries, set, o, xf.worldToIndex(camera.eye)[axis], clip);
+        for (const Entry& e : entries) {
+            if (count == maxImages) break;
+            if (!seen.insert(e.key).second || im.hostCache.contains(e.key)) continue;
+            wanted[axis].push_back(e);
+            ++count;
+        }
+    }
+    for (int a = 0; a < 3; ++a) {
+        std::vector<std::size_t> all(wanted[a].size());
+        for (std::size_t k = 0; k < all.size(); ++k) all[k] = k;
+        std::vector<std::shared_ptr<const SlabImage>> images(all.size());
+        castImages(*im.caster, (*mSets)[a], o, wanted[a], all, images);
+        for (std::size_t k = 0; k < all.size(); ++k) {
+            im.hostCache.insert(wanted[a][k].key, images[k], images[k]->bytes());
+            im.prefetched.insert(wanted[a][k].key);
+        }
+    }
+    // Forget prefetched keys evicted before any frame used them (a path that changed course).
+    if (im.prefetched.size() > 2 * im.hostCache.size() + 64)
+        for (auto it = im.prefetched.begin(); it != im.prefetched.end();)
+            it = im.hostCache.contains(*it) ? std::next(it) : im.prefetched.erase(it);
+    return count;
+}
+
 void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, SlabFrameStats* statsOut,
                          int forcedAxis)
 {
@@ -294,91 +453,23 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
     st.compositor = compositorName();
     const openvdb::math::Transform& xf = im.lumen->transform();
     const openvdb::Vec3d eye = xf.worldToIndex(camera.eye);
-    const openvdb::Vec3d viewDir =
-        (xf.worldToIndex(camera.eye + camera.direction.unitSafe()) - eye).unitSafe();
 
-    // 1. Slab set and visible slabs (orthographic views: every slab of the set).
-    const ViewFrustum frustum = toViewFrustum(camera);
-    const int axis = forcedAxis >= 0 ? forcedAxis : im.visibility->chooseAxis(frustum, im.previousAxis);
+    // 1. Slab set (with hysteresis) and the visible slabs, front to back.
+    const int axis =
+        forcedAxis >= 0 ? forcedAxis : im.visibility->chooseAxis(toViewFrustum(camera), im.previousAxis);
     if (forcedAxis < 0) im.previousAxis = axis;
     st.axis = axis;
     const SlabSet& set = (*mSets)[axis];
-    if (camera.orthographic) {
-        im.visible.slabs.resize(set.slabs.size());
-        for (std::uint32_t s = 0; s < set.slabs.size(); ++s) im.visible.slabs[s] = s;
-    } else {
-        im.visibility->query(frustum, axis, im.visible);
-    }
-    const std::vector<std::uint32_t>& vis = im.visible.slabs;
-    st.slabsVisible = std::uint32_t(vis.size());
-
-    // Front to back: by the distance from the eye to the slab's layer along the axis, then to its box.
-    struct Entry
-    {
-        std::uint32_t slab;
-        double layerDist, boxDist;
-        SlabDirection dir;
-        std::uint64_t key;
-    };
-    std::vector<Entry> entries;
-    entries.reserve(vis.size());
-    for (const std::uint32_t s : vis) {
-        const Slab& sl = set.slabs[s];
-        const double w0 = sl.box.min()[axis] - 0.5, w1 = sl.box.max()[axis] + 0.5;
-        const double layerDist = std::max({0.0, w0 - eye[axis], eye[axis] - w1});
-        double boxDist2 = 0.0;
-        openvdb::Vec3d centre;
-        for (int a = 0; a < 3; ++a) {
-            const double lo = sl.box.min()[a] - 0.5, hi = sl.box.max()[a] + 0.5;
-            const double d = std::max({0.0, lo - eye[a], eye[a] - hi});
-            boxDist2 += d * d;
-            centre[a] = 0.5 * (lo + hi);
-        }
-        // Projection direction: towards the slab (default) or the view direction, pointing away
-        // from the eye along the axis whenever the eye is outside the slab's layer range.
-        openvdb::Vec3d d = viewDir;
-        if (layerDist > 0.0) {
-            if (o.perSlabDirection) d = centre - eye;
-            const double side = centre[axis] - eye[axis];
-            if (d[axis] * side < 0.0) d[axis] = -d[axis];
-        }
-        SlabDirection q = quantizeDirection(d, axis, o.toleranceDeg);
-        // A slab around the eye's plane: only what lies ahead of the eye can be seen along q.
-        if (layerDist == 0.0)
-            q.front2 = q.sigma > 0 ? int(std::floor(2.0 * eye[axis])) : int(std::ceil(2.0 * eye[axis]));
-        entries.push_back({s, layerDist, std::sqrt(boxDist2), q, imageKey(axis, s, q, sl)});
-    }
-    std::stable_sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) {
-        return a.layerDist != b.layerDist ? a.layerDist < b.layerDist : a.boxDist < b.boxDist;
-    });
+    std::vector<Entry> entries = planSlabs(im, set, o, camera, axis);
+    st.slabsVisible = std::uint32_t(entries.size());
     st.msVisibility = msSince(t0);
-
-    ReferenceRenderOptions ro;
-    ro.stepVoxels = o.stepVoxels;
-    ro.shading = o.shading;
-    ro.threaded = o.threaded;
-    ro.terminationAlpha = o.terminationAlpha;
-    ro.refineThreshold = o.exactRefineThreshold; // renderClipped's coarse grid only
 
     // 2a. The eye's layer, exactly: the camera's rays clipped to the union of its slabs.
     const auto te = Clock::now();
     Image front;
-    if (o.exactLayers > 0) {
-        openvdb::BBoxd clip;
-        std::size_t kept = 0;
-        const std::int64_t eyeLayer = layerOfPosition(eye[axis], set.thickness);
-        for (const Entry& e : entries) {
-            const std::int64_t dl = std::abs(std::int64_t(set.slabs[e.slab].layer) - eyeLayer);
-            if (dl < o.exactLayers) {
-                clip.expand(slabSubVolume(set, e.slab, o.marginVoxels));
-                ++st.slabsExact;
-            } else {
-                entries[kept++] = e;
-            }
-        }
-        entries.resize(kept);
-        if (st.slabsExact > 0) front = renderClipped(*im.caster, camera, clip, ro, o.exactPixelPitch);
-    }
+    openvdb::BBoxd clip;
+    st.slabsExact = takeExactLayers(entries, set, o, eye[axis], clip);
+    if (st.slabsExact > 0) front = renderClipped(*im.caster, camera, clip, castOptions(o), o.exactPixelPitch);
     st.msEyeLayer = msSince(te);
 
     // 2b. Slab images: L2 hits, the rest ray cast in parallel.
@@ -388,20 +479,14 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
     std::vector<std::size_t> missing;
     for (std::size_t i = 0; i < entries.size(); ++i) {
         plan.images[i] = im.hostCache.find(entries[i].key);
-        if (!plan.images[i]) missing.push_back(i);
+        if (!plan.images[i])
+            missing.push_back(i);
+        else if (im.prefetched.erase(entries[i].key))
+            ++st.prefetchHits;
     }
     st.hostHits = entries.size() - missing.size();
     st.hostMisses = missing.size();
-    auto renderOne = [&](std::size_t k) {
-        const Entry& e = entries[missing[k]];
-        const SlabProjection proj =
-            makeProjection(set, e.slab, e.dir, o.toleranceDeg, o.pixelSpacingVoxels, o.marginVoxels);
-        plan.images[missing[k]] = std::make_shared<const SlabImage>(renderSlabImage(*im.caster, proj, ro));
-    };
-    if (o.threaded)
-        tbb::parallel_for(std::size_t(0), missing.size(), renderOne);
-    else
-        for (std::size_t k = 0; k < missing.size(); ++k) renderOne(k);
+    castImages(*im.caster, set, o, entries, missing, plan.images);
     const std::uint64_t evictionsBefore = im.hostCache.evictions;
     for (const std::size_t i : missing)
         im.hostCache.insert(entries[i].key, plan.images[i], plan.images[i]->bytes());

@@ -33,6 +33,10 @@ struct BenchConfig
     /// slab.exactPixelPitch for their exact layers.
     int pixelPitch = 1;
     float refineThreshold = 0.0f; ///< reference rows with pixelPitch > 1: adaptive refinement
+    /// Slab rows: after each frame, SlabRenderer::prefetch of the next `prefetchFrames` path
+    /// frames, at most `prefetchBudget` images, timed as part of the frame (0: no prefetch).
+    int prefetchFrames = 0;
+    int prefetchBudget = 4;
 };
 
 /// The default sweep: reference exhaustive / skipping; slab renderer Table 1 (none, host,
@@ -48,7 +52,8 @@ std::vector<std::string> benchSweepFamilies();
 /// spacing 4, 2, 1 pixels), "switch" (slab-set switches cross-faded over 4 and 8 frames), "pitch"
 /// (the reference at one ray per 2x2, 4x4 and 8x8 pixels, upsampled, and at 4x4 and 8x8 with
 /// adaptive refinement at 8/255; slab mesh with 1 and 2 exact
-/// layers cast at pitch 2 and 4), or "all".
+/// layers cast at pitch 2 and 4), "prefetch" (slab mesh casting the next 8 frames' slab images
+/// ahead, at most 2 or 4 per frame), or "all".
 /// Configurations repeated across families appear once. Throws Error on an unknown family.
 std::vector<BenchConfig> benchSweep(const std::string& families);
 
@@ -97,6 +102,9 @@ struct BenchResult
     /// Reference rows: rays cast per image pixel, mean over the frames (1 at pitch 1; a coarse
     /// grid's 1 / pitch^2 plus what refinement adds). Slab rows: 0 (their casts are not counted).
     double raysPerPixel = 0;
+    /// Slab rows: slab images cast ahead by prefetch per frame (mean; also in slabsRendered's
+    /// frames' time), and the share of L2 hits that a prefetch had cast.
+    double prefetchedPerFrame = 0, prefetchHitShare = 0;
 };
 
 struct BenchReport

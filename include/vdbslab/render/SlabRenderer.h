@@ -26,6 +26,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 namespace vdbslab {
 
@@ -111,7 +112,8 @@ struct SlabFrameStats
     int axis = -1;
     double msVisibility = 0, msEyeLayer = 0, msSlabRender = 0, msWarp = 0, msComposite = 0, msTotal = 0;
     std::uint32_t slabsVisible = 0, slabsRendered = 0, slabsReused = 0;
-    std::uint32_t slabsExact = 0; ///< slabs of the eye's layer cast in perspective (exactEyeLayer)
+    std::uint32_t slabsExact = 0;   ///< slabs of the eye's layer cast in perspective (exactEyeLayer)
+    std::uint32_t prefetchHits = 0; ///< L2 hits on images that prefetch() cast and no frame had used
     std::uint64_t hostHits = 0, hostMisses = 0, hostEvictions = 0;
     std::uint64_t textureHits = 0, textureMisses = 0, textureEvictions = 0;
     std::uint64_t triangles = 0;     ///< triangles handed to the compositor
@@ -151,6 +153,17 @@ public:
     /// current on this thread (viewport = camera size, y up as GL expects), blending over what is
     /// there with premultiplied alpha. Needs a GL 3.3 core context; throws Error otherwise.
     void renderToFramebuffer(const Camera& camera, unsigned int fbo, SlabFrameStats* stats = nullptr);
+
+    /// Prefetch (the paper's future work, sec. 9): ray casts into the host cache (L2) the slab
+    /// images that render() will look up for the `upcoming` cameras (nearest first: the next frames
+    /// of a fly-through path) and that it does not hold yet, at most `maxImages` of them. Nothing
+    /// is composited, and the set choice's history is left alone (each upcoming frame's set is its
+    /// hysteresis choice run forward from the current one). Called between frames with a small
+    /// budget, it spreads the casts of a slab-set switch or a turn over the frames before it;
+    /// frames are the same bits with or without it (a cached image equals a fresh one). The exact
+    /// layers are not cached, so not prefetched. Returns the images cast (0 with CacheMode::None).
+    /// Not thread-safe, like render().
+    std::size_t prefetch(const std::vector<Camera>& upcoming, std::size_t maxImages);
 
     /// Drops every cached slab image and resource (e.g. after changing the transfer function).
     void clearCaches();
