@@ -92,6 +92,19 @@ ImageError worstError(SlabRenderer& r, const char* name)
     return worst;
 }
 
+/// 48^2 cameras at `eye` turning from +z to +x in 5 degree steps: the slab set switches once,
+/// past 45 + 8 degrees.
+std::vector<Camera> turnInPlace(const openvdb::Vec3d& eye)
+{
+    std::vector<Camera> turn;
+    for (int deg = 0; deg <= 90; deg += 5) {
+        const double a = deg * M_PI / 180.0;
+        turn.push_back(
+            Camera::lookAt(eye, eye + openvdb::Vec3d(std::sin(a), 0, std::cos(a)), {0, 1, 0}, 60, 48, 48));
+    }
+    return turn;
+}
+
 } // namespace
 
 TEST(SlabRenderer, EveryWarpModeApproximatesTheReference)
@@ -234,15 +247,9 @@ TEST(SlabRenderer, HardCamerasGiveFiniteImages)
 
 TEST(SlabRenderer, SetSwitchCrossFades)
 {
-    // Turn in place from +z to +x in 5 degree steps: the set switches once, past 45 + 8 degrees.
+    // Turn in place: the set switches once.
     const Scene& s = scene();
-    const openvdb::Vec3d c = s.cameras[2].eye;
-    std::vector<Camera> turn;
-    for (int deg = 0; deg <= 90; deg += 5) {
-        const double a = deg * M_PI / 180.0;
-        turn.push_back(
-            Camera::lookAt(c, c + openvdb::Vec3d(std::sin(a), 0, std::cos(a)), {0, 1, 0}, 60, 48, 48));
-    }
+    const std::vector<Camera> turn = turnInPlace(s.cameras[2].eye);
     SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
     auto plain = makeRenderer(o);
     o.switchFadeFrames = 3;
@@ -269,15 +276,9 @@ TEST(SlabRenderer, SetSwitchCrossFades)
 
 TEST(SlabRenderer, PrefetchCastsTheNextFramesImagesAheadWithoutChangingThem)
 {
-    // The turn of SetSwitchCrossFades (one set switch): after each frame, prefetch the next three.
+    // Turn in place (one set switch); after each frame, prefetch the next three.
     const Scene& s = scene();
-    const openvdb::Vec3d c = s.cameras[2].eye;
-    std::vector<Camera> turn;
-    for (int deg = 0; deg <= 90; deg += 5) {
-        const double a = deg * M_PI / 180.0;
-        turn.push_back(
-            Camera::lookAt(c, c + openvdb::Vec3d(std::sin(a), 0, std::cos(a)), {0, 1, 0}, 60, 48, 48));
-    }
+    const std::vector<Camera> turn = turnInPlace(s.cameras[2].eye);
     SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
     auto plain = makeRenderer(o), ahead = makeRenderer(o);
     std::size_t prefetched = 0, prefetchHits = 0, plainCasts = 0, aheadCasts = 0;
