@@ -43,6 +43,7 @@ vdbslab_unit_test(test_transfer_function unit/test_TransferFunction.cpp)
 vdbslab_unit_test(test_reference_renderer unit/test_ReferenceRenderer.cpp unit/test_ReferenceRendererAccuracy.cpp
   unit/test_SkipStructure.cpp)
 vdbslab_unit_test(test_slab_renderer unit/test_SlabRenderer.cpp)
+vdbslab_unit_test(test_slab_image_store unit/test_SlabImageStore.cpp)
 vdbslab_unit_test(test_slab_renderer_stability unit/test_SlabRendererStability.cpp)
 vdbslab_unit_test(test_default_view unit/test_DefaultView.cpp)
 

@@ -12,6 +12,9 @@ FrameRenderer::FrameRenderer(const RenderArgs& a, const Asset& asset, Interrupte
 {
     const TransferFunction tf = TransferFunction::preset(a.preset);
     if (a.renderer == "reference") {
+        if (!a.diskCache.empty())
+            throw CLI::ValidationError("--disk-cache",
+                                       "needs --renderer slab (the reference caches nothing)");
         mReference = std::make_unique<ReferenceRenderer>(asset.density, tf);
         mReferenceOptions = renderOptions(a, interrupter);
         if (!mReferenceOptions.exhaustive) mReference->skipStructure(); // built once, not per frame
@@ -26,6 +29,7 @@ FrameRenderer::FrameRenderer(const RenderArgs& a, const Asset& asset, Interrupte
     o.exactLayers = a.exactLayers;
     o.exactPixelPitch = a.pitch;
     o.exactRefineThreshold = a.refine;
+    o.diskCachePath = a.diskCache;
     auto sets = std::make_shared<const SlabSets>(slabSetsOf(asset, a.thickness, interrupter));
     mSlab = std::make_unique<SlabRenderer>(asset.density, asset.lumen, std::move(sets), tf, o);
 }
@@ -59,7 +63,7 @@ std::string FrameRenderer::describe() const
         o.exactLayers > 0 ? ", " + std::to_string(o.exactLayers) + " exact layers" + pitch : std::string();
     return std::string("slab (warp ") + toString(o.warp) + ", cache " + toString(o.cache) + ", thickness " +
            std::to_string(mSlab->slabSets().thickness) + exact + ", " + mSlab->compositorName() +
-           " compositor)";
+           " compositor" + (o.diskCachePath.empty() ? "" : ", disk cache " + mSlab->diskCacheFolder()) + ")";
 }
 
 std::string FrameRenderer::compositorReason() const
@@ -87,6 +91,8 @@ std::string FrameRenderer::lastFrameStats() const
       << "  fragments " << t.fragments << "  L2 hits " << t.hostHits << " misses " << t.hostMisses
       << "  L1 hits " << t.textureHits << " misses " << t.textureMisses << "  uploaded " << t.bytesUploaded
       << " B";
+    if (!mSlab->options().diskCachePath.empty())
+        s << "  L3 hits " << t.diskHits << " writes " << t.diskWrites;
     return s.str();
 }
 

@@ -38,6 +38,7 @@ struct RenderArgs
     int exactLayers = 0;    ///< slab layers nearest the eye cast exactly
     int pitch = 1;          ///< one ray per pitch x pitch pixels (reference; slab: exact layers)
     float refine = 0.0f;    ///< with pitch > 1: refine threshold (premultiplied RGBA, 0..1)
+    std::string diskCache;  ///< slab renderer: L3 disk database folder (empty: none)
 };
 
 void addRenderOptions(CLI::App* sub, RenderArgs& a);

@@ -55,6 +55,9 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a)
     sub->add_option("--tolerance", a.tolerance, "Slab image reuse tolerance, degrees")
         ->check(CLI::Range(0.5, 45.0))
         ->capture_default_str();
+    sub->add_option("--disk-cache", a.diskCache,
+                    "Slab renderer: folder of an on-disk slab image database (L3), read before casting "
+                    "and filled by every cast; keyed by the asset and settings, so never stale");
     sub->add_option("--thickness", a.thickness, "Slab thickness, voxels (0 = stored sets or 16)")
         ->check(CLI::Range(0, 4096));
     sub->add_option("--exact-layers", a.exactLayers,

@@ -13,7 +13,9 @@
 #include <openvdb/openvdb.h>
 
 #include <cmath>
+#include <filesystem>
 #include <set>
+#include <unistd.h>
 
 using namespace vdbslab;
 
@@ -105,7 +107,7 @@ TEST(FlythroughBench, MeasuresEveryConfigurationAgainstTheReference)
     EXPECT_GT(rep.peakRssBytes, 0u);
     EXPECT_NE(md.find("held MiB"), std::string::npos);
     EXPECT_NE(csv.find(",held_bytes_peak,peak_transient_bytes,rays_per_pixel,prefetched_per_frame,"
-                       "prefetch_hit_share\n"),
+                       "prefetch_hit_share,disk_hits_per_frame\n"),
               std::string::npos)
         << "CSV header names";
     EXPECT_EQ(json.find("inf"), std::string::npos) << "JSON numbers must be finite (null for infinite PSNR)";
@@ -170,6 +172,28 @@ TEST(FlythroughBench, PrefetchRowsRenderTheSameFramesFromTheCache)
     EXPECT_NE(benchMarkdown(rep).find(" ahead |"), std::string::npos);
 }
 
+TEST(FlythroughBench, DiskRowsReadWhatTheRowBeforeWrote)
+{
+    const BenchScene sc(48);
+    BenchOptions o;
+    o.frames = 4;
+    o.width = o.height = 32;
+    o.configs = benchSweep("disk");
+    for (BenchConfig& c : o.configs) c.slab.compositor = CompositorKind::Cpu;
+    const BenchReport rep = runFlythroughBench(sc.asset, sc.sets, sc.cl.paths.at(0), o);
+    ASSERT_EQ(rep.results.size(), 2u);
+    const BenchResult &filling = rep.results[0], &filled = rep.results[1];
+    EXPECT_GT(filling.slabsRendered, 0.0);
+    EXPECT_EQ(filling.diskHitsPerFrame, 0.0);
+    EXPECT_EQ(filled.slabsRendered, 0.0) << "every image was on disk";
+    EXPECT_GT(filled.diskHitsPerFrame, 0.0);
+    for (std::size_t f = 0; f < filling.errors.size(); ++f)
+        EXPECT_EQ(filling.errors[f].psnrDb, filled.errors[f].psnrDb) << "frame " << f;
+    EXPECT_FALSE(std::filesystem::exists(std::filesystem::temp_directory_path() /
+                                         ("vdbslab-bench-" + std::to_string(::getpid()) + "-1")))
+        << "the bench removes its database";
+}
+
 TEST(FlythroughBench, SweepFamilies)
 {
     const std::vector<BenchConfig> all = benchSweep("all");
@@ -189,6 +213,10 @@ TEST(FlythroughBench, SweepFamilies)
     ASSERT_EQ(pre.size(), 2u);
     EXPECT_EQ(pre[0].prefetchFrames, 8);
     EXPECT_EQ(pre[1].prefetchBudget, 4);
+    const std::vector<BenchConfig> disk = benchSweep("disk");
+    ASSERT_EQ(disk.size(), 2u);
+    EXPECT_FALSE(disk[0].diskCache.empty());
+    EXPECT_EQ(disk[0].diskCache, disk[1].diskCache) << "the second row reads the first row's database";
     EXPECT_GT(all.size(), defaultBenchConfigs().size() + 10);
     EXPECT_THROW(benchSweep("thickness,warp"), Error);
     EXPECT_THROW(benchSweep(" , "), Error);

@@ -17,6 +17,7 @@
 #include <tbb/global_control.h>
 
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 
 using namespace vdbslab;
@@ -318,6 +319,37 @@ TEST(SlabRenderer, PrefetchCastsTheNextFramesImagesAheadWithoutChangingThem)
     Camera bad = turn[1];
     bad.width = 0;
     EXPECT_THROW(makeRenderer(cpuOptions(WarpMode::Mesh))->prefetch({bad}, 1), Error);
+}
+
+TEST(SlabRenderer, DiskCacheServesALaterRendererTheSameImages)
+{
+    const Scene& s = scene();
+    const std::string db = test::outputPath("slab-l3");
+    std::filesystem::remove_all(db);
+    SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
+    o.diskCachePath = db;
+    SlabFrameStats first, later;
+    const Image a = makeRenderer(o)->render(s.cameras[1], &first);
+    EXPECT_EQ(first.diskHits, 0u);
+    EXPECT_EQ(first.diskWrites, first.slabsRendered);
+    ASSERT_GT(first.slabsRendered, 0u);
+    auto fresh = makeRenderer(o); // another session: empty L2, the same folder
+    const Image b = fresh->render(s.cameras[1], &later);
+    EXPECT_EQ(later.slabsRendered, 0u) << "every image comes from the disk";
+    EXPECT_EQ(later.diskHits, later.hostMisses);
+    EXPECT_EQ(maxRgbaDifference(a, b), 0.0f);
+    EXPECT_EQ(fresh->prefetch({s.cameras[1]}, 100), 0u) << "all in L2 now";
+    // A changed input reads another folder: nothing stale is served.
+    o.toleranceDeg = 4.0;
+    auto changed = makeRenderer(o);
+    EXPECT_NE(changed->diskCacheFolder(), fresh->diskCacheFolder());
+    SlabFrameStats st;
+    changed->render(s.cameras[1], &st);
+    EXPECT_EQ(st.diskHits, 0u);
+    EXPECT_GT(st.slabsRendered, 0u);
+    // Without any cache there is no disk database either.
+    o.cache = CacheMode::None;
+    EXPECT_EQ(makeRenderer(o)->diskCacheFolder(), "");
 }
 
 TEST(SlabRenderer, RejectsBadOptions)

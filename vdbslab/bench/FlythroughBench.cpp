@@ -16,11 +16,13 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <iomanip>
 #include <map>
 #include <optional>
 #include <sstream>
+#include <unistd.h>
 
 namespace vdbslab {
 
@@ -100,7 +102,7 @@ std::vector<BenchConfig> defaultBenchConfigs()
 
 std::vector<std::string> benchSweepFamilies()
 {
-    return {"default", "thickness", "tolerance", "step", "grid", "switch", "pitch", "prefetch"};
+    return {"default", "thickness", "tolerance", "step", "grid", "switch", "pitch", "prefetch", "disk"};
 }
 
 namespace {
@@ -181,6 +183,12 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
             b.prefetchBudget = budget;
             c.push_back(b);
         }
+    } else if (family == "disk") {
+        BenchConfig b = mesh("slab mesh, L3 disk cache, filling");
+        b.diskCache = "l3";
+        c.push_back(b);
+        b.name = "slab mesh, L3 disk cache, filled by the row above";
+        c.push_back(b);
     } else {
         std::string known;
         for (const std::string& f : benchSweepFamilies()) known += (known.empty() ? "" : ", ") + f;
@@ -242,6 +250,16 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     if (!sets) throw Error("bench: no slab sets");
     std::map<int, std::shared_ptr<const SlabSets>> setsOf{{sets->thickness, sets}};
     std::vector<std::unique_ptr<SlabRenderer>> slab(o.configs.size());
+    // L3 databases: one temporary folder per label, removed when the run ends (or fails).
+    struct TempFolders
+    {
+        std::map<std::string, std::string> byLabel;
+        ~TempFolders()
+        {
+            std::error_code ec;
+            for (const auto& f : byLabel) std::filesystem::remove_all(f.second, ec);
+        }
+    } diskFolders;
     std::vector<int> thickness(o.configs.size(), 0);
     for (std::size_t c = 0; c < o.configs.size(); ++c)
         if (!o.configs[c].reference) {
@@ -257,6 +275,18 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
             }
             SlabRenderOptions so = o.configs[c].slab;
             so.stepVoxels = o.configs[c].stepVoxels;
+            if (!o.configs[c].diskCache.empty()) {
+                std::string& folder = diskFolders.byLabel[o.configs[c].diskCache];
+                if (folder.empty()) {
+                    const std::filesystem::path p = std::filesystem::temp_directory_path() /
+                                                    ("vdbslab-bench-" + std::to_string(::getpid()) + "-" +
+                                                     std::to_string(diskFolders.byLabel.size()));
+                    std::error_code ec;
+                    std::filesystem::remove_all(p, ec);
+                    folder = p.string();
+                }
+                so.diskCachePath = folder;
+            }
             slab[c] = std::make_unique<SlabRenderer>(asset.density, asset.lumen, s, tf, so);
         }
 
@@ -411,6 +441,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
         r.off4Median = quantile(off, 0.5), r.off4Worst = quantile(off, 1.0);
         double hostHits = 0, hostAll = 0, texHits = 0, texAll = 0, prefetchHits = 0;
         for (const SlabFrameStats& s : stats[c]) {
+            r.diskHitsPerFrame += double(s.diskHits);
             prefetchHits += double(s.prefetchHits);
             r.slabsVisible += s.slabsVisible, r.slabsRendered += s.slabsRendered;
             r.triangles += double(s.triangles), r.fragments += double(s.fragments),
@@ -423,6 +454,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
         r.raysPerPixel /= n;
         r.hostHitRate = hostAll > 0 ? hostHits / hostAll : 0.0;
         r.prefetchedPerFrame = prefetched[c] / n;
+        r.diskHitsPerFrame /= n;
         r.prefetchHitShare = hostHits > 0 ? prefetchHits / hostHits : 0.0;
         r.textureHitRate = texAll > 0 ? texHits / texAll : 0.0;
         r.compositor = slab[c] ? slab[c]->compositorName() : "-";
@@ -448,7 +480,7 @@ std::string benchCsv(const BenchReport& rep)
          "ssim_median,ssim_worst,max_abs_worst,off4_median,off4_worst,slabs_visible,slabs_rendered,"
          "host_hit_rate,texture_hit_rate,triangles,fragments,composite_ms,compositor,pop_median,pop_worst,"
          "pop_worst_at_crossing,pop_worst_at_switch,plane_crossings,set_switches,held_bytes_peak,"
-         "peak_transient_bytes,rays_per_pixel,prefetched_per_frame,prefetch_hit_share\n";
+         "peak_transient_bytes,rays_per_pixel,prefetched_per_frame,prefetch_hit_share,disk_hits_per_frame\n";
     for (const BenchResult& r : rep.results)
         s << '"' << r.name << "\"," << r.medianMs << ',' << r.p95Ms << ',' << r.maxMs << ',' << r.fps << ','
           << r.speedup << ',' << r.firstMs << ',' << r.psnrMedian << ',' << r.psnrWorst << ',' << r.ssimMedian
@@ -458,7 +490,7 @@ std::string benchCsv(const BenchReport& rep)
           << "\"," << r.popMedian << ',' << r.popWorst << ',' << r.popWorstAtCrossing << ','
           << r.popWorstAtSwitch << ',' << r.planeCrossings << ',' << r.setSwitches << ',' << r.heldBytesPeak
           << ',' << r.peakTransientBytes << ',' << r.raysPerPixel << ',' << r.prefetchedPerFrame << ','
-          << r.prefetchHitShare << "\n";
+          << r.prefetchHitShare << ',' << r.diskHitsPerFrame << "\n";
     return s.str();
 }
 
@@ -515,7 +547,8 @@ std::string benchJson(const BenchReport& rep)
                             {"peak_transient_bytes", r.peakTransientBytes},
                             {"rays_per_pixel", r.raysPerPixel},
                             {"prefetched_per_frame", r.prefetchedPerFrame},
-                            {"prefetch_hit_share", r.prefetchHitShare}};
+                            {"prefetch_hit_share", r.prefetchHitShare},
+                            {"disk_hits_per_frame", r.diskHitsPerFrame}};
         nlohmann::json frames = nlohmann::json::array();
         for (std::size_t f = 0; f < r.ms.size(); ++f)
             frames.push_back({{"ms", r.ms[f]},
@@ -555,6 +588,7 @@ std::string benchMarkdown(const BenchReport& rep)
           << std::setprecision(1) << " | " << 100.0 * r.off4Median << " | " << r.slabsVisible << " / "
           << r.slabsRendered;
         if (r.prefetchedPerFrame > 0) s << " + " << r.prefetchedPerFrame << " ahead";
+        if (r.diskHitsPerFrame > 0) s << ", " << r.diskHitsPerFrame << " read from disk";
         s << " | " << std::setprecision(2) << r.hostHitRate << " / " << r.textureHitRate
           << std::setprecision(0) << " | " << r.triangles << std::setprecision(1) << " |\n";
     }

@@ -12,6 +12,7 @@
 #include "render/FrameCheck.h"
 #include "render/LruCache.h"
 #include "render/SlabImage.h"
+#include "render/SlabImageStore.h"
 #include "render/WarpMesh.h"
 
 #include <tbb/parallel_for.h>
@@ -139,6 +140,7 @@ struct SlabRenderer::Impl
     openvdb::BoolGrid::ConstPtr lumen;
     std::unique_ptr<SlabVisibility> visibility;
     LruCache<SlabImage> hostCache;
+    std::unique_ptr<SlabImageStore> disk; ///< L3 (SlabRenderOptions::diskCachePath), or null
     LruCache<WarpSet> meshCache;
     CpuCompositor cpu;
     std::unique_ptr<GlCompositor> gl;
@@ -187,6 +189,10 @@ SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGr
     vo.wallMarginVoxels = o.marginVoxels;
     mImpl->visibility = std::make_unique<SlabVisibility>(*mSets, *mImpl->lumen, vo);
     mImpl->hostCache = LruCache<SlabImage>(o.cache == CacheMode::None ? 0 : o.hostCacheBytes);
+    if (!o.diskCachePath.empty() && o.cache != CacheMode::None)
+        mImpl->disk = std::make_unique<SlabImageStore>(
+            o.diskCachePath,
+            slabImageDigest(mImpl->caster->grid(), *mSets, mImpl->caster->transferFunction(), shading, o));
     mImpl->meshCache = LruCache<WarpSet>(o.cache == CacheMode::HostAndTexture ? o.textureCacheBytes : 0);
 
     const std::size_t glBudget = o.cache == CacheMode::HostAndTexture ? o.textureCacheBytes : 0;
@@ -233,6 +239,11 @@ const ReferenceRenderer& SlabRenderer::caster() const
 std::string SlabRenderer::compositorName() const
 {
     return mImpl->gl ? "gl (" + mImpl->gl->renderer() + ")" : "cpu";
+}
+
+std::string SlabRenderer::diskCacheFolder() const
+{
+    return mImpl->disk ? mImpl->disk->folder() : std::string();
 }
 
 std::string SlabRenderer::compositorReason() const
@@ -342,22 +353,38 @@ ReferenceRenderOptions castOptions(const SlabRenderOptions& o)
     return ro;
 }
 
-/// Ray casts the slab images of entries[which[k]] into images[which[k]] (in parallel).
-void castImages(const ReferenceRenderer& caster, const SlabSet& set, const SlabRenderOptions& o,
-                const std::vector<Entry>& entries, const std::vector<std::size_t>& which,
-                std::vector<std::shared_ptr<const SlabImage>>& images)
+/// The slab images of entries[which[k]] into images[which[k]]: read from the disk database (L3)
+/// when it holds them, else ray cast (in parallel) and written to it. Returns the images cast.
+std::size_t obtainImages(SlabRenderer::Impl& im, const SlabSet& set, const SlabRenderOptions& o,
+                         const std::vector<Entry>& entries, const std::vector<std::size_t>& which,
+                         std::vector<std::shared_ptr<const SlabImage>>& images, SlabFrameStats* st)
 {
-    const ReferenceRenderOptions ro = castOptions(o);
-    auto renderOne = [&](std::size_t k) {
+    std::vector<SlabProjection> proj(which.size());
+    std::vector<std::size_t> cast;
+    for (std::size_t k = 0; k < which.size(); ++k) {
         const Entry& e = entries[which[k]];
-        const SlabProjection proj =
-            makeProjection(set, e.slab, e.dir, o.toleranceDeg, o.pixelSpacingVoxels, o.marginVoxels);
-        images[which[k]] = std::make_shared<const SlabImage>(renderSlabImage(caster, proj, ro));
+        proj[k] = makeProjection(set, e.slab, e.dir, o.toleranceDeg, o.pixelSpacingVoxels, o.marginVoxels);
+        if (im.disk) images[which[k]] = im.disk->read(e.key, proj[k]);
+        if (!images[which[k]])
+            cast.push_back(k);
+        else if (st)
+            ++st->diskHits;
+    }
+    const ReferenceRenderOptions ro = castOptions(o);
+    auto renderOne = [&](std::size_t c) {
+        const std::size_t k = cast[c];
+        images[which[k]] = std::make_shared<const SlabImage>(renderSlabImage(*im.caster, proj[k], ro));
     };
     if (o.threaded)
-        tbb::parallel_for(std::size_t(0), which.size(), renderOne);
+        tbb::parallel_for(std::size_t(0), cast.size(), renderOne);
     else
-        for (std::size_t k = 0; k < which.size(); ++k) renderOne(k);
+        for (std::size_t c = 0; c < cast.size(); ++c) renderOne(c);
+    if (im.disk)
+        for (const std::size_t k : cast) {
+            im.disk->write(entries[which[k]].key, *images[which[k]]);
+            if (st) ++st->diskWrites;
+        }
+    return cast.size();
 }
 
 } // namespace
@@ -429,7 +456,7 @@ std::size_t SlabRenderer::prefetch(const std::vector<Camera>& upcoming, std::siz
         std::vector<std::size_t> all(wanted[a].size());
         for (std::size_t k = 0; k < all.size(); ++k) all[k] = k;
         std::vector<std::shared_ptr<const SlabImage>> images(all.size());
-        castImages(*im.caster, (*mSets)[a], o, wanted[a], all, images);
+        obtainImages(im, (*mSets)[a], o, wanted[a], all, images, nullptr);
         for (std::size_t k = 0; k < all.size(); ++k) {
             im.hostCache.insert(wanted[a][k].key, images[k], images[k]->bytes());
             im.prefetched.insert(wanted[a][k].key);
@@ -486,12 +513,12 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
     }
     st.hostHits = entries.size() - missing.size();
     st.hostMisses = missing.size();
-    castImages(*im.caster, set, o, entries, missing, plan.images);
+    const std::size_t cast = obtainImages(im, set, o, entries, missing, plan.images, &st);
     const std::uint64_t evictionsBefore = im.hostCache.evictions;
     for (const std::size_t i : missing)
         im.hostCache.insert(entries[i].key, plan.images[i], plan.images[i]->bytes());
     st.hostEvictions = im.hostCache.evictions - evictionsBefore;
-    st.slabsRendered = std::uint32_t(missing.size());
+    st.slabsRendered = std::uint32_t(cast);
     st.slabsReused = std::uint32_t(entries.size()) - st.slabsRendered;
     st.msSlabRender = msSince(t1);
 

@@ -37,6 +37,9 @@ struct BenchConfig
     /// frames, at most `prefetchBudget` images, timed as part of the frame (0: no prefetch).
     int prefetchFrames = 0;
     int prefetchBudget = 4;
+    /// Slab rows: an L3 disk database (SlabRenderOptions::diskCachePath) in a temporary folder
+    /// that the bench makes and removes; rows with the same label share one (empty: none).
+    std::string diskCache;
 };
 
 /// The default sweep: reference exhaustive / skipping; slab renderer Table 1 (none, host,
@@ -53,7 +56,8 @@ std::vector<std::string> benchSweepFamilies();
 /// (the reference at one ray per 2x2, 4x4 and 8x8 pixels, upsampled, and at 4x4 and 8x8 with
 /// adaptive refinement at 8/255; slab mesh with 1 and 2 exact
 /// layers cast at pitch 2 and 4), "prefetch" (slab mesh casting the next 8 frames' slab images
-/// ahead, at most 2 or 4 per frame), or "all".
+/// ahead, at most 2 or 4 per frame), "disk" (slab mesh filling an L3 disk database, and one
+/// reading it: the images the row before wrote), or "all".
 /// Configurations repeated across families appear once. Throws Error on an unknown family.
 std::vector<BenchConfig> benchSweep(const std::string& families);
 
@@ -105,6 +109,7 @@ struct BenchResult
     /// Slab rows: slab images cast ahead by prefetch per frame (mean; also in slabsRendered's
     /// frames' time), and the share of L2 hits that a prefetch had cast.
     double prefetchedPerFrame = 0, prefetchHitShare = 0;
+    double diskHitsPerFrame = 0; ///< slab rows: images read from the L3 disk database per frame (mean)
 };
 
 struct BenchReport

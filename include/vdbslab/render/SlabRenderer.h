@@ -94,6 +94,12 @@ struct SlabRenderOptions
     double mipmeshScreenErrorPx = 1.0; ///< MipMesh: largest projected geometric error allowed
     std::size_t hostCacheBytes = std::size_t(512) << 20;
     std::size_t textureCacheBytes = std::size_t(256) << 20;
+    /// L3: a folder for the on-disk slab image database (empty: none; ignored with
+    /// CacheMode::None). Images missing from L2 are read from it when present, and every image
+    /// cast is written to it, so a later run along the same views (another session, a
+    /// pre-rendering pass) casts nothing. Keyed by a digest of the density, slab sets, transfer
+    /// function, shading and image options, so a changed input never serves a stale image.
+    std::string diskCachePath;
     /// Smooth slab-set switching (the paper's open problem): for this many frames after the set
     /// changes, render() cross-fades the new set's image with the old set's, which is rendered
     /// too (those frames cost about twice); 0: switch at once. renderToFramebuffer never fades.
@@ -116,9 +122,10 @@ struct SlabFrameStats
     std::uint32_t prefetchHits = 0; ///< L2 hits on images that prefetch() cast and no frame had used
     std::uint64_t hostHits = 0, hostMisses = 0, hostEvictions = 0;
     std::uint64_t textureHits = 0, textureMisses = 0, textureEvictions = 0;
-    std::uint64_t triangles = 0;     ///< triangles handed to the compositor
-    std::uint64_t fragments = 0;     ///< pixel-slab blends done (CPU path)
-    std::uint64_t bytesUploaded = 0; ///< texture + geometry bytes sent to GL (GL path)
+    std::uint64_t diskHits = 0, diskWrites = 0; ///< L3: images read from / written to the database
+    std::uint64_t triangles = 0;                ///< triangles handed to the compositor
+    std::uint64_t fragments = 0;                ///< pixel-slab blends done (CPU path)
+    std::uint64_t bytesUploaded = 0;            ///< texture + geometry bytes sent to GL (GL path)
     /// Bytes the caches hold after the frame: slab images (host, L2), warp meshes (host, L1) and
     /// GL textures + mesh buffers (GL path, L1; driver memory, in host RAM on llvmpipe).
     std::uint64_t hostCacheBytes = 0, meshCacheBytes = 0, gpuCacheBytes = 0;
@@ -161,17 +168,21 @@ public:
     /// hysteresis choice run forward from the current one). Called between frames with a small
     /// budget, it spreads the casts of a slab-set switch or a turn over the frames before it;
     /// frames are the same bits with or without it (a cached image equals a fresh one). The exact
-    /// layers are not cached, so not prefetched. Returns the images cast (0 with CacheMode::None).
+    /// layers are not cached, so not prefetched. Returns the images it brought into L2, cast or
+    /// read from the disk database (0 with CacheMode::None).
     /// Not thread-safe, like render().
     std::size_t prefetch(const std::vector<Camera>& upcoming, std::size_t maxImages);
 
-    /// Drops every cached slab image and resource (e.g. after changing the transfer function).
+    /// Drops every cached slab image and resource held in memory (the disk database stays: its
+    /// images are keyed by their inputs).
     void clearCaches();
     const SlabRenderOptions& options() const { return mOptions; }
     /// "cpu" or "gl (...)": the compositor this renderer uses.
     std::string compositorName() const;
     /// Why Auto chose what it chose (for the CLI to print).
     std::string compositorReason() const;
+    /// The disk database's folder for this renderer's inputs (empty without one).
+    std::string diskCacheFolder() const;
     const ReferenceRenderer& caster() const;
     const SlabSets& slabSets() const { return *mSets; }
 

@@ -1,0 +1,136 @@
+// The slab renderer's on-disk slab image database (L3): round trip, every check on reading
+// (projection, size, checksum), the input digest, and a folder that cannot be made.
+#include "TestSupport.h"
+
+#include "../../vdbslab/render/SlabImageStore.h" // internal
+
+#include <vdbslab/asset/Asset.h>
+#include <vdbslab/phantom/Phantom.h>
+#include <vdbslab/segment/LumenSegmentation.h>
+#include <vdbslab/util/Error.h>
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+using namespace vdbslab;
+using namespace vdbslab::render_detail;
+using vdbslab::test::countFilesContaining;
+using vdbslab::test::outputPath;
+namespace fs = std::filesystem;
+
+namespace {
+
+SlabImage sampleImage()
+{
+    SlabImage img;
+    img.proj.axis = 2, img.proj.u = 0, img.proj.v = 1, img.proj.sigma = -1;
+    img.proj.wFront = 12.5, img.proj.thickness = 16, img.proj.qu = 0.05, img.proj.qv = -0.1;
+    img.proj.u0 = -3.25, img.proj.v0 = 4.0, img.proj.h = 0.5, img.proj.width = 5, img.proj.height = 3;
+    img.proj.clip = openvdb::BBoxd(openvdb::Vec3d(-4, 3, 0), openvdb::Vec3d(0, 6, 12.5));
+    for (int i = 0; i < 15; ++i) {
+        img.rgba.push_back(0x01020304u * std::uint32_t(i + 1));
+        img.depth.push_back(i == 7 ? Image::kNoHit : 0.25f * float(i));
+    }
+    img.samples = 1234;
+    return img;
+}
+
+std::string freshFolder(const std::string& name)
+{
+    const std::string dir = outputPath(name);
+    fs::remove_all(dir);
+    return dir;
+}
+
+} // namespace
+
+TEST(SlabImageStore, RoundTripAndEveryCheckOnReading)
+{
+    SlabImageStore store(freshFolder("l3-roundtrip"), 0xabcdef);
+    const SlabImage img = sampleImage();
+    EXPECT_EQ(store.read(42, img.proj), nullptr);
+    EXPECT_EQ(store.misses, 1u);
+    store.write(42, img);
+    EXPECT_EQ(store.writes, 1u);
+    const auto back = store.read(42, img.proj);
+    ASSERT_NE(back, nullptr);
+    EXPECT_EQ(back->rgba, img.rgba);
+    EXPECT_EQ(back->depth, img.depth); // kNoHit (infinity) included
+    EXPECT_EQ(back->samples, img.samples);
+    EXPECT_EQ(store.hits, 1u);
+
+    // Another image's projection (even one ulp off), another key: not this file's image.
+    SlabProjection other = img.proj;
+    other.qu = std::nextafter(other.qu, 1.0);
+    EXPECT_EQ(store.read(42, other), nullptr);
+    EXPECT_EQ(store.rejected, 1u);
+    EXPECT_EQ(store.read(43, img.proj), nullptr);
+
+    const std::string file = store.folder() + "/000000000000002a.slab";
+    ASSERT_TRUE(fs::exists(file));
+    const auto size = fs::file_size(file);
+    { // one flipped pixel byte: the checksum rejects it
+        std::fstream f(file, std::ios::in | std::ios::out | std::ios::binary);
+        f.seekp(std::streamoff(size - 40));
+        f.put('\x7f');
+    }
+    EXPECT_EQ(store.read(42, img.proj), nullptr);
+    fs::resize_file(file, size - 3); // truncated
+    EXPECT_EQ(store.read(42, img.proj), nullptr);
+    EXPECT_EQ(store.rejected, 3u);
+    store.write(42, img); // the next write replaces the unusable file
+    EXPECT_NE(store.read(42, img.proj), nullptr);
+    EXPECT_EQ(countFilesContaining(store.folder(), ".tmp"), 0) << "atomic writes leave no temporaries";
+}
+
+TEST(SlabImageStore, DigestFollowsEveryInput)
+{
+    openvdb::initialize();
+    PhantomOptions po;
+    po.dims = openvdb::Coord(32);
+    const Phantom ph = makePhantom(po);
+    const Asset asset = buildAsset(ph.volume, segmentLumen(ph.volume));
+    const SlabSets sets = buildSlabSets(*asset.lumen);
+    const TransferFunction tf = TransferFunction::preset("ctc");
+    const SlabRenderOptions o;
+    const std::uint64_t d = slabImageDigest(*asset.density, sets, tf, {}, o);
+    EXPECT_EQ(slabImageDigest(*asset.density, sets, tf, {}, o), d) << "deterministic";
+    SlabSets timed = sets; // a rebuild differs only in its build time: the same images
+    timed.sets[0].buildSeconds += 1.0;
+    timed.buildSeconds += 1.0;
+    EXPECT_EQ(slabImageDigest(*asset.density, timed, tf, {}, o), d);
+
+    openvdb::FloatGrid::Ptr changed = asset.density->deepCopy();
+    const openvdb::Coord c = changed->tree().cbeginLeaf()->origin();
+    changed->tree().setValueOnly(c, changed->tree().getValue(c) + 1.0f);
+    EXPECT_NE(slabImageDigest(*changed, sets, tf, {}, o), d) << "one voxel";
+    EXPECT_NE(slabImageDigest(*asset.density, sets, TransferFunction::preset("soft-tissue"), {}, o), d);
+    ShadingParameters shiny;
+    shiny.shininess = 25.0f;
+    EXPECT_NE(slabImageDigest(*asset.density, sets, tf, shiny, o), d);
+    SlabRenderOptions tolerance = o;
+    tolerance.toleranceDeg = 4.0;
+    EXPECT_NE(slabImageDigest(*asset.density, sets, tf, {}, tolerance), d);
+    SlabOptions thin;
+    thin.thickness = 8;
+    EXPECT_NE(slabImageDigest(*asset.density, buildSlabSets(*asset.lumen, thin), tf, {}, o), d);
+    SlabRenderOptions compositing = o; // options that do not shape slab images share images
+    compositing.warp = WarpMode::Plane;
+    compositing.exactLayers = 2;
+    EXPECT_EQ(slabImageDigest(*asset.density, sets, tf, {}, compositing), d);
+}
+
+TEST(SlabImageStore, FolderThatCannotBeMadeIsAnOutputError)
+{
+    const std::string file = outputPath("l3-a-file");
+    std::ofstream(file) << "x";
+    try {
+        SlabImageStore store(file + "/db", 1);
+        FAIL() << "a folder inside a file";
+    } catch (const OutputError& e) {
+        EXPECT_NE(std::string(e.what()).find("l3-a-file"), std::string::npos) << e.what();
+    }
+    EXPECT_THROW(SlabImageStore("", 1), OutputError);
+}

@@ -1,0 +1,212 @@
+// vdbslab: the on-disk slab image database, the slab renderer's L3 cache (see SlabImageStore.h).
+#include "render/SlabImageStore.h"
+
+#include <vdbslab/util/AtomicFile.h>
+#include <vdbslab/util/Error.h>
+
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+
+namespace vdbslab::render_detail {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr char kMagic[8] = {'v', 'd', 'b', 's', 'l', 'a', 'b', 'I'};
+constexpr std::uint32_t kVersion = 1;
+constexpr std::uint32_t kByteOrder = 0x01020304u; // native order; another machine's files are rejected
+
+/// Streaming 64-bit hash: xxHash64's round per 64-bit word, splitmix64's finaliser. Written here
+/// because no dependency offers a stable 64-bit hash (std::hash is neither specified nor stable
+/// across builds); a collision would serve one wrong cached image, with probability ~2^-64.
+class Hasher
+{
+public:
+    void word(std::uint64_t w)
+    {
+        mH ^= rotl(w * kP2, 31) * kP1;
+        mH = rotl(mH, 27) * kP1 + kP4;
+        ++mWords;
+    }
+    void bytes(const void* data, std::size_t n)
+    {
+        const auto* p = static_cast<const unsigned char*>(data);
+        for (; n >= 8; p += 8, n -= 8) {
+            std::uint64_t w;
+            std::memcpy(&w, p, 8);
+            word(w);
+        }
+        std::uint64_t tail = n; // the length tags a short tail: "a" and "a\0" differ
+        std::memcpy(&tail, p, n);
+        word(tail ^ (std::uint64_t(n) << 56));
+    }
+    template <class T> void value(T v) { bytes(&v, sizeof(v)); } ///< arithmetic types only
+    std::uint64_t digest() const
+    {
+        std::uint64_t z = mH ^ mWords;
+        z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+        z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+        return z ^ (z >> 31);
+    }
+
+private:
+    static std::uint64_t rotl(std::uint64_t x, int r) { return (x << r) | (x >> (64 - r)); }
+    static constexpr std::uint64_t kP1 = 0x9E3779B185EBCA87ull, kP2 = 0xC2B2AE3D27D4EB4Full,
+                                   kP4 = 0x85EBCA77C2B2AE63ull;
+    std::uint64_t mH = 0x27D4EB2F165667C5ull, mWords = 0;
+};
+
+std::string hex16(std::uint64_t v)
+{
+    char s[17];
+    std::snprintf(s, sizeof(s), "%016llx", static_cast<unsigned long long>(v));
+    return s;
+}
+
+/// The projection's fields in file order (ints, then doubles).
+void putProjection(std::string& out, const SlabProjection& p)
+{
+    auto put = [&out](const auto& v) { out.append(reinterpret_cast<const char*>(&v), sizeof(v)); };
+    for (std::int32_t i : {p.axis, p.u, p.v, p.sigma, p.width, p.height}) put(i);
+    for (double d : {p.wFront, p.thickness, p.qu, p.qv, p.u0, p.v0, p.h, p.clip.min()[0], p.clip.min()[1],
+                     p.clip.min()[2], p.clip.max()[0], p.clip.max()[1], p.clip.max()[2]})
+        put(d);
+}
+
+std::uint64_t checksum(const char* data, std::size_t n)
+{
+    Hasher h;
+    h.bytes(data, n);
+    return h.digest();
+}
+
+} // namespace
+
+std::uint64_t slabImageDigest(const openvdb::FloatGrid& density, const SlabSets& sets,
+                              const TransferFunction& tf, const ShadingParameters& shading,
+                              const SlabRenderOptions& o)
+{
+    Hasher h;
+    h.value(kVersion);
+    const openvdb::math::Mat4d m = density.transform().baseMap()->getAffineMap()->getMat4();
+    h.bytes(m.asPointer(), 16 * sizeof(double));
+    const openvdb::FloatTree& tree = density.tree();
+    h.value(tree.background());
+    for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) {
+        const openvdb::Coord c = leaf->origin();
+        h.value(c.x()), h.value(c.y()), h.value(c.z());
+        h.bytes(leaf->buffer().data(), openvdb::FloatTree::LeafNodeType::SIZE * sizeof(float));
+    }
+    auto tile = tree.cbeginValueAll();
+    tile.setMaxDepth(openvdb::FloatTree::RootNodeType::LEVEL - 1); // tiles, not voxels
+    for (; tile; ++tile)
+        if (!tile.isVoxelValue()) {
+            const openvdb::Coord c = tile.getCoord();
+            h.value(c.x()), h.value(c.y()), h.value(c.z()), h.value(tile.getLevel()), h.value(*tile);
+        }
+    h.value(sets.thickness);
+    for (int a = 0; a < 3; ++a) { // what the images depend on: regions, boxes, portals
+        const SlabSet& set = sets[a];
+        h.value(set.axis), h.value(set.thickness), h.value(set.firstLayer);
+        for (const std::uint32_t b : set.layerBegin) h.value(b);
+        for (const Slab& sl : set.slabs) {
+            for (int k = 0; k < 3; ++k) h.value(sl.box.min()[k]), h.value(sl.box.max()[k]);
+            h.value(sl.layer), h.value(sl.firstRun), h.value(sl.runCount);
+        }
+        for (const SlabRun& r : set.runs) h.value(r.v), h.value(r.u0), h.value(r.u1);
+        for (const Portal& p : set.portals)
+            h.value(p.lower), h.value(p.upper), h.value(p.plane), h.value(p.u0), h.value(p.v0), h.value(p.u1),
+                h.value(p.v1);
+    }
+    h.value(tf.referenceStepVoxels());
+    for (const TransferPoint& p : tf.points())
+        h.value(p.hu), h.value(p.r), h.value(p.g), h.value(p.b), h.value(p.a);
+    h.value(shading.ambient), h.value(shading.diffuse), h.value(shading.specular), h.value(shading.shininess);
+    h.value(o.stepVoxels), h.value(o.pixelSpacingVoxels), h.value(o.marginVoxels), h.value(o.toleranceDeg);
+    h.value(o.perSlabDirection), h.value(o.terminationAlpha), h.value(o.shading);
+    return h.digest();
+}
+
+SlabImageStore::SlabImageStore(const std::string& root, std::uint64_t digest)
+    : mFolder((fs::path(root) / hex16(digest)).string())
+{
+    if (root.empty()) throw OutputError("(empty path)", "no slab image database folder given");
+    std::error_code ec;
+    fs::create_directories(mFolder, ec);
+    if (!fs::is_directory(mFolder, ec))
+        throw OutputError(mFolder, "cannot create the slab image database folder" +
+                                       (ec ? " (" + ec.message() + ")" : std::string()));
+}
+
+std::string SlabImageStore::path(std::uint64_t key) const
+{
+    return (fs::path(mFolder) / (hex16(key) + ".slab")).string();
+}
+
+std::shared_ptr<const SlabImage> SlabImageStore::read(std::uint64_t key, const SlabProjection& expected)
+{
+    std::ifstream in(path(key), std::ios::binary);
+    if (!in) {
+        ++misses;
+        return nullptr;
+    }
+    const std::string file((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::string head(kMagic, sizeof(kMagic));
+    auto put = [&head](const auto& v) { head.append(reinterpret_cast<const char*>(&v), sizeof(v)); };
+    put(kVersion), put(kByteOrder), put(key);
+    putProjection(head, expected);
+    const std::size_t n =
+        std::size_t(std::max(0, expected.width)) * std::size_t(std::max(0, expected.height));
+    const std::size_t size = head.size() + 8 + n * 8 + 8;
+    // The header must be exactly the one this image would get: same key, the same projection bit
+    // for bit (anything else is another image), and the file exactly its size.
+    if (file.size() != size || file.compare(0, head.size(), head) != 0) {
+        ++rejected;
+        return nullptr;
+    }
+    std::uint64_t sum;
+    std::memcpy(&sum, file.data() + size - 8, 8);
+    if (sum != checksum(file.data(), size - 8)) {
+        ++rejected;
+        return nullptr;
+    }
+    auto img = std::make_shared<SlabImage>();
+    img->proj = expected;
+    const char* p = file.data() + head.size();
+    std::memcpy(&img->samples, p, 8);
+    img->rgba.resize(n);
+    img->depth.resize(n);
+    std::memcpy(img->rgba.data(), p + 8, n * 4);
+    std::memcpy(img->depth.data(), p + 8 + n * 4, n * 4);
+    ++hits;
+    return img;
+}
+
+void SlabImageStore::write(std::uint64_t key, const SlabImage& image)
+{
+    std::string data(kMagic, sizeof(kMagic));
+    auto put = [&data](const auto& v) { data.append(reinterpret_cast<const char*>(&v), sizeof(v)); };
+    put(kVersion), put(kByteOrder), put(key);
+    putProjection(data, image.proj);
+    put(image.samples);
+    data.append(reinterpret_cast<const char*>(image.rgba.data()), image.rgba.size() * 4);
+    data.append(reinterpret_cast<const char*>(image.depth.data()), image.depth.size() * 4);
+    put(checksum(data.data(), data.size()));
+    try {
+        writeAtomically(path(key), [&](const std::string& temp) {
+            std::ofstream out(temp, std::ios::binary | std::ios::trunc);
+            out.write(data.data(), std::streamsize(data.size()));
+            out.close();
+            if (!out) throw OutputError(temp, "write failed");
+        });
+        ++writes;
+    } catch (const Error&) {
+        ++writeErrors;
+    }
+}
+
+} // namespace vdbslab::render_detail

@@ -1,0 +1,50 @@
+// vdbslab (internal): the slab renderer's L3 cache, an on-disk database of slab images (issue 5;
+// Li, Kaufman, Kreeger 2001, sec. 6: slab images pre-rendered for a set of view directions).
+//
+// One file per image, <root>/<digest>/<key>.slab (16 hex digits each). The digest covers
+// everything an image depends on (slabImageDigest), so a changed asset, transfer function or
+// option never serves a stale image: it reads another folder. Files are written atomically and
+// checked on reading (size, magic, version, key, the expected projection bit for bit, a checksum
+// of the pixels); an unusable file is a miss, counted, and the next write replaces it.
+#pragma once
+
+#include "SlabImage.h"
+
+#include <vdbslab/render/SlabRenderer.h>
+
+#include <cstdint>
+#include <memory>
+#include <string>
+
+namespace vdbslab::render_detail {
+
+/// 64-bit digest of what a slab image depends on: the density grid (every stored value, tiles
+/// and transform), the slab sets (they carry the lumen's topology), the transfer function, the
+/// shading and the options that shape images (step, pixel spacing, margin, tolerance, direction
+/// mode, termination, shading switch). Deterministic (OpenVDB iterates leaves in coordinate order).
+std::uint64_t slabImageDigest(const openvdb::FloatGrid& density, const SlabSets& sets,
+                              const TransferFunction& tf, const ShadingParameters& shading,
+                              const SlabRenderOptions& options);
+
+class SlabImageStore
+{
+public:
+    /// Creates <root>/<digest>/ when missing; throws OutputError naming it when it cannot.
+    SlabImageStore(const std::string& root, std::uint64_t digest);
+
+    /// The stored image of `key` when it exists and passes every check against `expected` (its
+    /// projection), else null (counted in `misses`, or in `rejected` for an unusable file).
+    std::shared_ptr<const SlabImage> read(std::uint64_t key, const SlabProjection& expected);
+    /// Stores `image` atomically. A failed write is counted in `writeErrors`, never thrown: the
+    /// frame does not depend on it.
+    void write(std::uint64_t key, const SlabImage& image);
+
+    const std::string& folder() const { return mFolder; }
+    std::uint64_t hits = 0, misses = 0, rejected = 0, writes = 0, writeErrors = 0;
+
+private:
+    std::string path(std::uint64_t key) const;
+    std::string mFolder;
+};
+
+} // namespace vdbslab::render_detail
