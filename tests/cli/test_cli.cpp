@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include <filesystem>
+#include <fstream>
 
 namespace fs = std::filesystem;
 using namespace vdbslab::test;
@@ -168,6 +169,27 @@ TEST(Cli, SlabRenderFlythroughAndBench)
                   .exitCode,
               2)
         << "the reference caches nothing to prefetch";
+    // L3: the second run reads what the first wrote; a folder that cannot be made is exit 4.
+    const std::string db = outputPath("cli-l3");
+    fs::remove_all(db);
+    const std::string fly = "flythrough " + quote(vdb) + " -o " + quote(outputPath("slab-fly")) +
+                            " --frames 3 --res 32x32 --renderer slab --no-write --disk-cache " + quote(db);
+    ASSERT_EQ(runCli(fly).exitCode, 0);
+    r = runCli(fly);
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    EXPECT_NE(r.output.find("disk cache " + db), std::string::npos) << r.output;
+    EXPECT_EQ(countFilesContaining(db, ""), 1) << "one folder per input digest";
+    const std::string blocker = outputPath("cli-l3-file");
+    std::ofstream(blocker) << "x";
+    r = runCli("render " + quote(vdb) + " -o " + quote(outputPath("l3-bad.png")) +
+               " --res 32x32 --renderer slab --disk-cache " + quote(blocker + "/db"));
+    EXPECT_EQ(r.exitCode, 4) << r.output;
+    EXPECT_NE(r.output.find("cli-l3-file"), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(outputPath("l3-bad.png"))) << "no partial output";
+    EXPECT_EQ(runCli("render " + quote(vdb) + " -o " + quote(outputPath("l3-ref.png")) +
+                     " --res 32x32 --disk-cache " + quote(db))
+                  .exitCode,
+              2);
     const std::string dir = outputPath("bench");
     r = runCli("-q bench " + quote(vdb) + " --frames 3 --res 32x32 --peers 1 --sweep default,thickness -o " +
                quote(dir));
