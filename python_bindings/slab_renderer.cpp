@@ -38,6 +38,7 @@ py::dict statsDict(const PySlabRenderer& r)
     d["prefetch_hits"] = s.prefetchHits;
     d["disk_hits"] = s.diskHits;
     d["disk_writes"] = s.diskWrites;
+    d["disk_evictions"] = s.diskEvictions;
     d["host_hits"] = s.hostHits;
     d["host_misses"] = s.hostMisses;
     d["host_evictions"] = s.hostEvictions;
@@ -60,19 +61,21 @@ void bindSlabRenderer(py::module_& m)
 
 SlabRenderer(asset, warp='mesh', cache='host+texture', compositor='auto', tolerance=3.0,
 exact_layers=0, step=0.5, preset='ctc', per_slab_direction=False, threaded=True,
-exact_pixel_pitch=1, shading=True, exact_refine_threshold=0, disk_cache=''). warp: 'plane',
+exact_pixel_pitch=1, shading=True, exact_refine_threshold=0, disk_cache='', disk_cache_bytes=4 GiB). warp: 'plane',
 'portal', 'mesh', 'mipmesh'; cache: 'none', 'host', 'host+texture'; compositor: 'auto' (GL when a
 context opens), 'cpu', 'gl'; tolerance: slab image reuse, degrees; exact_layers: layers
 nearest the eye ray cast exactly in perspective, with one ray per exact_pixel_pitch^2 pixels
 (upsampled), refined adaptively with exact_refine_threshold (as ReferenceRenderer's
 refine_threshold); shading: gradient Phong shading of the slab images
 (as ReferenceRenderer's); disk_cache: a folder for the on-disk slab image database (L3: read
-before casting, filled by every cast, keyed by the inputs so never stale). Uses the asset's stored slab sets (or builds
+before casting, filled by every cast, keyed by the inputs so never stale; least recently used
+images deleted beyond disk_cache_bytes). Uses the asset's stored slab sets (or builds
 them). Keeps caches between frames: one renderer per thread.)")
         .def(py::init([](std::shared_ptr<PyAsset> asset, const std::string& warp, const std::string& cache,
                          const std::string& compositor, double tolerance, int exactLayers, double step,
                          const std::string& preset, bool perSlabDirection, bool threaded, int exactPixelPitch,
-                         bool shading, float exactRefineThreshold, const std::string& diskCache) {
+                         bool shading, float exactRefineThreshold, const std::string& diskCache,
+                         std::uint64_t diskCacheBytes) {
                  if (!asset) throw py::type_error("SlabRenderer: asset must be a vdbslab.Asset");
                  SlabRenderOptions o;
                  o.warp = parseWarpMode(warp);
@@ -87,6 +90,7 @@ them). Keeps caches between frames: one renderer per thread.)")
                  o.threaded = threaded;
                  o.shading = shading;
                  o.diskCachePath = diskCache;
+                 o.diskCacheBytes = diskCacheBytes;
                  auto r = std::make_unique<PySlabRenderer>();
                  r->asset = asset;
                  const TransferFunction tf = TransferFunction::preset(preset);
@@ -98,7 +102,8 @@ them). Keeps caches between frames: one renderer per thread.)")
              py::arg("compositor") = "auto", py::arg("tolerance") = 3.0, py::arg("exact_layers") = 0,
              py::arg("step") = 0.5, py::arg("preset") = "ctc", py::arg("per_slab_direction") = false,
              py::arg("threaded") = true, py::arg("exact_pixel_pitch") = 1, py::arg("shading") = true,
-             py::arg("exact_refine_threshold") = 0.0f, py::arg("disk_cache") = "")
+             py::arg("exact_refine_threshold") = 0.0f, py::arg("disk_cache") = "",
+             py::arg("disk_cache_bytes") = std::uint64_t(4) << 30)
         .def(
             "render",
             [](PySlabRenderer& self, const Camera& camera, bool withDepth) -> py::object {

@@ -30,6 +30,7 @@ FrameRenderer::FrameRenderer(const RenderArgs& a, const Asset& asset, Interrupte
     o.exactPixelPitch = a.pitch;
     o.exactRefineThreshold = a.refine;
     o.diskCachePath = a.diskCache;
+    o.diskCacheBytes = std::uint64_t(a.diskCacheMiB * 1048576.0);
     auto sets = std::make_shared<const SlabSets>(slabSetsOf(asset, a.thickness, interrupter));
     mSlab = std::make_unique<SlabRenderer>(asset.density, asset.lumen, std::move(sets), tf, o);
 }
@@ -92,7 +93,7 @@ std::string FrameRenderer::lastFrameStats() const
       << "  L1 hits " << t.textureHits << " misses " << t.textureMisses << "  uploaded " << t.bytesUploaded
       << " B";
     if (!mSlab->options().diskCachePath.empty())
-        s << "  L3 hits " << t.diskHits << " writes " << t.diskWrites;
+        s << "  L3 hits " << t.diskHits << " writes " << t.diskWrites << " evictions " << t.diskEvictions;
     return s.str();
 }
 

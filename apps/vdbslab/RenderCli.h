@@ -33,12 +33,13 @@ struct RenderArgs
     std::string warp = "mesh";
     std::string cache = "host+texture";
     std::string compositor = "auto";
-    double tolerance = 3.0; ///< slab image reuse tolerance, degrees
-    int thickness = 0;      ///< slab thickness; 0 = the asset's stored sets (or the default)
-    int exactLayers = 0;    ///< slab layers nearest the eye cast exactly
-    int pitch = 1;          ///< one ray per pitch x pitch pixels (reference; slab: exact layers)
-    float refine = 0.0f;    ///< with pitch > 1: refine threshold (premultiplied RGBA, 0..1)
-    std::string diskCache;  ///< slab renderer: L3 disk database folder (empty: none)
+    double tolerance = 3.0;       ///< slab image reuse tolerance, degrees
+    int thickness = 0;            ///< slab thickness; 0 = the asset's stored sets (or the default)
+    int exactLayers = 0;          ///< slab layers nearest the eye cast exactly
+    int pitch = 1;                ///< one ray per pitch x pitch pixels (reference; slab: exact layers)
+    float refine = 0.0f;          ///< with pitch > 1: refine threshold (premultiplied RGBA, 0..1)
+    std::string diskCache;        ///< slab renderer: L3 disk database folder (empty: none)
+    double diskCacheMiB = 4096.0; ///< its budget
 };
 
 void addRenderOptions(CLI::App* sub, RenderArgs& a);

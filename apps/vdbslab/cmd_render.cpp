@@ -58,6 +58,10 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a)
     sub->add_option("--disk-cache", a.diskCache,
                     "Slab renderer: folder of an on-disk slab image database (L3), read before casting "
                     "and filled by every cast; keyed by the asset and settings, so never stale");
+    sub->add_option("--disk-cache-mib", a.diskCacheMiB,
+                    "Budget of the disk cache, MiB (least recently used images are deleted beyond it)")
+        ->check(CLI::Range(0.0, 1e9))
+        ->capture_default_str();
     sub->add_option("--thickness", a.thickness, "Slab thickness, voxels (0 = stored sets or 16)")
         ->check(CLI::Range(0, 4096));
     sub->add_option("--exact-layers", a.exactLayers,

@@ -85,6 +85,43 @@ TEST(SlabImageStore, RoundTripAndEveryCheckOnReading)
     EXPECT_EQ(countFilesContaining(store.folder(), ".tmp"), 0) << "atomic writes leave no temporaries";
 }
 
+TEST(SlabImageStore, BudgetDeletesTheLeastRecentlyUsedImages)
+{
+    const std::string dir = freshFolder("l3-budget");
+    const SlabImage img = sampleImage();
+    std::uint64_t fileBytes = 0;
+    {
+        SlabImageStore probe(dir, 9);
+        probe.write(1, img);
+        fileBytes = probe.bytes();
+        ASSERT_GT(fileBytes, 0u);
+    }
+    fs::remove_all(dir);
+    SlabImageStore store(dir, 9, fileBytes * 5 / 2); // room for two images
+    store.write(1, img);
+    store.write(2, img);
+    EXPECT_NE(store.read(1, img.proj), nullptr); // 1 is now more recent than 2
+    store.write(3, img);
+    EXPECT_EQ(store.evictions, 1u);
+    EXPECT_EQ(store.bytes(), 2 * fileBytes);
+    EXPECT_EQ(store.read(2, img.proj), nullptr) << "the least recently used one went";
+    EXPECT_NE(store.read(1, img.proj), nullptr);
+    EXPECT_NE(store.read(3, img.proj), nullptr);
+    EXPECT_EQ(countFilesContaining(store.folder(), ".slab"), 2);
+
+    // A later run takes stock of what is there; an image larger than the budget is not stored.
+    SlabImageStore later(dir, 9, fileBytes * 5 / 2);
+    EXPECT_EQ(later.bytes(), 2 * fileBytes);
+    SlabImageStore tiny(dir, 9, fileBytes + 1); // a smaller budget: the oldest goes at once
+    EXPECT_EQ(tiny.evictions, 1u);
+    EXPECT_EQ(tiny.bytes(), fileBytes);
+    SlabImage big = img;
+    big.proj.width = 6, big.rgba.resize(18), big.depth.resize(18);
+    tiny.write(4, big);
+    EXPECT_EQ(tiny.writes, 0u);
+    EXPECT_EQ(tiny.read(4, img.proj), nullptr);
+}
+
 TEST(SlabImageStore, DigestFollowsEveryInput)
 {
     openvdb::initialize();

@@ -347,6 +347,18 @@ TEST(SlabRenderer, DiskCacheServesALaterRendererTheSameImages)
     changed->render(s.cameras[1], &st);
     EXPECT_EQ(st.diskHits, 0u);
     EXPECT_GT(st.slabsRendered, 0u);
+    // Over budget: the least recently used images go, and the frames do not change.
+    o.toleranceDeg = 3.0;
+    o.diskCacheBytes = fresh->options().diskCacheBytes;
+    SlabRenderOptions small = o;
+    small.diskCacheBytes = 1; // no image fits: nothing is kept, everything is cast
+    auto bounded = makeRenderer(small);
+    const Image c = bounded->render(s.cameras[1], &st);
+    EXPECT_EQ(st.diskWrites, 0u);
+    EXPECT_EQ(st.diskCacheBytes, 0u);
+    EXPECT_EQ(test::countFilesContaining(bounded->diskCacheFolder(), ".slab"), 0)
+        << "the images of the runs above, over the budget, were deleted when it opened";
+    EXPECT_EQ(maxRgbaDifference(a, c), 0.0f);
     // Without any cache there is no disk database either.
     o.cache = CacheMode::None;
     EXPECT_EQ(makeRenderer(o)->diskCacheFolder(), "");

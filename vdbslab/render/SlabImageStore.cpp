@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -141,8 +142,8 @@ std::uint64_t slabImageDigest(const openvdb::FloatGrid& density, const SlabSets&
     return h.digest();
 }
 
-SlabImageStore::SlabImageStore(const std::string& root, std::uint64_t digest)
-    : mFolder((fs::path(root) / hex16(digest)).string())
+SlabImageStore::SlabImageStore(const std::string& root, std::uint64_t digest, std::uint64_t budgetBytes)
+    : mFolder((fs::path(root) / hex16(digest)).string()), mBudget(budgetBytes)
 {
     if (root.empty()) throw OutputError("(empty path)", "no slab image database folder given");
     std::error_code ec;
@@ -150,6 +151,56 @@ SlabImageStore::SlabImageStore(const std::string& root, std::uint64_t digest)
     if (!fs::is_directory(mFolder, ec))
         throw OutputError(mFolder, "cannot create the slab image database folder" +
                                        (ec ? " (" + ec.message() + ")" : std::string()));
+    // The images of earlier runs, oldest first: they are the first to go over budget.
+    struct Found
+    {
+        fs::file_time_type time;
+        std::uint64_t key, size;
+    };
+    std::vector<Found> found;
+    for (const fs::directory_entry& e : fs::directory_iterator(mFolder, ec)) {
+        const std::string name = e.path().filename().string();
+        if (name.size() != 21 || name.compare(16, 5, ".slab") != 0) continue;
+        char* end = nullptr;
+        const unsigned long long key = std::strtoull(name.substr(0, 16).c_str(), &end, 16);
+        std::error_code fe;
+        const std::uint64_t size = e.file_size(fe);
+        const fs::file_time_type time = e.last_write_time(fe);
+        if (!fe && end && *end == '\0') found.push_back({time, std::uint64_t(key), size});
+    }
+    std::sort(found.begin(), found.end(), [](const Found& a, const Found& b) {
+        return a.time != b.time ? a.time < b.time : a.key < b.key;
+    });
+    for (const Found& f : found) touch(f.key, f.size);
+    evictOverBudget(); // a smaller budget than the last run's
+}
+
+void SlabImageStore::evictOverBudget()
+{
+    while (mBytes > mBudget && !mOrder.empty()) {
+        const std::uint64_t old = mOrder.front();
+        std::error_code ec;
+        fs::remove(path(old), ec);
+        forget(old);
+        ++evictions;
+    }
+}
+
+void SlabImageStore::touch(std::uint64_t key, std::uint64_t size)
+{
+    forget(key);
+    mOrder.push_back(key);
+    mFiles[key] = {std::prev(mOrder.end()), size};
+    mBytes += size;
+}
+
+void SlabImageStore::forget(std::uint64_t key)
+{
+    const auto it = mFiles.find(key);
+    if (it == mFiles.end()) return;
+    mBytes -= it->second.second;
+    mOrder.erase(it->second.first);
+    mFiles.erase(it);
 }
 
 std::string SlabImageStore::path(std::uint64_t key) const
@@ -198,6 +249,7 @@ std::shared_ptr<const SlabImage> SlabImageStore::read(std::uint64_t key, const S
     std::memcpy(img->rgba.data(), p + 8, n * 4);
     std::memcpy(img->depth.data(), p + 8 + n * 4, n * 4);
     ++hits;
+    touch(key, size);
     return img;
 }
 
@@ -211,6 +263,7 @@ void SlabImageStore::write(std::uint64_t key, const SlabImage& image)
     data.append(reinterpret_cast<const char*>(image.rgba.data()), image.rgba.size() * 4);
     data.append(reinterpret_cast<const char*>(image.depth.data()), image.depth.size() * 4);
     put(checksum(data.data(), data.size()));
+    if (data.size() > mBudget) return; // would not stay
     try {
         writeAtomically(path(key), [&](const std::string& temp) {
             std::ofstream out(temp, std::ios::binary | std::ios::trunc);
@@ -219,9 +272,12 @@ void SlabImageStore::write(std::uint64_t key, const SlabImage& image)
             if (!out) throw OutputError(temp, "write failed");
         });
         ++writes;
+        touch(key, data.size());
     } catch (const Error&) {
         ++writeErrors;
+        return;
     }
+    evictOverBudget();
 }
 
 } // namespace vdbslab::render_detail

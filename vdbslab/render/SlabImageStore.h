@@ -5,7 +5,9 @@
 // everything an image depends on (slabImageDigest), so a changed asset, transfer function or
 // option never serves a stale image: it reads another folder. Files are written atomically and
 // checked on reading (size, magic, version, key, the expected projection bit for bit, a checksum
-// of the pixels); an unusable file is a miss, counted, and the next write replaces it.
+// of the pixels); an unusable file is a miss, counted, and the next write replaces it. A byte
+// budget bounds the folder: beyond it the least recently used files go (files found at start
+// are ordered by their modification time).
 #pragma once
 
 #include "SlabImage.h"
@@ -13,8 +15,10 @@
 #include <vdbslab/render/SlabRenderer.h>
 
 #include <cstdint>
+#include <list>
 #include <memory>
 #include <string>
+#include <unordered_map>
 
 namespace vdbslab::render_detail {
 
@@ -29,22 +33,34 @@ std::uint64_t slabImageDigest(const openvdb::FloatGrid& density, const SlabSets&
 class SlabImageStore
 {
 public:
-    /// Creates <root>/<digest>/ when missing; throws OutputError naming it when it cannot.
-    SlabImageStore(const std::string& root, std::uint64_t digest);
+    /// Creates <root>/<digest>/ when missing (throws OutputError naming it when it cannot) and
+    /// takes stock of the images already there; `budgetBytes` bounds their total size (the
+    /// oldest go at once when they exceed it).
+    SlabImageStore(const std::string& root, std::uint64_t digest,
+                   std::uint64_t budgetBytes = ~std::uint64_t(0));
 
     /// The stored image of `key` when it exists and passes every check against `expected` (its
     /// projection), else null (counted in `misses`, or in `rejected` for an unusable file).
     std::shared_ptr<const SlabImage> read(std::uint64_t key, const SlabProjection& expected);
-    /// Stores `image` atomically. A failed write is counted in `writeErrors`, never thrown: the
-    /// frame does not depend on it.
+    /// Stores `image` atomically, then removes least recently used files while the folder is over
+    /// budget (an image larger than the whole budget is not stored). A failed write is counted
+    /// in `writeErrors`, never thrown: the frame does not depend on it.
     void write(std::uint64_t key, const SlabImage& image);
 
     const std::string& folder() const { return mFolder; }
-    std::uint64_t hits = 0, misses = 0, rejected = 0, writes = 0, writeErrors = 0;
+    std::uint64_t bytes() const { return mBytes; } ///< of the images this store knows of
+    std::uint64_t hits = 0, misses = 0, rejected = 0, writes = 0, writeErrors = 0, evictions = 0;
 
 private:
     std::string path(std::uint64_t key) const;
+    void touch(std::uint64_t key, std::uint64_t size); ///< most recently used, with this size
+    void forget(std::uint64_t key);
+    void evictOverBudget(); ///< deletes least recently used files until within the budget
+
     std::string mFolder;
+    std::uint64_t mBudget, mBytes = 0;
+    std::list<std::uint64_t> mOrder; ///< least recently used first
+    std::unordered_map<std::uint64_t, std::pair<std::list<std::uint64_t>::iterator, std::uint64_t>> mFiles;
 };
 
 } // namespace vdbslab::render_detail

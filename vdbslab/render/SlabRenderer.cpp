@@ -192,7 +192,8 @@ SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGr
     if (!o.diskCachePath.empty() && o.cache != CacheMode::None)
         mImpl->disk = std::make_unique<SlabImageStore>(
             o.diskCachePath,
-            slabImageDigest(mImpl->caster->grid(), *mSets, mImpl->caster->transferFunction(), shading, o));
+            slabImageDigest(mImpl->caster->grid(), *mSets, mImpl->caster->transferFunction(), shading, o),
+            o.diskCacheBytes);
     mImpl->meshCache = LruCache<WarpSet>(o.cache == CacheMode::HostAndTexture ? o.textureCacheBytes : 0);
 
     const std::size_t glBudget = o.cache == CacheMode::HostAndTexture ? o.textureCacheBytes : 0;
@@ -379,11 +380,15 @@ std::size_t obtainImages(SlabRenderer::Impl& im, const SlabSet& set, const SlabR
         tbb::parallel_for(std::size_t(0), cast.size(), renderOne);
     else
         for (std::size_t c = 0; c < cast.size(); ++c) renderOne(c);
-    if (im.disk)
-        for (const std::size_t k : cast) {
-            im.disk->write(entries[which[k]].key, *images[which[k]]);
-            if (st) ++st->diskWrites;
+    if (im.disk) {
+        const std::uint64_t evictions = im.disk->evictions, writes = im.disk->writes;
+        for (const std::size_t k : cast) im.disk->write(entries[which[k]].key, *images[which[k]]);
+        if (st) {
+            st->diskWrites += im.disk->writes - writes;
+            st->diskEvictions += im.disk->evictions - evictions;
+            st->diskCacheBytes = im.disk->bytes();
         }
+    }
     return cast.size();
 }
 

@@ -100,6 +100,9 @@ struct SlabRenderOptions
     /// pre-rendering pass) casts nothing. Keyed by a digest of the density, slab sets, transfer
     /// function, shading and image options, so a changed input never serves a stale image.
     std::string diskCachePath;
+    /// L3 budget: beyond it the least recently used images are deleted (files of earlier runs
+    /// count by age). Per input digest: the folders of other inputs are not touched.
+    std::uint64_t diskCacheBytes = std::uint64_t(4) << 30;
     /// Smooth slab-set switching (the paper's open problem): for this many frames after the set
     /// changes, render() cross-fades the new set's image with the old set's, which is rendered
     /// too (those frames cost about twice); 0: switch at once. renderToFramebuffer never fades.
@@ -123,6 +126,8 @@ struct SlabFrameStats
     std::uint64_t hostHits = 0, hostMisses = 0, hostEvictions = 0;
     std::uint64_t textureHits = 0, textureMisses = 0, textureEvictions = 0;
     std::uint64_t diskHits = 0, diskWrites = 0; ///< L3: images read from / written to the database
+    std::uint64_t diskEvictions = 0;            ///< L3: images deleted over its budget
+    std::uint64_t diskCacheBytes = 0;           ///< L3: bytes of this input's images after the frame
     std::uint64_t triangles = 0;                ///< triangles handed to the compositor
     std::uint64_t fragments = 0;                ///< pixel-slab blends done (CPU path)
     std::uint64_t bytesUploaded = 0;            ///< texture + geometry bytes sent to GL (GL path)
