@@ -161,8 +161,9 @@ SlabImageStore::SlabImageStore(const std::string& root, std::uint64_t digest, st
     for (const fs::directory_entry& e : fs::directory_iterator(mFolder, ec)) {
         const std::string name = e.path().filename().string();
         if (name.size() != 21 || name.compare(16, 5, ".slab") != 0) continue;
+        const std::string hex = name.substr(0, 16); // `end` points into it: it must outlive the check
         char* end = nullptr;
-        const unsigned long long key = std::strtoull(name.substr(0, 16).c_str(), &end, 16);
+        const unsigned long long key = std::strtoull(hex.c_str(), &end, 16);
         std::error_code fe;
         const std::uint64_t size = e.file_size(fe);
         const fs::file_time_type time = e.last_write_time(fe);
