@@ -134,6 +134,26 @@ try {
     const double oursCpuMs = (cpuMs() - cpu0) / frames;
     std::sort(times.begin(), times.end());
     const double oursMs = times[times.size() / 2]; // median
+    // The packets' beams (ReferenceRenderOptions::beamSkipping) against rays alone, alternated
+    // frame by frame so that both see the same load.
+    ReferenceRenderOptions rayOpt = opt;
+    rayOpt.beamSkipping = false;
+    std::vector<double> beamTimes, rayTimes;
+    bool sameBits = true;
+    for (int f = 0; f < frames; ++f)
+        for (int k = 0; k < 2; ++k) {
+            const bool beam = (f + k) % 2 == 0;
+            t0 = nowMs();
+            const Image img = renderer.render(cam, beam ? opt : rayOpt);
+            (beam ? beamTimes : rayTimes).push_back(nowMs() - t0);
+            sameBits = sameBits && img.rgba == ours.rgba && img.depth == ours.depth;
+        }
+    std::sort(beamTimes.begin(), beamTimes.end());
+    std::sort(rayTimes.begin(), rayTimes.end());
+    std::printf("  beams: median %.1f ms with, %.1f ms without (%.2fx), %s\n",
+                beamTimes[beamTimes.size() / 2], rayTimes[rayTimes.size() / 2],
+                rayTimes[rayTimes.size() / 2] / beamTimes[beamTimes.size() / 2],
+                sameBits ? "the same bits" : "IMAGES DIFFER");
     const double rays = double(std::max<std::uint64_t>(stats.rays, 1));
     std::printf("  ours: median %.1f ms, best %.1f ms of %d, cpu %.1f ms/frame (all threads); per ray %.2f "
                 "samples, %.2f shaded, %.2f leaps, %.2f cell tests; "

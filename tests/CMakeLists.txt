@@ -41,7 +41,7 @@ vdbslab_unit_test(test_centerline unit/test_Centerline.cpp)
 vdbslab_unit_test(test_camera unit/test_Camera.cpp)
 vdbslab_unit_test(test_transfer_function unit/test_TransferFunction.cpp)
 vdbslab_unit_test(test_reference_renderer unit/test_ReferenceRenderer.cpp unit/test_ReferenceRendererAccuracy.cpp
-  unit/test_SkipStructure.cpp)
+  unit/test_SkipStructure.cpp unit/test_RayBeam.cpp)
 vdbslab_unit_test(test_slab_renderer unit/test_SlabRenderer.cpp)
 vdbslab_unit_test(test_slab_image_store unit/test_SlabImageStore.cpp)
 vdbslab_unit_test(test_slab_renderer_stability unit/test_SlabRendererStability.cpp)

@@ -122,6 +122,81 @@ TEST(ReferenceRenderer, DeterministicForAnyThreadingAndTiles)
     }
 }
 
+TEST(ReferenceRenderer, BeamsChangeNoPixelAndNoSample)
+{
+    // Packets of rays leap through the air together (RayBeam.h): the same bits and the same
+    // classified samples as every ray on its own, over perspective, orthographic and parallel
+    // slab-like rays, a wall 0.1 voxel ahead, a wide fov, a far origin and odd tile sizes.
+    const TubeScene aniso = makeTube(Vec3d(0.6, 0.6, 2.5), 25.0);
+    const TubeScene iso = makeTube(Vec3d(1.0, 1.0, 1.0), 10.0);
+    openvdb::math::Mat4d far = openvdb::math::Mat4d::identity();
+    far.postTranslate(Vec3d(1e5, 1e5, 1e5));
+    const TubeScene shifted = makeTube(Vec3d(1.0, 1.0, 1.0), 10.0);
+    shifted.grid->transform().postMult(far);
+    struct Case
+    {
+        openvdb::FloatGrid::Ptr grid;
+        Camera cam;
+        int tile;
+    };
+    std::vector<Case> cases;
+    cases.push_back(
+        {iso.grid, Camera::lookAt(Vec3d(0, 0, -20), Vec3d(1, 1, 10), Vec3d(0, 1, 0), 60, 96, 80), 32});
+    cases.push_back(
+        {aniso.grid, Camera::lookAt(Vec3d(2, 1, -10), Vec3d(8, 3, 20), Vec3d(0, 1, 0), 60, 72, 72), 7});
+    // The ctc edge of the tube is at r = 10.58 mm: the eye 0.1 voxel from it, looking at it.
+    cases.push_back(
+        {iso.grid, Camera::lookAt(Vec3d(10.48, 0, 0), Vec3d(20, 0, 0), Vec3d(0, 0, 1), 60, 64, 64), 32});
+    cases.push_back(
+        {iso.grid, Camera::lookAt(Vec3d(0, 3, -25), Vec3d(0, 3, 10), Vec3d(0, 1, 0), 120, 64, 48), 16});
+    cases.push_back(
+        {shifted.grid,
+         Camera::lookAt(Vec3d(1e5, 1e5, 1e5 - 20), Vec3d(1e5 + 1, 1e5, 1e5), Vec3d(0, 1, 0), 60, 64, 64),
+         32});
+    Camera ortho = Camera::lookAt(Vec3d(0, 0, -25), Vec3d(0.2, 0.1, 10), Vec3d(0, 1, 0), 60, 64, 64);
+    ortho.orthographic = true;
+    ortho.orthoHeightMm = 18.0;
+    cases.push_back({iso.grid, ortho, 32});
+    for (std::size_t i = 0; i < cases.size(); ++i) {
+        const Case& c = cases[i];
+        const ReferenceRenderer r(c.grid, TransferFunction::preset("ctc"));
+        ReferenceRenderOptions on, off;
+        on.tileSize = off.tileSize = c.tile;
+        off.beamSkipping = false;
+        ReferenceRenderStats a, b;
+        EXPECT_TRUE(bitIdentical(r.render(c.cam, on, &a), r.render(c.cam, off, &b))) << "case " << i;
+        EXPECT_EQ(a.samples, b.samples) << "case " << i;
+        EXPECT_EQ(a.shadedSamples, b.shadedSamples) << "case " << i;
+        EXPECT_LE(a.leaps + a.cellTests, b.leaps + b.cellTests) << "case " << i;
+        if (i == 0) {
+            EXPECT_LT(2 * a.leaps, b.leaps) << "the beams should take most leaps";
+        }
+    }
+    // Parallel rays clipped to a box with their lattice before it, as the slab images cast them
+    // (half a voxel apart, their packets are wider than a cell: left to the rays).
+    class SlabRays final : public ReferenceRenderer::RaySource
+    {
+    public:
+        CameraRay ray(int x, int y) const override
+        {
+            CameraRay ray;
+            ray.origin = Vec3d(-8.0 + 0.5 * x, -8.0 + 0.5 * y, -25.0);
+            ray.direction = Vec3d(0.1, 0.05, 1.0).unit();
+            ray.tLattice = 0.0;
+            ray.tMin = 3.3, ray.tMax = 40.0;
+            return ray;
+        }
+    };
+    const ReferenceRenderer r(iso.grid, TransferFunction::preset("ctc"));
+    ReferenceRenderOptions on, off;
+    off.beamSkipping = false;
+    ReferenceRenderStats a, b;
+    EXPECT_TRUE(
+        bitIdentical(r.renderRays(40, 40, SlabRays(), on, &a), r.renderRays(40, 40, SlabRays(), off, &b)));
+    EXPECT_EQ(a.samples, b.samples);
+    EXPECT_LE(a.leaps, b.leaps);
+}
+
 TEST(ReferenceRenderer, NeverProducesNaN)
 {
     const float inf = std::numeric_limits<float>::infinity(), nan = std::numeric_limits<float>::quiet_NaN();

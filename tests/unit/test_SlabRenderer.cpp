@@ -288,7 +288,9 @@ TEST(SlabRenderer, PrefetchCastsTheNextFramesImagesAheadWithoutChangingThem)
         const Image ia = plain->render(turn[f], &a), ib = ahead->render(turn[f], &b);
         EXPECT_EQ(a.axis, b.axis) << "prefetch leaves the set choice alone";
         EXPECT_EQ(maxRgbaDifference(ia, ib), 0.0f) << "frame " << f;
-        if (f > 0) EXPECT_EQ(b.hostMisses, 0u) << "frame " << f << " was prefetched in full";
+        if (f > 0) {
+            EXPECT_EQ(b.hostMisses, 0u) << "frame " << f << " was prefetched in full";
+        }
         plainCasts += a.slabsRendered;
         aheadCasts += b.slabsRendered;
         prefetchHits += b.prefetchHits;

@@ -2,12 +2,14 @@
 //
 // Emission-absorption front-to-back compositing (Levoy 1988) over 32x32 pixel tiles (TBB); the
 // per-ray march, exact empty-space skipping by proximity-cloud leaps (Cohen & Sheffer 1994) and
-// cell occupancy bits is in RayContext.h, the acceleration structure in SkipStructure.h. Why it
+// cell occupancy bits is in RayContext.h, the acceleration structure in SkipStructure.h, the
+// packets' common start (a beam through the air, Reshetov et al. 2005) in RayBeam.h. Why it
 // is exact: skipping only decides which lattice samples to evaluate; every skipped sample is
 // provably classified zero, so the composited sums are the same floats as `exhaustive`.
 #include <vdbslab/render/ReferenceRenderer.h>
 
 #include "render/FrameCheck.h"
+#include "render/RayBeam.h"
 #include "render/RayContext.h"
 #include "render/SkipStructure.h"
 #include "render/Upsample.h"
@@ -115,42 +117,104 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
 {
     TrilinearSampler sampler(mGrid->tree());
     const double step = opt.stepVoxels * mVoxelMm;
-    for (int y = ty0; y < ty1; ++y) {
-        for (int x = tx0; x < tx1; ++x) {
-            const CameraRay ray = rays.ray(x, y);
-            const double tLattice = std::isnan(ray.tLattice) ? ray.tMin : ray.tLattice;
-            RayContext rc{*this,
-                          sampler,
-                          skip,
-                          mWorldToIndex.transform(ray.origin),
-                          mWorldToIndex.transform3x3(ray.direction),
-                          ray.direction,
-                          tLattice,
-                          step,
-                          ray.tMin,
-                          float(opt.stepVoxels / mTf.referenceStepVoxels()),
-                          opt.terminationAlpha,
-                          opt.shading};
-            ++stats.rays;
-            double t0 = ray.tMin, t1 = ray.tMax;
-            if (!mIndexBounds.empty() && clipToBox(rc.o, rc.d, mIndexBounds, t0, t1)) {
-                rc.tClip0 = t0;
-                rc.setLattice();
-                rc.kBegin = long(std::ceil((t0 - rc.tNear) / step));
-                rc.kEnd = std::max(rc.kBegin, long(std::ceil((t1 - rc.tNear) / step)));
-                if (skip)
-                    rc.marchSkipping();
-                else
-                    rc.marchExhaustive();
+    const bool beams = skip && opt.beamSkipping;
+    // One packet of kPacket x kPacket rays at a time: set up and clipped, then a common start
+    // found by their beam (RayBeam.h), refined by the beams of its quarters down to kLeaf x
+    // kLeaf rays, and down to 2 x 2 where a beam grew too wide; then each ray is marched on its
+    // own from its leaf's start.
+    constexpr int kPacket = 8, kLeaf = 4;
+    struct PacketRay
+    {
+        CameraRay ray;
+        openvdb::Vec3d o, d;
+        double t0 = 0, t1 = 0, tFirst = 0; ///< clipped range, first lattice sample
+        double tBeam = -INFINITY;          ///< every sample of the ray before it is transparent
+        bool inside = false;
+    };
+    PacketRay pr[kPacket * kPacket];
+    // Beams of the square [x0, x0 + size) x [y0, y0 + size) of the packet (local, clipped to
+    // w x h), each from where its parent's ended.
+    auto refine = [&](auto& self, int x0, int y0, int size, int w, int h, double tFrom) -> void {
+        openvdb::Vec3d bo[kPacket * kPacket], bd[kPacket * kPacket];
+        int inside = 0;
+        double tStart = INFINITY, tEnd = -INFINITY;
+        for (int y = y0; y < std::min(h, y0 + size); ++y)
+            for (int x = x0; x < std::min(w, x0 + size); ++x) {
+                const PacketRay& r = pr[y * kPacket + x];
+                if (!r.inside) continue;
+                bo[inside] = r.o, bd[inside] = r.d, ++inside;
+                tStart = std::min(tStart, r.tFirst), tEnd = std::max(tEnd, r.t1);
             }
-            float* px = image.pixel(x, y);
-            px[0] = rc.rgb[0], px[1] = rc.rgb[1], px[2] = rc.rgb[2], px[3] = rc.alpha;
-            image.depth[image.index(x, y)] = rc.depth;
-            stats.samples += rc.samples;
-            stats.shadedSamples += rc.shaded;
-            stats.terminatedRays += rc.terminated ? 1 : 0;
-            stats.leaps += rc.leaps;
-            stats.cellTests += rc.cellTests;
+        if (inside == 0) return;
+        const double t0 = std::max(tFrom, tStart);
+        double t = t0;
+        bool tooWide = false;
+        if (inside > 1)
+            t = render_detail::RayBeam::around(bo, bd, inside).transparentUntil(*skip, t0, tEnd, &tooWide);
+        // Narrower beams where this one grew too wide on the way; one too wide from its start
+        // (parallel rays spread over more than a cell) is left to the rays.
+        if (size > kLeaf || (tooWide && t > t0 && size > 2)) {
+            const int half = size / 2;
+            for (int q = 0; q < 4; ++q) self(self, x0 + (q & 1) * half, y0 + (q >> 1) * half, half, w, h, t);
+            return;
+        }
+        for (int y = y0; y < std::min(h, y0 + size); ++y)
+            for (int x = x0; x < std::min(w, x0 + size); ++x) pr[y * kPacket + x].tBeam = t;
+    };
+    for (int py = ty0; py < ty1; py += kPacket) {
+        for (int px = tx0; px < tx1; px += kPacket) {
+            const int x1 = std::min(tx1, px + kPacket), y1 = std::min(ty1, py + kPacket);
+            for (int y = py; y < y1; ++y)
+                for (int x = px; x < x1; ++x) {
+                    PacketRay& r = pr[(y - py) * kPacket + (x - px)];
+                    r.ray = rays.ray(x, y);
+                    r.o = mWorldToIndex.transform(r.ray.origin);
+                    r.d = mWorldToIndex.transform3x3(r.ray.direction);
+                    r.t0 = r.ray.tMin, r.t1 = r.ray.tMax, r.tBeam = -INFINITY;
+                    r.inside = !mIndexBounds.empty() && clipToBox(r.o, r.d, mIndexBounds, r.t0, r.t1);
+                    const double tNear = std::isnan(r.ray.tLattice) ? r.ray.tMin : r.ray.tLattice;
+                    r.tFirst = tNear + std::ceil((r.t0 - tNear) / step) * step;
+                }
+            if (beams) refine(refine, 0, 0, kPacket, x1 - px, y1 - py, -INFINITY);
+            for (int y = py; y < y1; ++y)
+                for (int x = px; x < x1; ++x) {
+                    const PacketRay& r = pr[(y - py) * kPacket + (x - px)];
+                    const double tLattice = std::isnan(r.ray.tLattice) ? r.ray.tMin : r.ray.tLattice;
+                    RayContext rc{*this,
+                                  sampler,
+                                  skip,
+                                  r.o,
+                                  r.d,
+                                  r.ray.direction,
+                                  tLattice,
+                                  step,
+                                  r.ray.tMin,
+                                  float(opt.stepVoxels / mTf.referenceStepVoxels()),
+                                  opt.terminationAlpha,
+                                  opt.shading};
+                    ++stats.rays;
+                    if (r.inside) {
+                        rc.tClip0 = r.t0;
+                        rc.setLattice();
+                        rc.kBegin = long(std::ceil((r.t0 - rc.tNear) / step));
+                        rc.kEnd = std::max(rc.kBegin, long(std::ceil((r.t1 - rc.tNear) / step)));
+                        // One sample before the beam's end as well: its rounding never skips one.
+                        if (r.tBeam > r.tFirst)
+                            rc.kBegin = std::max(rc.kBegin, long(std::ceil((r.tBeam - rc.tNear) / step)) - 1);
+                        if (skip)
+                            rc.marchSkipping();
+                        else
+                            rc.marchExhaustive();
+                    }
+                    float* out = image.pixel(x, y);
+                    out[0] = rc.rgb[0], out[1] = rc.rgb[1], out[2] = rc.rgb[2], out[3] = rc.alpha;
+                    image.depth[image.index(x, y)] = rc.depth;
+                    stats.samples += rc.samples;
+                    stats.shadedSamples += rc.shaded;
+                    stats.terminatedRays += rc.terminated ? 1 : 0;
+                    stats.leaps += rc.leaps;
+                    stats.cellTests += rc.cellTests;
+                }
         }
     }
 }

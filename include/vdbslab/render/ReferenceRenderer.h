@@ -17,7 +17,8 @@
 //   * early ray termination once accumulated alpha >= terminationAlpha (default 0.99);
 //   * exact empty-space skipping (SkipStructure): leaps over transparent 8^3 blocks by a
 //     Chebyshev distance map (proximity clouds) and, inside occupied blocks, one occupancy bit
-//     per trilinear cell. Skipped samples are exactly ones whose classification is zero, so
+//     per trilinear cell; packets of 8x8 rays first cross the air together as one beam
+//     (Reshetov et al. 2005). Skipped samples are exactly ones whose classification is zero, so
 //     skipping and exhaustive images are identical bit for bit (not merely within 1/255).
 // Rays are clipped to the data bounds: the box, one voxel beyond every leaf and non-background
 // tile, outside which the field is the constant background; the medium outside is not integrated.
@@ -40,7 +41,11 @@ struct ReferenceRenderOptions
 {
     double stepVoxels = 0.5; ///< sample distance in units of the smallest voxel spacing
     bool exhaustive = false; ///< every sample, from the tree only (to prove skipping exact)
-    bool shading = true;     ///< Phong headlight; off = pure emission-absorption
+    /// With skipping: each 4 x 4 packet of rays first leaps through the air as one beam
+    /// (Reshetov et al. 2005) and its rays start where the beam stops; the same image and
+    /// samples, fewer leaps. Off only to measure or test it.
+    bool beamSkipping = true;
+    bool shading = true; ///< Phong headlight; off = pure emission-absorption
     bool threaded = true;
     int tileSize = 32;              ///< square tiles of pixels, one TBB task each
     float terminationAlpha = 0.99f; ///< early ray termination threshold (1 = never)
