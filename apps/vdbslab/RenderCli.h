@@ -25,6 +25,7 @@ struct RenderArgs
     double step = 0.5;
     std::string preset = "ctc";
     bool exhaustive = false;
+    bool noBeams = false;
     int cpus = 0; ///< 0 = all
     int tile = 32;
     std::string up; ///< "x,y,z"; empty = default

@@ -36,6 +36,8 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a)
         ->check(CLI::IsMember({"ctc", "soft-tissue"}))
         ->capture_default_str();
     sub->add_flag("--exhaustive", a.exhaustive, "No empty-space skipping (proves skipping exact)");
+    sub->add_flag("--no-beams", a.noBeams,
+                  "Each ray crosses the air alone, not in 8x8 packets (same image; to measure the beams)");
     sub->add_option("--cpus", a.cpus, "Threads (0 = all)")->check(CLI::Range(0, 1024));
     sub->add_option("--tile", a.tile, "Tile size, pixels")->check(CLI::Range(1, 4096))->capture_default_str();
     sub->add_option("--up", a.up, "Up vector x,y,z (default: asset superior +z, or the path's frame)");
@@ -131,6 +133,7 @@ ReferenceRenderOptions renderOptions(const RenderArgs& a, Interrupter* interrupt
     ReferenceRenderOptions o;
     o.stepVoxels = a.step;
     o.exhaustive = a.exhaustive;
+    o.beamSkipping = !a.noBeams;
     o.tileSize = a.tile;
     o.pixelPitch = a.pitch;
     o.refineThreshold = a.refine;

@@ -6,6 +6,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 
 namespace fs = std::filesystem;
 using namespace vdbslab::test;
@@ -149,6 +150,17 @@ TEST(Cli, SlabRenderFlythroughAndBench)
         ASSERT_EQ(q.exitCode, 0) << q.output;
         EXPECT_NE(q.output.find("1 ray per 3x3 px, refined at 0.03"), std::string::npos) << q.output;
     }
+    // Rays crossing the air alone, without their packet's beam: the same frame, byte for byte.
+    auto bytes = [](const std::string& path) {
+        std::ifstream in(path, std::ios::binary);
+        return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    };
+    const std::string beamPng = outputPath("beams.png"), alonePng = outputPath("beams-off.png");
+    ASSERT_EQ(runCli("-q render " + quote(vdb) + " -o " + quote(beamPng) + " --res 64x64").exitCode, 0);
+    ASSERT_EQ(
+        runCli("-q render " + quote(vdb) + " -o " + quote(alonePng) + " --res 64x64 --no-beams").exitCode, 0);
+    EXPECT_FALSE(bytes(beamPng).empty());
+    EXPECT_EQ(bytes(beamPng), bytes(alonePng));
     EXPECT_EQ(runCli("render " + quote(vdb) + " -o " + quote(outputPath("refine-bad.png")) +
                      " --pitch 2 --refine 2")
                   .exitCode,

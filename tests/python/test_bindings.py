@@ -184,6 +184,10 @@ def test_render_small_frame(asset):
     # Exhaustive rendering gives the same bits (empty-space skipping is exact).
     ex = vdbslab.ReferenceRenderer(asset, exhaustive=True).render(cam)
     assert np.array_equal(ex, img)
+    # So do rays crossing the air alone, without their packet's beam.
+    alone = vdbslab.ReferenceRenderer(asset, beams=False)
+    assert np.array_equal(alone.render(cam), img)
+    assert alone.stats["samples"] == st["samples"]
     # One ray per 2x2 pixels, upsampled: a quarter of the rays, the same frame size, close to it.
     coarse = vdbslab.ReferenceRenderer(asset, pixel_pitch=2)
     low = coarse.render(cam)
