@@ -341,6 +341,12 @@ TEST(SlabRenderer, DiskCacheServesALaterRendererTheSameImages)
     EXPECT_EQ(later.diskHits, later.hostMisses);
     EXPECT_EQ(maxRgbaDifference(a, b), 0.0f);
     EXPECT_EQ(fresh->prefetch({s.cameras[1]}, 100), 0u) << "all in L2 now";
+    // Prefetch reads the database too, and says so in the stats it is given.
+    SlabFrameStats ahead;
+    const std::size_t prefetched = makeRenderer(o)->prefetch({s.cameras[1]}, 100, &ahead);
+    EXPECT_EQ(prefetched, later.diskHits);
+    EXPECT_EQ(ahead.diskHits, prefetched);
+    EXPECT_EQ(ahead.diskWrites, 0u);
     // A changed input reads another folder: nothing stale is served.
     o.toleranceDeg = 4.0;
     auto changed = makeRenderer(o);

@@ -356,7 +356,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
                          ++g)
                         next.push_back(cameraAt(g));
                     prefetched[c] +=
-                        double(slab[c]->prefetch(next, std::size_t(std::max(0, bc.prefetchBudget))));
+                        double(slab[c]->prefetch(next, std::size_t(std::max(0, bc.prefetchBudget)), &st));
                 }
             }
             r.ms.push_back(ms(t0));

@@ -430,7 +430,8 @@ void SlabRenderer::renderToFramebuffer(const Camera& camera, unsigned int fbo, S
     frame(camera, nullptr, fbo, stats);
 }
 
-std::size_t SlabRenderer::prefetch(const std::vector<Camera>& upcoming, std::size_t maxImages)
+std::size_t SlabRenderer::prefetch(const std::vector<Camera>& upcoming, std::size_t maxImages,
+                                   SlabFrameStats* stats)
 {
     Impl& im = *mImpl;
     const SlabRenderOptions& o = mOptions;
@@ -461,7 +462,7 @@ std::size_t SlabRenderer::prefetch(const std::vector<Camera>& upcoming, std::siz
         std::vector<std::size_t> all(wanted[a].size());
         for (std::size_t k = 0; k < all.size(); ++k) all[k] = k;
         std::vector<std::shared_ptr<const SlabImage>> images(all.size());
-        obtainImages(im, (*mSets)[a], o, wanted[a], all, images, nullptr);
+        obtainImages(im, (*mSets)[a], o, wanted[a], all, images, stats);
         for (std::size_t k = 0; k < all.size(); ++k) {
             im.hostCache.insert(wanted[a][k].key, images[k], images[k]->bytes());
             im.prefetched.insert(wanted[a][k].key);

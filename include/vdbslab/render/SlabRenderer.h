@@ -174,9 +174,11 @@ public:
     /// budget, it spreads the casts of a slab-set switch or a turn over the frames before it;
     /// frames are the same bits with or without it (a cached image equals a fresh one). The exact
     /// layers are not cached, so not prefetched. Returns the images it brought into L2, cast or
-    /// read from the disk database (0 with CacheMode::None).
+    /// read from the disk database (0 with CacheMode::None). Its disk database reads, writes and
+    /// evictions are added to `stats` when given (the frame that paid for them).
     /// Not thread-safe, like render().
-    std::size_t prefetch(const std::vector<Camera>& upcoming, std::size_t maxImages);
+    std::size_t prefetch(const std::vector<Camera>& upcoming, std::size_t maxImages,
+                         SlabFrameStats* stats = nullptr);
 
     /// Drops every cached slab image and resource held in memory (the disk database stays: its
     /// images are keyed by their inputs).
