@@ -72,6 +72,15 @@ public:
         0, 1, kPad, kPad + 1, kPad* kPad, kPad* kPad + 1, kPad* kPad + kPad, kPad* kPad + kPad + 1};
 
     static int voxelIndex(int x, int y, int z) { return (x * kPad + y) * kPad + z; }
+    /// Index of cell (x, y, z) (0..7) in distances().
+    static int cellIndex(int x, int y, int z) { return (x << 6) | (y << 3) | z; }
+    /// The cube of cells within `dist - 1` (Chebyshev) of cell c, in index space [lo, hi) per
+    /// axis: every cell of it is clear when dist is c's distance. One definition for the ray's
+    /// leaps and the beams' cubes.
+    static void cellCube(const int* c, int dist, double* lo, double* hi)
+    {
+        for (int a = 0; a < 3; ++a) lo[a] = double(c[a] - dist + 1), hi[a] = double(c[a] + dist);
+    }
 
     void reset(std::size_t slots)
     {
@@ -112,7 +121,7 @@ public:
                 for (int y = 0; y < 8; ++y) {
                     const std::uint32_t row = occ[x + 8][y + 8] >> 8;
                     for (int z = 0; z < 8; ++z)
-                        if (!((row >> z) & 1)) dist[(x << 6) | (y << 3) | z] = std::uint8_t(d + 1);
+                        if (!((row >> z) & 1)) dist[cellIndex(x, y, z)] = std::uint8_t(d + 1);
                 }
         };
         settle(0);

@@ -124,19 +124,18 @@ struct RayBeam
                                 double* hi)
     {
         const int c[3] = {int(std::floor(q[0])), int(std::floor(q[1])), int(std::floor(q[2]))};
-        const long bi = skip.blockIndex(c[0] >> 3, c[1] >> 3, c[2] >> 3);
+        const int b[3] = {c[0] >> 3, c[1] >> 3, c[2] >> 3};
+        const long bi = skip.blockIndex(b[0], b[1], b[2]);
         if (bi < 0) return false;
         if (skip.mask(bi) == 0) {
-            const int dist = skip.distance(bi);
-            for (int a = 0; a < 3; ++a)
-                lo[a] = double(((c[a] >> 3) - dist + 1) * 8), hi[a] = double(((c[a] >> 3) + dist) * 8);
+            ReferenceRenderer::SkipStructure::blockCube(b, skip.distance(bi), lo, hi);
             return true;
         }
         const int slot = skip.slot(bi);
         if (slot < 0) return false; // unstored: only brick bits, left to the rays
-        const int cd = skip.store().distances(slot)[((c[0] & 7) << 6) | ((c[1] & 7) << 3) | (c[2] & 7)];
+        const int cd = skip.store().distances(slot)[BlockStore::cellIndex(c[0] & 7, c[1] & 7, c[2] & 7)];
         if (cd == 0) return false;
-        for (int a = 0; a < 3; ++a) lo[a] = double(c[a] - cd + 1), hi[a] = double(c[a] + cd);
+        BlockStore::cellCube(c, cd, lo, hi);
         return true;
     }
 };

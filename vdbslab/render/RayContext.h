@@ -220,7 +220,7 @@ struct ReferenceRenderer::RayContext
     long leapBlocks(long k, const int* b, int dist) const
     {
         double lo[3], hi[3];
-        for (int i = 0; i < 3; ++i) lo[i] = double((b[i] - dist + 1) * 8), hi[i] = double((b[i] + dist) * 8);
+        SkipStructure::blockCube(b, dist, lo, hi);
         return leapTo(k, lo, hi, 0.0);
     }
 
@@ -229,7 +229,7 @@ struct ReferenceRenderer::RayContext
     long leapCells(long k, const int* c, int dist) const
     {
         double lo[3], hi[3];
-        for (int i = 0; i < 3; ++i) lo[i] = double(c[i] - dist + 1), hi[i] = double(c[i] + dist);
+        BlockStore::cellCube(c, dist, lo, hi);
         return leapTo(k, lo, hi, 1e-4);
     }
 
@@ -265,7 +265,7 @@ struct ReferenceRenderer::RayContext
             ++cellTests;
             const int lx = i & 7, ly = j & 7, lz = l & 7;
             if (vox) {
-                const int cd = cellDist[(lx << 6) | (ly << 3) | lz];
+                const int cd = cellDist[BlockStore::cellIndex(lx, ly, lz)];
                 if (cd == 0) {
                     const V4 v = BlockStore::sample(vox, lx, ly, lz, float(px - double(i)),
                                                     float(py - double(j)), float(pz - double(l)));

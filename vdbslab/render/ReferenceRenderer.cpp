@@ -117,6 +117,7 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
 {
     TrilinearSampler sampler(mGrid->tree());
     const double step = opt.stepVoxels * mVoxelMm;
+    const float stepRatio = float(opt.stepVoxels / mTf.referenceStepVoxels());
     const bool beams = skip && opt.beamSkipping;
     // One packet of kPacket x kPacket rays at a time: set up and clipped, then a common start
     // found by their beam (RayBeam.h), refined by the beams of its quarters down to kLeaf x
@@ -127,8 +128,10 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
     {
         CameraRay ray;
         openvdb::Vec3d o, d;
-        double t0 = 0, t1 = 0, tFirst = 0; ///< clipped range, first lattice sample
-        double tBeam = -INFINITY;          ///< every sample of the ray before it is transparent
+        double tNear = 0, t0 = 0, t1 = 0; ///< lattice origin, clipped range
+        long kBegin = 0;                  ///< first lattice sample in the range
+        double tFirst = 0;                ///< its depth
+        double tBeam = -INFINITY;         ///< every sample of the ray before it is transparent
         bool inside = false;
     };
     PacketRay pr[kPacket * kPacket];
@@ -172,31 +175,32 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
                     r.d = mWorldToIndex.transform3x3(r.ray.direction);
                     r.t0 = r.ray.tMin, r.t1 = r.ray.tMax, r.tBeam = -INFINITY;
                     r.inside = !mIndexBounds.empty() && clipToBox(r.o, r.d, mIndexBounds, r.t0, r.t1);
-                    const double tNear = std::isnan(r.ray.tLattice) ? r.ray.tMin : r.ray.tLattice;
-                    r.tFirst = tNear + std::ceil((r.t0 - tNear) / step) * step;
+                    r.tNear = std::isnan(r.ray.tLattice) ? r.ray.tMin : r.ray.tLattice;
+                    if (!r.inside) continue;
+                    r.kBegin = long(std::ceil((r.t0 - r.tNear) / step));
+                    r.tFirst = r.tNear + double(r.kBegin) * step;
                 }
             if (beams) refine(refine, 0, 0, kPacket, x1 - px, y1 - py, -INFINITY);
             for (int y = py; y < y1; ++y)
                 for (int x = px; x < x1; ++x) {
                     const PacketRay& r = pr[(y - py) * kPacket + (x - px)];
-                    const double tLattice = std::isnan(r.ray.tLattice) ? r.ray.tMin : r.ray.tLattice;
                     RayContext rc{*this,
                                   sampler,
                                   skip,
                                   r.o,
                                   r.d,
                                   r.ray.direction,
-                                  tLattice,
+                                  r.tNear,
                                   step,
                                   r.ray.tMin,
-                                  float(opt.stepVoxels / mTf.referenceStepVoxels()),
+                                  stepRatio,
                                   opt.terminationAlpha,
                                   opt.shading};
                     ++stats.rays;
                     if (r.inside) {
                         rc.tClip0 = r.t0;
                         rc.setLattice();
-                        rc.kBegin = long(std::ceil((r.t0 - rc.tNear) / step));
+                        rc.kBegin = r.kBegin;
                         rc.kEnd = std::max(rc.kBegin, long(std::ceil((r.t1 - rc.tNear) / step)));
                         // One sample before the beam's end as well: its rounding never skips one.
                         if (r.tBeam > r.tFirst)

@@ -63,6 +63,12 @@ public:
     const render_detail::BlockStore& store() const { return mStore; }
 
     static int brickBit(int bx, int by, int bz) { return (bx << 4) | (by << 2) | bz; }
+    /// The cube of blocks within `dist - 1` of block b, in voxels [lo, hi) per axis: all mask 0
+    /// when dist is b's distance. One definition for the ray's leaps and the beams' cubes.
+    static void blockCube(const int* b, int dist, double* lo, double* hi)
+    {
+        for (int a = 0; a < 3; ++a) lo[a] = double((b[a] - dist + 1) * 8), hi[a] = double((b[a] + dist) * 8);
+    }
 
     /// Fraction of bricks that must be sampled.
     double occupiedFraction() const { return mOccupied; }

@@ -41,7 +41,7 @@ struct ReferenceRenderOptions
 {
     double stepVoxels = 0.5; ///< sample distance in units of the smallest voxel spacing
     bool exhaustive = false; ///< every sample, from the tree only (to prove skipping exact)
-    /// With skipping: each 4 x 4 packet of rays first leaps through the air as one beam
+    /// With skipping: each 8 x 8 packet of rays first leaps through the air as one beam
     /// (Reshetov et al. 2005) and its rays start where the beam stops; the same image and
     /// samples, fewer leaps. Off only to measure or test it.
     bool beamSkipping = true;
