@@ -59,6 +59,48 @@ std::string vecText(const Vec3d& v)
     return s.str();
 }
 
+/// Beams on and off alternated frame by frame over `frames` cameras spread along the stored
+/// centerline (docs/reference-renderer.md, "Beams"): ms per frame, leaps and cell tests per ray,
+/// and whether every frame is the same bits.
+void beamPath(const Asset& asset, int frames, int width, int height, double step, double fov)
+{
+    const auto cl = loadCenterline(asset);
+    if (!cl || cl->paths.empty()) throw Error("--beam-path needs a centerline in the asset");
+    const auto& path = cl->paths[0];
+    if (path.size() < 12) throw Error("--beam-path: the centerline is too short");
+    const ReferenceRenderer renderer(asset.density, TransferFunction::preset("ctc"));
+    renderer.skipStructure();
+    double ms[2] = {0, 0};
+    ReferenceRenderStats sum[2];
+    int differing = 0;
+    for (int f = 0; f < frames; ++f) {
+        const auto& p = path[5 + (path.size() - 11) * std::size_t(f) / std::size_t(std::max(1, frames - 1))];
+        const Camera cam = Camera::lookAt(p.position, p.position + p.direction, p.up, fov, width, height);
+        Image img[2];
+        for (int k = 0; k < 2; ++k) {
+            const int beams = (f + k) % 2 == 0 ? 1 : 0; // alternate which goes first
+            ReferenceRenderOptions o;
+            o.stepVoxels = step;
+            o.beamSkipping = beams == 1;
+            ReferenceRenderStats st;
+            const double t0 = nowMs();
+            img[beams] = renderer.render(cam, o, &st);
+            ms[beams] += nowMs() - t0;
+            sum[beams] += st;
+        }
+        if (img[0].rgba != img[1].rgba || img[0].depth != img[1].depth) ++differing;
+    }
+    for (int beams : {0, 1}) {
+        const double rays = double(std::max<std::uint64_t>(sum[beams].rays, 1));
+        std::printf(
+            "  beams %-3s: %.1f ms/frame mean over %d path frames; per ray %.2f leaps, %.2f cell tests, "
+            "%.2f samples\n",
+            beams ? "on" : "off", ms[beams] / frames, frames, double(sum[beams].leaps) / rays,
+            double(sum[beams].cellTests) / rays, double(sum[beams].samples) / rays);
+    }
+    std::printf("  speed-up %.2fx; frames whose bits differ: %d\n", ms[0] / ms[1], differing);
+}
+
 } // namespace
 
 int main(int argc, char** argv)
@@ -66,11 +108,11 @@ try {
     openvdb::initialize();
     if (argc < 2) {
         std::cerr << "usage: bench_reference_peers ASSET [--res WxH] [--step S] [--frames N] [--out DIR] "
-                     "[--eye x,y,z --lookat x,y,z] [--vtk-script PATH]\n";
+                     "[--eye x,y,z --lookat x,y,z] [--vtk-script PATH] [--beam-path N]\n";
         return 2;
     }
     const std::string assetPath = argv[1];
-    int width = 512, height = 512, frames = 5;
+    int width = 512, height = 512, frames = 5, beamFrames = 0;
     double step = 0.5, fov = 60.0;
     bool peers = true;
     std::string outDir = "bench-reference-out", eyeText, lookText, vtkScript; // "": findVtkPeerScript()
@@ -94,11 +136,17 @@ try {
             fov = std::stod(v);
         else if (k == "--peers")
             peers = std::stoi(v) != 0;
+        else if (k == "--beam-path")
+            beamFrames = std::stoi(v);
         else
             throw Error("unknown option " + k);
     }
     std::filesystem::create_directories(outDir);
     const Asset asset = readAsset(assetPath);
+    if (beamFrames > 0) {
+        beamPath(asset, beamFrames, width, height, step, fov);
+        return 0;
+    }
 
     // Camera: given, or a quarter of the way along the stored centerline (inside the colon).
     Vec3d eye, look, up(0, 0, 1);
