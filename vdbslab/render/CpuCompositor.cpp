@@ -11,6 +11,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace vdbslab::render_detail {
 
@@ -64,30 +69,171 @@ ClipVertex lerp(const ClipVertex& a, const ClipVertex& b, double t)
             a.t + t * (b.t - a.t)};
 }
 
-inline void unpack(std::uint32_t c, float* out)
+typedef float F4 __attribute__((vector_size(16)));
+
+/// Premultiplied RGBA8 texel -> 4 floats in [0, 255] (the byte widening in SSE2 where there is
+/// one: per-lane scalar conversions were a sixth of the compositor's time).
+inline F4 unpack(std::uint32_t c)
 {
-    constexpr float k = 1.0f / 255.0f;
-    out[0] = float(c & 0xff) * k, out[1] = float((c >> 8) & 0xff) * k;
-    out[2] = float((c >> 16) & 0xff) * k, out[3] = float(c >> 24) * k;
+#if defined(__SSE2__)
+    const __m128i zero = _mm_setzero_si128();
+    return F4(_mm_cvtepi32_ps(_mm_unpacklo_epi16(_mm_unpacklo_epi8(_mm_cvtsi32_si128(int(c)), zero), zero)));
+#else
+    return F4{float(c & 0xff), float((c >> 8) & 0xff), float((c >> 16) & 0xff), float(c >> 24)};
+#endif
 }
 
-/// Bilinear fetch with clamped edges, texel centres at k + 0.5 (as GL_LINEAR, CLAMP_TO_EDGE).
-inline void fetch(const SlabImage& img, float s, float t, float* out)
+/// Two adjacent texels p[0], p[1] (one 8-byte load where SSE2 is there).
+inline void unpackPair(const std::uint32_t* p, F4& a, F4& b)
+{
+#if defined(__SSE2__)
+    const __m128i zero = _mm_setzero_si128();
+    const __m128i w = _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p)), zero);
+    a = F4(_mm_cvtepi32_ps(_mm_unpacklo_epi16(w, zero)));
+    b = F4(_mm_cvtepi32_ps(_mm_unpackhi_epi16(w, zero)));
+#else
+    a = unpack(p[0]), b = unpack(p[1]);
+#endif
+}
+
+/// floor(x) for x already in a range well inside int.
+inline int floorInRange(float x)
+{
+    const int i = int(x);
+    return i - (x < float(i) ? 1 : 0);
+}
+
+/// Bilinear fetch with clamped edges, texel centres at k + 0.5 (as GL_LINEAR, CLAMP_TO_EDGE), in
+/// [0, 1]. Coordinates beyond [-1, size] read the edge texel twice, so clamping them there first
+/// changes nothing but keeps the integer conversion defined (and a NaN coordinate reads texel 0).
+inline F4 fetch(const SlabImage& img, float s, float t)
 {
     const int w = img.proj.width, h = img.proj.height;
-    const float x = s - 0.5f, y = t - 0.5f;
-    const float fx0 = std::floor(x), fy0 = std::floor(y);
-    const float ax = x - fx0, ay = y - fy0;
-    const int x0 = std::clamp(int(fx0), 0, w - 1), x1 = std::clamp(int(fx0) + 1, 0, w - 1);
-    const int y0 = std::clamp(int(fy0), 0, h - 1), y1 = std::clamp(int(fy0) + 1, 0, h - 1);
+    const float x = std::min(float(w), std::max(-1.0f, s - 0.5f));
+    const float y = std::min(float(h), std::max(-1.0f, t - 0.5f));
+    const int ix = floorInRange(x), iy = floorInRange(y);
+    const float ax = x - float(ix), ay = y - float(iy);
+    const int y0 = std::max(iy, 0), y1 = std::min(iy + 1, h - 1);
     const std::uint32_t* row0 = img.rgba.data() + std::size_t(y0) * w;
     const std::uint32_t* row1 = img.rgba.data() + std::size_t(y1) * w;
-    float c00[4], c10[4], c01[4], c11[4];
-    unpack(row0[x0], c00), unpack(row0[x1], c10), unpack(row1[x0], c01), unpack(row1[x1], c11);
-    for (int i = 0; i < 4; ++i) {
-        const float top = c00[i] + ax * (c10[i] - c00[i]), bottom = c01[i] + ax * (c11[i] - c01[i]);
-        out[i] = top + ay * (bottom - top);
+    F4 c00, c10, c01, c11;
+    if (ix >= 0 && ix + 1 < w) {
+        unpackPair(row0 + ix, c00, c10), unpackPair(row1 + ix, c01, c11);
+    } else {
+        const int x0 = std::max(ix, 0), x1 = std::min(ix + 1, w - 1);
+        c00 = unpack(row0[x0]), c10 = unpack(row0[x1]), c01 = unpack(row1[x0]), c11 = unpack(row1[x1]);
     }
+    const F4 top = c00 + ax * (c10 - c00), bottom = c01 + ax * (c11 - c01);
+    return (top + ay * (bottom - top)) * (1.0f / 255.0f);
+}
+
+/// One triangle's fragments inside the pixel rectangle [px0, px1) x [py0, py1) of a tile, blended
+/// under what `out` holds; returns the fragments fetched.
+///
+/// Coverage is each pixel centre's edge functions E_k = A_k x + (B_k y + C_k) with the top-left
+/// rule: the edge shared by two triangles gives exactly negated values in both (negation is exact
+/// in IEEE arithmetic), so its pixels are blended exactly once. Each row only visits the span the
+/// edges allow, widened by a pixel so that rounding of the span never drops a covered centre.
+/// The perspective-correct attributes 1/z, s/z, t/z are planes in screen space, evaluated from
+/// the first vertex (no accumulated rounding along a row).
+std::uint64_t rasterize(const ScreenTriangle& t, const SlabImage& img, const CameraMap& cam, double sxScale,
+                        double syScale, float termination, int px0, int py0, int px1, int py1, Image& out)
+{
+    float area = (t.x[1] - t.x[0]) * (t.y[2] - t.y[0]) - (t.y[1] - t.y[0]) * (t.x[2] - t.x[0]);
+    // Orient counter-clockwise in a y-down frame (positive area) by swapping two vertices.
+    int i0 = 0, i1 = 1, i2 = 2;
+    if (area < 0) std::swap(i1, i2), area = -area;
+    const float X[3] = {t.x[i0], t.x[i1], t.x[i2]}, Y[3] = {t.y[i0], t.y[i1], t.y[i2]};
+    const int x0 = std::max(px0, int(std::floor(std::min({X[0], X[1], X[2]}))));
+    const int x1 = std::min(px1 - 1, int(std::ceil(std::max({X[0], X[1], X[2]}))));
+    const int y0 = std::max(py0, int(std::floor(std::min({Y[0], Y[1], Y[2]}))));
+    const int y1 = std::min(py1 - 1, int(std::ceil(std::max({Y[0], Y[1], Y[2]}))));
+    if (x0 > x1 || y0 > y1) return 0;
+    // Edge k is opposite vertex k: E_k(p) = (b - a) x (p - a) with (a, b) = (v[k+1], v[k+2]).
+    float A[3], B[3], C[3], invA[3];
+    bool topLeft[3];
+    for (int k = 0; k < 3; ++k) {
+        const int a = (k + 1) % 3, b = (k + 2) % 3;
+        A[k] = Y[a] - Y[b], B[k] = X[b] - X[a];
+        C[k] = X[a] * Y[b] - X[b] * Y[a];
+        topLeft[k] = (A[k] == 0.0f && B[k] < 0.0f) || A[k] > 0.0f;
+        invA[k] = A[k] != 0.0f ? 1.0f / A[k] : 0.0f;
+    }
+    // Attribute planes f(x, y) = f0 + fx (x - X0) + fy (y - Y0), in double from the vertices.
+    const int idx[3] = {i0, i1, i2};
+    double plane[3][3]; // per attribute (1/z, s/z, t/z): f0, fx, fy
+    {
+        const double dx1 = double(X[1]) - X[0], dy1 = double(Y[1]) - Y[0], dx2 = double(X[2]) - X[0],
+                     dy2 = double(Y[2]) - Y[0];
+        const double inv = 1.0 / (dx1 * dy2 - dy1 * dx2);
+        const float* attr[3] = {t.iz, t.sz, t.tz};
+        for (int n = 0; n < 3; ++n) {
+            const double f0 = attr[n][idx[0]], f1 = double(attr[n][idx[1]]) - f0,
+                         f2 = double(attr[n][idx[2]]) - f0;
+            plane[n][0] = f0, plane[n][1] = (f1 * dy2 - f2 * dy1) * inv,
+            plane[n][2] = (f2 * dx1 - f1 * dx2) * inv;
+        }
+    }
+    const float fxIz = float(plane[0][1]), fxSz = float(plane[1][1]), fxTz = float(plane[2][1]);
+    const int W = cam.width;
+    const float invSx = float(1.0 / sxScale), invSy = float(1.0 / syScale), halfW = float(cam.halfW),
+                halfH = float(cam.halfH);
+    std::uint64_t frags = 0;
+    for (int y = y0; y <= y1; ++y) {
+        const float py = float(y) + 0.5f;
+        float r[3];
+        float lo = float(x0), hi = float(x1);
+        bool empty = false;
+        for (int k = 0; k < 3; ++k) {
+            r[k] = B[k] * py + C[k];
+            if (A[k] == 0.0f) {
+                empty = empty || !(r[k] > 0.0f || (r[k] == 0.0f && topLeft[k]));
+                continue;
+            }
+            const float xs = -r[k] * invA[k] - 0.5f; // pixel whose centre lies on the edge (+-1e-4)
+            if (A[k] > 0.0f)
+                lo = std::max(lo, std::floor(xs) - 1.0f); // NaN leaves the bound as it is
+            else
+                hi = std::min(hi, std::ceil(xs) + 1.0f);
+        }
+        if (empty || lo > hi) continue;
+        const int xl = int(lo), xr = int(hi);
+        // Attributes at (x0 + 0.5, py) relative to the first vertex.
+        const double dyv = double(py) - Y[0], dxv = double(xl) + 0.5 - X[0];
+        const float rowIz = float(plane[0][0] + plane[0][2] * dyv + plane[0][1] * dxv);
+        const float rowSz = float(plane[1][0] + plane[1][2] * dyv + plane[1][1] * dxv);
+        const float rowTz = float(plane[2][0] + plane[2][2] * dyv + plane[2][1] * dxv);
+        const float ny = halfH - py * invSy, ny2 = ny * ny;
+        float* row = out.rgba.data() + 4 * (std::size_t(y) * W);
+        float* drow = out.depth.data() + std::size_t(y) * W;
+        for (int x = xl; x <= xr; ++x) {
+            float* dst = row + 4 * x;
+            if (dst[3] >= termination) continue;
+            const float px = float(x) + 0.5f;
+            bool in = true; // bitwise, not short-circuit: edge pixels mispredict
+            for (int k = 0; k < 3; ++k) {
+                const float e = A[k] * px + r[k];
+                in &= (e > 0.0f) | ((e == 0.0f) & topLeft[k]);
+            }
+            if (!in) continue;
+            const float dx = float(x - xl);
+            const float iz = rowIz + fxIz * dx;
+            const float zz = 1.0f / iz;
+            const F4 src = fetch(img, (rowSz + fxSz * dx) * zz, (rowTz + fxTz * dx) * zz);
+            ++frags;
+            // Distance along the pixel's ray from the eye (perspective), as the reference, at the
+            // first fragment of non-zero opacity; a select, since transparent texels come in
+            // patches that mispredict. A zero texel blends as a no-op (d + 0 = d).
+            const float nx = px * invSx - halfW;
+            const float hit = cam.ortho ? zz : zz * std::sqrt(1.0f + nx * nx + ny2);
+            drow[x] = drow[x] == Image::kNoHit && src[3] > 0.0f ? hit : drow[x];
+            F4 d;
+            std::memcpy(&d, dst, sizeof(d));
+            d += (1.0f - d[3]) * src;
+            std::memcpy(dst, &d, sizeof(d));
+        }
+    }
+    return frags;
 }
 
 } // namespace
@@ -109,7 +255,12 @@ void CpuCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>&
     const int W = cam.width, H = cam.height;
     if (front && (front->width != W || front->height != H))
         throw Error("CPU compositor: front image size differs");
-    out = front ? *front : Image(W, H);
+    // Not `out = front ? *front : Image(W, H)`: that conditional is a const prvalue, which
+    // copy-assigns 5 MB per 512^2 frame (a third of the compositor's time).
+    if (front)
+        out = *front;
+    else
+        out = Image(W, H);
     const int ntx = (W + kTile - 1) / kTile, nty = (H + kTile - 1) / kTile;
     st.bins.resize(std::size_t(ntx) * nty);
     for (auto& b : st.bins) b.clear();
@@ -188,65 +339,8 @@ void CpuCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>&
         std::uint64_t frags = 0;
         for (const std::uint32_t id : st.bins[tile]) {
             const ScreenTriangle& t = st.tris[id];
-            const SlabImage& img = *items[t.item].image;
-            float area = (t.x[1] - t.x[0]) * (t.y[2] - t.y[0]) - (t.y[1] - t.y[0]) * (t.x[2] - t.x[0]);
-            // Orient counter-clockwise in a y-down frame (positive area) by swapping two vertices.
-            int i0 = 0, i1 = 1, i2 = 2;
-            if (area < 0) std::swap(i1, i2), area = -area;
-            const float X[3] = {t.x[i0], t.x[i1], t.x[i2]}, Y[3] = {t.y[i0], t.y[i1], t.y[i2]};
-            const float IZ[3] = {t.iz[i0], t.iz[i1], t.iz[i2]}, SZ[3] = {t.sz[i0], t.sz[i1], t.sz[i2]},
-                        TZ[3] = {t.tz[i0], t.tz[i1], t.tz[i2]};
-            const int x0 = std::max(px0, int(std::floor(std::min({X[0], X[1], X[2]}))));
-            const int x1 = std::min(px1 - 1, int(std::ceil(std::max({X[0], X[1], X[2]}))));
-            const int y0 = std::max(py0, int(std::floor(std::min({Y[0], Y[1], Y[2]}))));
-            const int y1 = std::min(py1 - 1, int(std::ceil(std::max({Y[0], Y[1], Y[2]}))));
-            if (x0 > x1 || y0 > y1) continue;
-            // Edge k is opposite vertex k: E_k(p) = (b - a) x (p - a) with (a, b) = (v[k+1], v[k+2]).
-            float A[3], B[3], C[3];
-            bool topLeft[3];
-            for (int k = 0; k < 3; ++k) {
-                const int a = (k + 1) % 3, b = (k + 2) % 3;
-                A[k] = Y[a] - Y[b], B[k] = X[b] - X[a];
-                C[k] = X[a] * Y[b] - X[b] * Y[a];
-                // Top edge: horizontal, going right in y-down CCW... left edge: going up.
-                topLeft[k] = (A[k] == 0.0f && B[k] < 0.0f) || A[k] > 0.0f;
-            }
-            const float inv = 1.0f / area;
-            for (int y = y0; y <= y1; ++y) {
-                const float py = float(y) + 0.5f;
-                float* row = out.rgba.data() + 4 * (std::size_t(y) * W);
-                float* drow = out.depth.data() + std::size_t(y) * W;
-                for (int x = x0; x <= x1; ++x) {
-                    const float px = float(x) + 0.5f;
-                    float e[3];
-                    bool in = true;
-                    for (int k = 0; k < 3; ++k) {
-                        e[k] = A[k] * px + B[k] * py + C[k];
-                        in = in && (e[k] > 0.0f || (e[k] == 0.0f && topLeft[k]));
-                    }
-                    if (!in) continue;
-                    float* dst = row + 4 * x;
-                    if (dst[3] >= termination) continue;
-                    const float b0 = e[0] * inv, b1 = e[1] * inv, b2 = e[2] * inv;
-                    const float iz = b0 * IZ[0] + b1 * IZ[1] + b2 * IZ[2];
-                    const float zz = 1.0f / iz;
-                    const float s = (b0 * SZ[0] + b1 * SZ[1] + b2 * SZ[2]) * zz;
-                    const float tt = (b0 * TZ[0] + b1 * TZ[1] + b2 * TZ[2]) * zz;
-                    float src[4];
-                    fetch(img, s, tt, src);
-                    ++frags;
-                    if (src[3] <= 0.0f && src[0] <= 0.0f && src[1] <= 0.0f && src[2] <= 0.0f) continue;
-                    if (drow[x] == Image::kNoHit && src[3] > 0.0f) {
-                        // Distance along the pixel's ray from the eye (perspective), as the reference.
-                        const double nx = (double(px) / sxScale - cam.halfW),
-                                     ny = (cam.halfH - double(py) / syScale);
-                        drow[x] = cam.ortho ? zz : float(double(zz) * std::sqrt(1.0 + nx * nx + ny * ny));
-                    }
-                    const float tr = 1.0f - dst[3];
-                    dst[0] += tr * src[0], dst[1] += tr * src[1], dst[2] += tr * src[2],
-                        dst[3] += tr * src[3];
-                }
-            }
+            frags += rasterize(t, *items[t.item].image, cam, sxScale, syScale, termination, px0, py0, px1,
+                               py1, out);
         }
         st.tileFragments[tile] = frags;
     };
