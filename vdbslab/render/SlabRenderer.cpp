@@ -571,6 +571,7 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
             break;
         }
         }
+        for (WarpMesh& level : ws->levels) markBlankTriangles(level, img);
         plan.meshes[i] = std::move(ws);
     };
     if (o.threaded)

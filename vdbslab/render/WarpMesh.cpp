@@ -166,6 +166,49 @@ void occlusionOrder(const WarpMesh& mesh, const openvdb::Vec2d& e, std::vector<s
     for (std::size_t t = 0; t < n; ++t) ++count[std::size_t(key[t] * scale) + 1];
     for (std::size_t b = 1; b <= buckets; ++b) count[b] += count[b - 1];
     for (std::size_t t = 0; t < n; ++t) order[count[std::size_t(key[t] * scale)]++] = std::uint32_t(t);
+    if (mesh.blank.size() == n)
+        order.erase(
+            std::remove_if(order.begin(), order.end(), [&](std::uint32_t t) { return mesh.blank[t] != 0; }),
+            order.end());
+}
+
+void markBlankTriangles(WarpMesh& m, const SlabImage& image)
+{
+    const int w = image.proj.width, h = image.proj.height;
+    const std::size_t n = m.triangleCount();
+    m.blank.assign(n, 0);
+    if (w < 1 || h < 1 || image.rgba.size() != std::size_t(w) * h) return;
+    // Summed-area table of non-zero texels: any rectangle's count in four look-ups.
+    std::vector<std::uint32_t> sat(std::size_t(w + 1) * (h + 1), 0);
+    auto at = [&](int x, int y) -> std::uint32_t& { return sat[std::size_t(y) * (w + 1) + x]; };
+    for (int y = 0; y < h; ++y) {
+        std::uint32_t row = 0;
+        for (int x = 0; x < w; ++x) {
+            row += image.rgba[std::size_t(y) * w + x] != 0 ? 1u : 0u;
+            at(x + 1, y + 1) = at(x + 1, y) + row;
+        }
+    }
+    // A fetch at texel coordinate s reads texels floor(s - 0.5) and the next, clamped to the image.
+    auto texelRange = [](float lo, float hi, int size, int& a, int& b) {
+        const double l = std::floor(double(lo) - 0.5) - 1.0, u = std::floor(double(hi) - 0.5) + 2.0;
+        a = int(std::clamp(l, 0.0, double(size - 1))), b = int(std::clamp(u, 0.0, double(size - 1)));
+    };
+    for (std::size_t t = 0; t < n; ++t) {
+        float s0 = INFINITY, s1 = -INFINITY, t0 = INFINITY, t1 = -INFINITY;
+        bool finite = true;
+        for (int c = 0; c < 3; ++c) {
+            const openvdb::Vec2f& q = m.texel[m.triangles[3 * t + std::size_t(c)]];
+            finite = finite && std::isfinite(q[0]) && std::isfinite(q[1]);
+            s0 = std::min(s0, q[0]), s1 = std::max(s1, q[0]), t0 = std::min(t0, q[1]),
+            t1 = std::max(t1, q[1]);
+        }
+        if (!finite) continue;
+        int x0, x1, y0, y1;
+        texelRange(s0, s1, w, x0, x1);
+        texelRange(t0, t1, h, y0, y1);
+        const std::uint32_t count = at(x1 + 1, y1 + 1) - at(x0, y1 + 1) - at(x1 + 1, y0) + at(x0, y0);
+        m.blank[t] = count == 0 ? 1 : 0;
+    }
 }
 
 } // namespace vdbslab::render_detail

@@ -23,9 +23,15 @@ struct WarpMesh
     std::vector<openvdb::Vec2f> texel;    ///< image position in texels (also the texture coordinate)
     std::vector<std::uint32_t> triangles; ///< three vertex indices each
     double errorVoxels = 0.0;             ///< geometric error bound relative to the finest depth mesh
+    /// Per triangle: 1 when every texel its bilinear fetches can read is zero (markBlankTriangles),
+    /// so drawing it blends nothing; empty when not marked.
+    std::vector<std::uint8_t> blank;
 
     std::size_t triangleCount() const { return triangles.size() / 3; }
-    std::size_t bytes() const { return position.size() * 20 + triangles.size() * 4 + sizeof(*this); }
+    std::size_t bytes() const
+    {
+        return position.size() * 20 + triangles.size() * 4 + blank.size() + sizeof(*this);
+    }
 };
 
 /// Plane (Fig. 3): the image on one rectangle at the slab's middle plane.
@@ -60,6 +66,14 @@ WarpMesh depthMesh(const SlabImage& image, int gridPixels, const PortalFrame* fr
 std::vector<WarpMesh> mipMesh(const SlabImage& image, int gridPixels, const PortalFrame* frame = nullptr,
                               double maxErrorVoxels = 8.0);
 
+/// Marks the triangles of `m` that blend nothing: every texel a bilinear fetch inside the
+/// triangle's texel bounding box can read (grown by one texel for rounding of interpolated
+/// coordinates) is zero in all four premultiplied channels. Slab images of tubes are mostly such
+/// texels (rays that leave the slab without a hit): 68 % of the fragments of a 512^3 phantom
+/// frame. A zero texel blends as a no-op (d + (1 - d.a) 0 = d) and sets no depth, so leaving
+/// these triangles out of the draw order changes no bit of a frame.
+void markBlankTriangles(WarpMesh& m, const SlabImage& image);
+
 /// The epipole: where the parallel projection through the eye (index space) meets the image,
 /// in texels.
 openvdb::Vec2d epipole(const SlabProjection& proj, const openvdb::Vec3d& eyeIndex);
@@ -67,7 +81,8 @@ openvdb::Vec2d epipole(const SlabProjection& proj, const openvdb::Vec3d& eyeInde
 /// Triangles front to back for an eye whose epipole is `e` (McMillan 1997): along every line
 /// through the epipole a point nearer the eye projects nearer the epipole, so sorting by the
 /// distance of the triangle's centroid to the epipole is occlusion compatible for a height field.
-/// Counting sort (linear time, stable: deterministic).
+/// Counting sort (linear time, stable: deterministic). Blank triangles (markBlankTriangles) are
+/// left out after sorting, so the others keep the order they have among all triangles.
 void occlusionOrder(const WarpMesh& mesh, const openvdb::Vec2d& e, std::vector<std::uint32_t>& order,
                     std::vector<float>& key);
 
