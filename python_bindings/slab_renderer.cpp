@@ -62,8 +62,8 @@ void bindSlabRenderer(py::module_& m)
 SlabRenderer(asset, warp='mesh', cache='host+texture', compositor='auto', tolerance=3.0,
 exact_layers=0, step=0.5, preset='ctc', per_slab_direction=False, threaded=True,
 exact_pixel_pitch=1, shading=True, exact_refine_threshold=0, disk_cache='', disk_cache_bytes=4 GiB). warp: 'plane',
-'portal', 'mesh', 'mipmesh'; cache: 'none', 'host', 'host+texture'; compositor: 'auto' (GL when a
-context opens), 'cpu', 'gl'; tolerance: slab image reuse, degrees; exact_layers: layers
+'portal', 'mesh', 'mipmesh'; cache: 'none', 'host', 'host+texture'; compositor: 'auto' (GL on a
+hardware driver, else cpu), 'cpu', 'gl'; tolerance: slab image reuse, degrees; exact_layers: layers
 nearest the eye ray cast exactly in perspective, with one ray per exact_pixel_pitch^2 pixels
 (upsampled), refined adaptively with exact_refine_threshold (as ReferenceRenderer's
 refine_threshold); shading: gradient Phong shading of the slab images

@@ -51,7 +51,7 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a)
         ->check(CLI::IsMember({"none", "host", "host+texture"}))
         ->capture_default_str();
     sub->add_option("--compositor", a.compositor,
-                    "auto | cpu | gl (auto: GL when an OpenGL 3.3 context opens, else cpu)")
+                    "auto | cpu | gl (auto: GL on a hardware OpenGL 3.3 driver, else cpu)")
         ->check(CLI::IsMember({"auto", "cpu", "gl"}))
         ->capture_default_str();
     sub->add_option("--tolerance", a.tolerance, "Slab image reuse tolerance, degrees")

@@ -194,6 +194,37 @@ TEST(FlythroughBench, DiskRowsReadWhatTheRowBeforeWrote)
         << "the bench removes its database";
 }
 
+TEST(FlythroughBench, WarmRowsTimeASecondFlightFromTheCaches)
+{
+    const BenchScene sc(48);
+    BenchOptions o;
+    o.frames = 6;
+    o.width = o.height = 32;
+    o.configs.clear();
+    BenchConfig b;
+    b.name = "mesh";
+    b.slab.compositor = CompositorKind::Cpu;
+    o.configs.push_back(b);
+    for (const BenchConfig& w : benchSweep("warm")) o.configs.push_back(w);
+    ASSERT_EQ(o.configs.size(), 3u);
+    EXPECT_EQ(o.configs[1].slab.compositor, CompositorKind::Cpu);
+    EXPECT_EQ(o.configs[2].slab.compositor, CompositorKind::Gl);
+    const BenchReport rep = runFlythroughBench(sc.asset, sc.sets, sc.cl.paths.at(0), o);
+    ASSERT_EQ(rep.results.size(), 3u);
+    const BenchResult &cold = rep.results[0], &warm = rep.results[1], &gl = rep.results[2];
+    EXPECT_GT(cold.slabsRendered, 0.0);
+    EXPECT_EQ(warm.slabsRendered, 0.0) << "the first flight cast every image the second needs";
+    EXPECT_EQ(warm.hostHitRate, 1.0);
+    // The same images as the cold row: the caches change the time, not the frame.
+    for (std::size_t f = 0; f < cold.errors.size(); ++f)
+        EXPECT_EQ(cold.errors[f].psnrDb, warm.errors[f].psnrDb) << "frame " << f;
+    // The GL row runs GL where a context opens, else says that it ran the CPU path.
+    if (gl.compositor.find("gl") == std::string::npos) {
+        EXPECT_NE(gl.name.find("no GL here"), std::string::npos) << gl.name;
+    }
+    EXPECT_EQ(gl.slabsRendered, 0.0);
+}
+
 TEST(FlythroughBench, SweepFamilies)
 {
     const std::vector<BenchConfig> all = benchSweep("all");

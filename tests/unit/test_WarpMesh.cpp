@@ -78,7 +78,8 @@ TEST(WarpMesh, BlankTrianglesReadOnlyZeroTexels)
                     for (int y = std::max(0, y0); y <= std::min(img.proj.height - 1, y1); ++y)
                         for (int x = std::max(0, x0); x <= std::min(img.proj.width - 1, x1); ++x)
                             near = near || img.rgba[std::size_t(y) * img.proj.width + x] != 0;
-                    EXPECT_TRUE(near) << "triangle " << tri << " drawn far from any texel (seed " << seed << ")";
+                    EXPECT_TRUE(near)
+                        << "triangle " << tri << " drawn far from any texel (seed " << seed << ")";
                     continue;
                 }
                 ++blank;
@@ -87,7 +88,8 @@ TEST(WarpMesh, BlankTrianglesReadOnlyZeroTexels)
                 for (int i = 0; i <= kN; ++i)
                     for (int j = 0; i + j <= kN; ++j) {
                         const double u = double(i) / kN, v = double(j) / kN, wgt = 1.0 - u - v;
-                        const double s = u * a[0] + v * b[0] + wgt * c[0], t = u * a[1] + v * b[1] + wgt * c[1];
+                        const double s = u * a[0] + v * b[0] + wgt * c[0],
+                                     t = u * a[1] + v * b[1] + wgt * c[1];
                         texelsRead(img, s, t, [&](int x, int y) {
                             ASSERT_EQ(img.rgba[std::size_t(y) * img.proj.width + x], 0u)
                                 << "blank triangle " << tri << " reads texel " << x << "," << y << " (seed "

@@ -102,7 +102,8 @@ std::vector<BenchConfig> defaultBenchConfigs()
 
 std::vector<std::string> benchSweepFamilies()
 {
-    return {"default", "thickness", "tolerance", "step", "grid", "switch", "pitch", "prefetch", "disk"};
+    return {"default", "thickness", "tolerance", "step", "grid",
+            "switch",  "pitch",     "prefetch",  "disk", "warm"};
 }
 
 namespace {
@@ -189,6 +190,14 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
         c.push_back(b);
         b.name = "slab mesh, L3 disk cache, filled by the row above";
         c.push_back(b);
+    } else if (family == "warm") {
+        for (const CompositorKind k : {CompositorKind::Cpu, CompositorKind::Gl}) {
+            BenchConfig b = mesh(std::string("slab mesh, warm caches, ") +
+                                 (k == CompositorKind::Cpu ? "CPU" : "GL") + " compositor");
+            b.slab.compositor = k;
+            b.warm = true;
+            c.push_back(b);
+        }
     } else {
         std::string known;
         for (const std::string& f : benchSweepFamilies()) known += (known.empty() ? "" : ", ") + f;
@@ -250,6 +259,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     if (!sets) throw Error("bench: no slab sets");
     std::map<int, std::shared_ptr<const SlabSets>> setsOf{{sets->thickness, sets}};
     std::vector<std::unique_ptr<SlabRenderer>> slab(o.configs.size());
+    std::vector<std::string> nameSuffix(o.configs.size());
     // L3 databases: one temporary folder per label, removed when the run ends (or fails).
     struct TempFolders
     {
@@ -287,7 +297,19 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
                 }
                 so.diskCachePath = folder;
             }
-            slab[c] = std::make_unique<SlabRenderer>(asset.density, asset.lumen, s, tf, so);
+            if (o.configs[c].warm) { // room for every image and mesh of the path
+                so.hostCacheBytes = std::max(so.hostCacheBytes, std::size_t(8) << 30);
+                so.textureCacheBytes = std::max(so.textureCacheBytes, std::size_t(4) << 30);
+            }
+            try {
+                slab[c] = std::make_unique<SlabRenderer>(asset.density, asset.lumen, s, tf, so);
+            } catch (const Error&) {
+                if (so.compositor != CompositorKind::Gl) throw;
+                // A GL row on a machine without GL: say so in its name and measure the CPU path.
+                so.compositor = CompositorKind::Cpu;
+                nameSuffix[c] = " (no GL here: CPU)";
+                slab[c] = std::make_unique<SlabRenderer>(asset.density, asset.lumen, s, tf, so);
+            }
         }
 
     BenchReport report;
@@ -300,7 +322,9 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     auto ms = [](Clock::time_point t0) {
         return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
     };
-    const std::size_t total = poses.size() * (o.configs.size() + 1);
+    const std::size_t warmRows = std::size_t(
+        std::count_if(o.configs.begin(), o.configs.end(), [](const BenchConfig& b) { return b.warm; }));
+    const std::size_t total = poses.size() * (o.configs.size() + 1 + warmRows);
     std::size_t done = 0;
     // Temporal stability: each configuration's previous frame, slab set and eye layer.
     Image previousRef;
@@ -320,6 +344,15 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
         const CameraPathPoint& p = poses[f];
         return Camera::lookAt(p.position, p.position + p.direction, p.up, o.fovDeg, o.width, o.height);
     };
+    // Warm rows fly the path once untimed: the timed pass is a second flight with every slab
+    // image and mesh it needs cached (the frame cost once the caches hold the path).
+    for (std::size_t c = 0; c < o.configs.size(); ++c)
+        if (o.configs[c].warm && slab[c])
+            for (std::size_t f = 0; f < poses.size(); ++f) {
+                checkInterrupt(o.interrupter);
+                slab[c]->render(cameraAt(f));
+                if (o.progress) o.progress(++done, total);
+            }
     std::vector<double> prefetched(o.configs.size(), 0.0);
     for (std::size_t f = 0; f < poses.size(); ++f) {
         checkInterrupt(o.interrupter);
@@ -425,7 +458,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     }
     for (std::size_t c = 0; c < o.configs.size(); ++c) {
         BenchResult& r = report.results[c];
-        r.name = o.configs[c].name;
+        r.name = o.configs[c].name + nameSuffix[c];
         const std::vector<double> warm(r.ms.begin() + (r.ms.size() > 1), r.ms.end());
         r.firstMs = r.ms.front();
         r.medianMs = quantile(warm, 0.5), r.p95Ms = quantile(warm, 0.95), r.maxMs = quantile(warm, 1.0);

@@ -207,13 +207,18 @@ SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGr
         try {
             auto gl = GlCompositor::createHeadless();
             gl->setCacheBudget(glBudget);
-            mImpl->compositorReason =
-                "GL renderer " + gl->renderer() +
-                (o.compositor == CompositorKind::Gl ? " (requested)"
-                 : gl->isSoftware()                 ? " (software, still faster than the CPU compositor "
-                                                      "in our measurements: docs/slab-renderer.md)"
-                                                    : " (hardware)");
-            mImpl->gl = std::move(gl);
+            if (o.compositor == CompositorKind::Auto && gl->isSoftware()) {
+                // Measured (docs/slab-renderer.md, "CPU compositor against llvmpipe"): the CPU
+                // compositor is as fast or faster than Mesa's software rasterizers on the same
+                // cores, starts without a context and gives the same bits on every machine.
+                mImpl->compositorReason = "GL renderer " + gl->renderer() +
+                                          " is software; the CPU compositor is faster here: using cpu";
+            } else {
+                mImpl->compositorReason =
+                    "GL renderer " + gl->renderer() +
+                    (o.compositor == CompositorKind::Gl ? " (requested)" : " (hardware)");
+                mImpl->gl = std::move(gl);
+            }
         } catch (const Error& e) {
             if (o.compositor == CompositorKind::Gl) throw;
             mImpl->compositorReason = std::string("no usable GL (") + e.what() + "): using cpu";

@@ -40,6 +40,9 @@ struct BenchConfig
     /// Slab rows: an L3 disk database (SlabRenderOptions::diskCachePath) in a temporary folder
     /// that the bench makes and removes; rows with the same label share one (empty: none).
     std::string diskCache;
+    /// Slab rows: fly the whole path once untimed first (caches sized to hold it), so the timed
+    /// pass measures frames whose slab images and meshes are all cached.
+    bool warm = false;
 };
 
 /// The default sweep: reference exhaustive / skipping; slab renderer Table 1 (none, host,
@@ -57,7 +60,8 @@ std::vector<std::string> benchSweepFamilies();
 /// adaptive refinement at 8/255; slab mesh with 1 and 2 exact
 /// layers cast at pitch 2 and 4), "prefetch" (slab mesh casting the next 8 frames' slab images
 /// ahead, at most 2 or 4 per frame), "disk" (slab mesh filling an L3 disk database, and one
-/// reading it: the images the row before wrote), or "all".
+/// reading it: the images the row before wrote), "warm" (slab mesh on a second flight of the
+/// path with every image and mesh cached, CPU and GL compositor), or "all".
 /// Configurations repeated across families appear once. Throws Error on an unknown family.
 std::vector<BenchConfig> benchSweep(const std::string& families);
 

@@ -48,7 +48,7 @@ enum class CacheMode {
 };
 
 enum class CompositorKind {
-    Auto, ///< GL when an OpenGL 3.3 context opens (measured faster, even on llvmpipe), else CPU
+    Auto, ///< GL on a hardware OpenGL 3.3 driver; CPU on a software one (measured faster) or none
     Cpu,
     Gl
 };
