@@ -39,6 +39,20 @@ struct BenchScene
     }
 };
 
+/// A short 32 x 32 run whose only row so far is the plain slab mesh on the CPU compositor.
+BenchOptions plainMeshRun(int frames)
+{
+    BenchOptions o;
+    o.frames = frames;
+    o.width = o.height = 32;
+    o.configs.clear();
+    BenchConfig b;
+    b.name = "mesh";
+    b.slab.compositor = CompositorKind::Cpu;
+    o.configs.push_back(b);
+    return o;
+}
+
 } // namespace
 
 TEST(FlythroughBench, MeasuresEveryConfigurationAgainstTheReference)
@@ -147,14 +161,8 @@ TEST(FlythroughBench, SweepsOwnTheirSlabSets)
 TEST(FlythroughBench, PrefetchRowsRenderTheSameFramesFromTheCache)
 {
     const BenchScene sc(48);
-    BenchOptions o;
-    o.frames = 6;
-    o.width = o.height = 32;
-    o.configs.clear();
-    BenchConfig b;
-    b.name = "mesh";
-    b.slab.compositor = CompositorKind::Cpu;
-    o.configs.push_back(b);
+    BenchOptions o = plainMeshRun(6);
+    BenchConfig b = o.configs[0];
     b.name = "mesh, prefetch";
     b.prefetchFrames = 2;
     b.prefetchBudget = 100;
@@ -197,14 +205,7 @@ TEST(FlythroughBench, DiskRowsReadWhatTheRowBeforeWrote)
 TEST(FlythroughBench, WarmRowsTimeASecondFlightFromTheCaches)
 {
     const BenchScene sc(48);
-    BenchOptions o;
-    o.frames = 6;
-    o.width = o.height = 32;
-    o.configs.clear();
-    BenchConfig b;
-    b.name = "mesh";
-    b.slab.compositor = CompositorKind::Cpu;
-    o.configs.push_back(b);
+    BenchOptions o = plainMeshRun(6);
     for (const BenchConfig& w : benchSweep("warm")) o.configs.push_back(w);
     ASSERT_EQ(o.configs.size(), 3u);
     EXPECT_EQ(o.configs[1].slab.compositor, CompositorKind::Cpu);
