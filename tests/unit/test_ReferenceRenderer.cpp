@@ -105,6 +105,39 @@ TEST(ReferenceRenderer, SkippingEqualsExhaustive)
     EXPECT_GT(skipStats.leaps, 0u);
 }
 
+TEST(ReferenceRenderer, ConstantTilesEqualTheTreePath)
+{
+    // Tissue stored as constant tiles (no leaves), as beyond an asset's stored band: the skipping
+    // march takes the tile's value and a zero gradient (SkipStructure::uniformValue) instead of
+    // the tree path. Translucent soft tissue lets the rays cross many such blocks; a few voxels
+    // inside and the air around make leaves and mixed neighbourhoods, which keep the tree path.
+    auto grid = openvdb::FloatGrid::create(-1000.0f);
+    grid->tree().fill(openvdb::CoordBBox(openvdb::Coord(16), openvdb::Coord(111)), 40.0f, true);
+    std::mt19937 rng(5);
+    std::uniform_int_distribution<int> at(20, 107);
+    for (int n = 0; n < 40; ++n) grid->tree().setValue(openvdb::Coord(at(rng), at(rng), at(rng)), 300.0f);
+    ASSERT_GT(grid->tree().activeTileCount(), 0u);
+    const ReferenceRenderer r(grid, TransferFunction::preset("soft-tissue"));
+    int uniform = 0;
+    for (const long b : {r.skipStructure().blockIndex(6, 6, 6), r.skipStructure().blockIndex(8, 7, 9)})
+        uniform += std::isfinite(r.skipStructure().uniformValue(b)) ? 1 : 0;
+    EXPECT_GT(uniform, 0) << "interior tile blocks are uniform";
+    EXPECT_TRUE(std::isnan(r.skipStructure().uniformValue(r.skipStructure().blockIndex(2, 6, 6))))
+        << "a block beside the air is not";
+    for (const Camera& cam :
+         {Camera::lookAt(Vec3d(-20, 30, 40), Vec3d(60, 64, 70), Vec3d(0, 0, 1), 50, 48, 40),
+          Camera::lookAt(Vec3d(64, 64, 64), Vec3d(90, 70, 60), Vec3d(0, 0, 1), 70, 40, 40)}) { // inside
+        ReferenceRenderOptions skipOpt, exOpt;
+        exOpt.exhaustive = true;
+        ReferenceRenderStats skipStats, exStats;
+        const Image a = r.render(cam, skipOpt, &skipStats);
+        const Image b = r.render(cam, exOpt, &exStats);
+        EXPECT_TRUE(bitIdentical(a, b));
+        EXPECT_EQ(skipStats.shadedSamples, exStats.shadedSamples);
+        EXPECT_GT(exStats.shadedSamples, 20u * exStats.rays / 2) << "the rays cross the tissue";
+    }
+}
+
 TEST(ReferenceRenderer, DeterministicForAnyThreadingAndTiles)
 {
     const TubeScene s = makeTube(Vec3d(1.0, 1.0, 1.0), 30.0);

@@ -93,6 +93,8 @@ struct ReferenceRenderer::RayContext
                 return BlockStore::sample(skip->store().voxels(slot), i & 7, j & 7, l & 7,
                                           float(px - double(i)), float(py - double(j)),
                                           float(pz - double(l)))[0];
+            const float u = b < 0 ? NAN : skip->uniformValue(b);
+            if (u == u) return u; // the tree's value there, exactly
         }
         return sampler.sample(px, py, pz);
     }
@@ -242,6 +244,7 @@ struct ReferenceRenderer::RayContext
         int dist = 0;
         const V4* vox = nullptr;
         const std::uint8_t* cellDist = nullptr;
+        float uniform = NAN; // the block's constant value (SkipStructure::uniformValue), if any
         long k = kBegin;
         while (k < kEnd) {
             const double px = a[0] + double(k) * s[0], py = a[1] + double(k) * s[1],
@@ -256,6 +259,7 @@ struct ReferenceRenderer::RayContext
                 dist = bi < 0 ? 0 : sk.distance(bi);
                 vox = slot < 0 ? nullptr : sk.store().voxels(slot);
                 cellDist = slot < 0 ? nullptr : sk.store().distances(slot);
+                uniform = bi < 0 || slot >= 0 ? NAN : sk.uniformValue(bi);
             }
             if (mask == 0) {
                 k = leapBlocks(k, b, dist);
@@ -277,8 +281,13 @@ struct ReferenceRenderer::RayContext
                     continue;
                 }
             } else if ((mask >> SkipStructure::brickBit(lx >> 1, ly >> 1, lz >> 1)) & 1) {
-                const V4 v = treeSample(px, py, pz, false);
-                if (composite(k, v[0], [&] { return treeSample(px, py, pz, true); })) return;
+                if (uniform == uniform) { // the tree path's density and its exactly zero gradient
+                    const V4 v = {uniform, 0.0f, 0.0f, 0.0f};
+                    if (composite(k, uniform, [&] { return v; })) return;
+                } else {
+                    const V4 v = treeSample(px, py, pz, false);
+                    if (composite(k, v[0], [&] { return treeSample(px, py, pz, true); })) return;
+                }
             }
             ++k;
         }

@@ -13,6 +13,7 @@
 #include <algorithm>
 #include <bitset>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 namespace vdbslab {
@@ -86,6 +87,7 @@ ReferenceRenderer::SkipStructure::SkipStructure(const openvdb::FloatTree& tree, 
                             " blocks is too large (data bounds too wide)");
     mMasks.assign(std::size_t(count), 0);
     mSlot.assign(std::size_t(count), -1);
+    mUniform.assign(std::size_t(count), std::numeric_limits<float>::quiet_NaN());
 
     // Pass 1: masks (and which blocks are leaves, the candidates for the store).
     const std::uint64_t all = ~std::uint64_t(0);
@@ -105,10 +107,18 @@ ReferenceRenderer::SkipStructure::SkipStructure(const openvdb::FloatTree& tree, 
                 float tileLo, tileHi;
                 bool ownLeaf = false;
                 std::uint64_t mask;
-                if (gatherRegion(acc, origin(index), vals.data(), tileLo, tileHi, &ownLeaf))
+                if (gatherRegion(acc, origin(index), vals.data(), tileLo, tileHi, &ownLeaf)) {
                     mask = blockMaskFromRegion(vals.data(), tf);
-                else
+                } else {
                     mask = isTransparentRangeSafe(tf, tileLo, tileHi) ? 0 : all;
+                    // One value, bit for bit (not -0 beside +0), finite (inf - inf is NaN) and not
+                    // -0 (the tree path's lerps turn a -0 corner into +0).
+                    std::uint32_t a, b;
+                    std::memcpy(&a, &tileLo, 4), std::memcpy(&b, &tileHi, 4);
+                    if (mask != 0 && a == b && std::isfinite(tileLo) &&
+                        !(tileLo == 0.0f && std::signbit(tileLo)))
+                        mUniform[index] = tileLo;
+                }
                 mMasks[index] = mask;
                 leafBlock[index] = ownLeaf ? 1 : 0;
             }
@@ -200,7 +210,8 @@ void ReferenceRenderer::SkipStructure::buildDistance()
 
 std::size_t ReferenceRenderer::SkipStructure::bytes() const
 {
-    return mMasks.size() * (sizeof(std::uint64_t) + sizeof(std::uint8_t) + sizeof(int)) + mStore.bytes();
+    return mMasks.size() * (sizeof(std::uint64_t) + sizeof(std::uint8_t) + sizeof(int) + sizeof(float)) +
+           mStore.bytes();
 }
 
 } // namespace vdbslab

@@ -60,6 +60,13 @@ public:
     int distance(long index) const { return mDistance[std::size_t(index)]; }
     /// Store slot of the block, -1 when it is not stored.
     int slot(long index) const { return mSlot[std::size_t(index)]; }
+    /// For an occupied block without a leaf whose whole gathered neighbourhood (voxels -1 .. +9:
+    /// every sample's corners and gradient stencil) is one finite constant tile value: that
+    /// value. Every sample in the block then interpolates to exactly it, and its gradient is
+    /// exactly zero, as the tree path computes them. NaN otherwise. (Parallel slab rays that
+    /// start in the tissue beyond the stored band spent a quarter of a cold 512^3 slab frame
+    /// computing that from the tree.)
+    float uniformValue(long index) const { return mUniform[std::size_t(index)]; }
     const render_detail::BlockStore& store() const { return mStore; }
 
     static int brickBit(int bx, int by, int bz) { return (bx << 4) | (by << 2) | bz; }
@@ -83,6 +90,7 @@ private:
     std::vector<std::uint64_t> mMasks;
     std::vector<std::uint8_t> mDistance;
     std::vector<int> mSlot;
+    std::vector<float> mUniform;
     render_detail::BlockStore mStore;
     double mOccupied = 1.0;
 };
