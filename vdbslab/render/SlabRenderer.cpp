@@ -209,7 +209,7 @@ SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGr
             gl->setCacheBudget(glBudget);
             if (o.compositor == CompositorKind::Auto && gl->isSoftware()) {
                 // Measured (docs/slab-renderer.md, "CPU compositor against llvmpipe"): the CPU
-                // compositor is as fast or faster than Mesa's software rasterizers on the same
+                // compositor is faster than Mesa's software rasterizers along fly-throughs on the same
                 // cores, starts without a context and gives the same bits on every machine.
                 mImpl->compositorReason = "GL renderer " + gl->renderer() +
                                           " is software; the CPU compositor is faster here: using cpu";
