@@ -17,6 +17,7 @@
 #include <tbb/global_control.h>
 
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <memory>
 
@@ -170,6 +171,47 @@ TEST(SlabRenderer, DeterministicAcrossThreadCounts)
         }
         const Image many = threaded->render(s.cameras[3]);
         EXPECT_EQ(maxRgbaDifference(one, many), 0.0f) << toString(mode);
+    }
+}
+
+TEST(SlabRenderer, RenderingIntoAUsedImageEqualsAFreshFrame)
+{
+    // A frame rendered into a caller's image of the right size reuses its storage: every pixel
+    // must still be rewritten (each CPU tile clears or copies the exact eye layer into its own
+    // pixels). The used image is filled with NaN; two renderers with the same history must give
+    // the same bits, RGBA and depth, with and without an exact eye layer (the compositor's
+    // `front`), and for a used image of another size.
+    const Scene& s = scene();
+    for (const CompositorKind kind : {CompositorKind::Cpu, CompositorKind::Gl}) {
+        for (const int exactLayers : {0, 1}) {
+            SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
+            o.compositor = kind;
+            o.exactLayers = exactLayers;
+            std::unique_ptr<SlabRenderer> fresh, reusing;
+            try {
+                fresh = makeRenderer(o), reusing = makeRenderer(o);
+            } catch (const Error& e) {
+                GTEST_SKIP() << "no OpenGL 3.3 context here: " << e.what();
+            }
+            Image used;
+            for (std::size_t i = 0; i < s.cameras.size(); ++i) {
+                SCOPED_TRACE(testing::Message() << reusing->compositorName() << ", exact layers "
+                                                << exactLayers << ", camera " << i);
+                std::fill(used.rgba.begin(), used.rgba.end(), NAN);
+                std::fill(used.depth.begin(), used.depth.end(), NAN);
+                if (i == 3) used = Image(7, 5); // another size: replaced
+                SlabFrameStats st;
+                reusing->render(s.cameras[i], used, &st);
+                const Image want = fresh->render(s.cameras[i]);
+                ASSERT_EQ(used.width, want.width);
+                ASSERT_EQ(used.height, want.height);
+                EXPECT_EQ(std::memcmp(used.rgba.data(), want.rgba.data(), want.rgba.size() * sizeof(float)),
+                          0);
+                EXPECT_EQ(
+                    std::memcmp(used.depth.data(), want.depth.data(), want.depth.size() * sizeof(float)), 0);
+                if (exactLayers > 0) EXPECT_GT(st.slabsExact, 0u);
+            }
+        }
     }
 }
 

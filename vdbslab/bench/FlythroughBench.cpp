@@ -329,6 +329,8 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     // Temporal stability: each configuration's previous frame, slab set and eye layer.
     Image previousRef;
     std::vector<Image> previous(o.configs.size());
+    std::vector<Image> spare(
+        o.configs.size()); // slab frames render into recycled images, as a viewer's would
     std::vector<int> previousAxis(o.configs.size(), -1);
     std::vector<std::int64_t> previousLayer(o.configs.size(), 0);
     std::vector<std::vector<std::uint8_t>> events(o.configs.size()); // 1 plane crossed, 2 set switched
@@ -367,7 +369,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
         for (std::size_t c = 0; c < o.configs.size(); ++c) {
             const BenchConfig& bc = o.configs[c];
             BenchResult& r = report.results[c];
-            Image img;
+            Image img = std::move(spare[c]);
             SlabFrameStats st;
             if (rssWindows) rssWindows = resetPeakRss();
             const std::uint64_t rssBefore = statusBytes("VmRSS:");
@@ -382,7 +384,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
                 img = reference.render(cam, ro, &rs);
                 r.raysPerPixel += double(rs.rays) / (double(o.width) * o.height);
             } else {
-                img = slab[c]->render(cam, &st);
+                slab[c]->render(cam, img, &st);
                 if (bc.prefetchFrames > 0) {
                     std::vector<Camera> next;
                     for (std::size_t g = f + 1; g < poses.size() && g <= f + std::size_t(bc.prefetchFrames);
@@ -408,6 +410,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
                 previousAxis[c] = st.axis, previousLayer[c] = layer;
             }
             events[c].push_back(event);
+            spare[c] = std::move(previous[c]);
             previous[c] = std::move(img);
             stats[c].push_back(st);
             if (o.progress) o.progress(++done, total);

@@ -71,6 +71,7 @@ public:
                    Image& out, CompositeStats& stats, const Image* front = nullptr);
 
 private:
+    struct Chunk;
     struct State;
     std::unique_ptr<State> mState;
 };

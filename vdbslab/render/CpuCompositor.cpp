@@ -1,9 +1,11 @@
 // vdbslab (internal): the CPU compositor, a tiled sort-middle rasterizer (Molnar et al. 1994):
-// triangles are clipped at the near plane, projected and binned to 32x32 pixel tiles in draw
-// order, then the tiles are rasterized in parallel (TBB), each tile's pixels receiving their
-// fragments in exactly the global order. Hand-written because Mesa's llvmpipe draws only 1-2 M
-// triangles/s on these machines (issue 5); edge functions with the top-left fill rule (Pineda
-// 1988) so shared mesh edges are blended exactly once, perspective-correct attributes.
+// runs of triangles (chunks) are clipped at the near plane, projected, set up and binned to
+// 32x32 pixel tiles in parallel, then the tiles are rasterized in parallel (TBB), each walking
+// the chunks in draw order so that its pixels receive their fragments in exactly the global
+// order, and stopping once all its pixels reached the termination alpha. Hand-written because
+// Mesa's llvmpipe draws only 1-2 M triangles/s on these machines (issue 5); edge functions with
+// the top-left fill rule (Pineda 1988) so shared mesh edges are blended exactly once,
+// perspective-correct attributes.
 #include "render/Compositor.h"
 
 #include <tbb/blocked_range.h>
@@ -55,12 +57,15 @@ struct ClipVertex
     double x, y, z, s, t;
 };
 
-/// A projected triangle ready to rasterize.
+/// A projected triangle with its rasterization set-up, made once however many tiles it touches.
 struct ScreenTriangle
 {
-    float x[3], y[3];          ///< pixels
-    float iz[3], sz[3], tz[3]; ///< 1/z, s/z, t/z (ortho: 1, s, t)
+    float X[3], Y[3];                ///< pixels, counter-clockwise in the y-down frame
+    float A[3], B[3], C[3], invA[3]; ///< edge k, opposite vertex k: E_k = A_k x + B_k y + C_k
+    double plane[3][3];              ///< 1/z, s/z, t/z (ortho: 1, s, t): f0 at vertex 0, d/dx, d/dy
+    int x0, x1, y0, y1;              ///< pixel bounds, inclusive, clamped to [-1, W] x [-1, H]
     std::uint32_t item;
+    std::uint8_t topLeft; ///< bit k: edge k is a top or a left edge
 };
 
 ClipVertex lerp(const ClipVertex& a, const ClipVertex& b, double t)
@@ -127,59 +132,79 @@ inline F4 fetch(const SlabImage& img, float s, float t)
     return (top + ay * (bottom - top)) * (1.0f / 255.0f);
 }
 
-/// One triangle's fragments inside the pixel rectangle [px0, px1) x [py0, py1) of a tile, blended
-/// under what `out` holds; returns the fragments fetched.
+/// The set-up of the triangle with projected vertices x, y and attributes 1/z, s/z, t/z, false
+/// when it is degenerate, not finite or off the W x H screen.
 ///
 /// Coverage is each pixel centre's edge functions E_k = A_k x + (B_k y + C_k) with the top-left
 /// rule: the edge shared by two triangles gives exactly negated values in both (negation is exact
-/// in IEEE arithmetic), so its pixels are blended exactly once. Each row only visits the span the
-/// edges allow, widened by a pixel so that rounding of the span never drops a covered centre.
-/// The perspective-correct attributes 1/z, s/z, t/z are planes in screen space, evaluated from
-/// the first vertex (no accumulated rounding along a row).
-std::uint64_t rasterize(const ScreenTriangle& t, const SlabImage& img, const CameraMap& cam, double sxScale,
-                        double syScale, float termination, int px0, int py0, int px1, int py1, Image& out)
+/// in IEEE arithmetic), so its pixels are blended exactly once. The perspective-correct
+/// attributes are planes in screen space from the first vertex, in double (no accumulated
+/// rounding along a row).
+bool setUp(const float (&x)[3], const float (&y)[3], const float* const (&attr)[3], int W, int H,
+           ScreenTriangle& t)
 {
-    float area = (t.x[1] - t.x[0]) * (t.y[2] - t.y[0]) - (t.y[1] - t.y[0]) * (t.x[2] - t.x[0]);
+    float area = (x[1] - x[0]) * (y[2] - y[0]) - (y[1] - y[0]) * (x[2] - x[0]);
+    if (!(std::abs(area) > 1e-12f)) return false; // degenerate or not finite
+    const float xmin = std::min({x[0], x[1], x[2]}), xmax = std::max({x[0], x[1], x[2]});
+    const float ymin = std::min({y[0], y[1], y[2]}), ymax = std::max({y[0], y[1], y[2]});
+    if (xmax < 0.0f || ymax < 0.0f || xmin > float(W) || ymin > float(H)) return false;
+    // Clamped before the conversion to int (far-off vertices); every tile clamps further.
+    auto clampTo = [](float v, int n) { return int(std::min(float(n), std::max(-1.0f, v))); };
+    t.x0 = clampTo(std::floor(xmin), W), t.x1 = clampTo(std::ceil(xmax), W);
+    t.y0 = clampTo(std::floor(ymin), H), t.y1 = clampTo(std::ceil(ymax), H);
     // Orient counter-clockwise in a y-down frame (positive area) by swapping two vertices.
-    int i0 = 0, i1 = 1, i2 = 2;
-    if (area < 0) std::swap(i1, i2), area = -area;
-    const float X[3] = {t.x[i0], t.x[i1], t.x[i2]}, Y[3] = {t.y[i0], t.y[i1], t.y[i2]};
-    const int x0 = std::max(px0, int(std::floor(std::min({X[0], X[1], X[2]}))));
-    const int x1 = std::min(px1 - 1, int(std::ceil(std::max({X[0], X[1], X[2]}))));
-    const int y0 = std::max(py0, int(std::floor(std::min({Y[0], Y[1], Y[2]}))));
-    const int y1 = std::min(py1 - 1, int(std::ceil(std::max({Y[0], Y[1], Y[2]}))));
-    if (x0 > x1 || y0 > y1) return 0;
-    // Edge k is opposite vertex k: E_k(p) = (b - a) x (p - a) with (a, b) = (v[k+1], v[k+2]).
-    float A[3], B[3], C[3], invA[3];
-    bool topLeft[3];
+    int idx[3] = {0, 1, 2};
+    if (area < 0) std::swap(idx[1], idx[2]), area = -area;
+    for (int k = 0; k < 3; ++k) t.X[k] = x[idx[k]], t.Y[k] = y[idx[k]];
+    const float *X = t.X, *Y = t.Y;
+    t.topLeft = 0;
     for (int k = 0; k < 3; ++k) {
         const int a = (k + 1) % 3, b = (k + 2) % 3;
-        A[k] = Y[a] - Y[b], B[k] = X[b] - X[a];
-        C[k] = X[a] * Y[b] - X[b] * Y[a];
-        topLeft[k] = (A[k] == 0.0f && B[k] < 0.0f) || A[k] > 0.0f;
-        invA[k] = A[k] != 0.0f ? 1.0f / A[k] : 0.0f;
+        t.A[k] = Y[a] - Y[b], t.B[k] = X[b] - X[a];
+        t.C[k] = X[a] * Y[b] - X[b] * Y[a];
+        if ((t.A[k] == 0.0f && t.B[k] < 0.0f) || t.A[k] > 0.0f) t.topLeft |= std::uint8_t(1u << k);
+        t.invA[k] = t.A[k] != 0.0f ? 1.0f / t.A[k] : 0.0f;
     }
-    // Attribute planes f(x, y) = f0 + fx (x - X0) + fy (y - Y0), in double from the vertices.
-    const int idx[3] = {i0, i1, i2};
-    double plane[3][3]; // per attribute (1/z, s/z, t/z): f0, fx, fy
-    {
-        const double dx1 = double(X[1]) - X[0], dy1 = double(Y[1]) - Y[0], dx2 = double(X[2]) - X[0],
-                     dy2 = double(Y[2]) - Y[0];
-        const double inv = 1.0 / (dx1 * dy2 - dy1 * dx2);
-        const float* attr[3] = {t.iz, t.sz, t.tz};
-        for (int n = 0; n < 3; ++n) {
-            const double f0 = attr[n][idx[0]], f1 = double(attr[n][idx[1]]) - f0,
-                         f2 = double(attr[n][idx[2]]) - f0;
-            plane[n][0] = f0, plane[n][1] = (f1 * dy2 - f2 * dy1) * inv,
-            plane[n][2] = (f2 * dx1 - f1 * dx2) * inv;
-        }
+    const double dx1 = double(X[1]) - X[0], dy1 = double(Y[1]) - Y[0], dx2 = double(X[2]) - X[0],
+                 dy2 = double(Y[2]) - Y[0];
+    const double inv = 1.0 / (dx1 * dy2 - dy1 * dx2);
+    for (int n = 0; n < 3; ++n) {
+        const double f0 = attr[n][idx[0]], f1 = double(attr[n][idx[1]]) - f0,
+                     f2 = double(attr[n][idx[2]]) - f0;
+        t.plane[n][0] = f0, t.plane[n][1] = (f1 * dy2 - f2 * dy1) * inv;
+        t.plane[n][2] = (f2 * dx1 - f1 * dx2) * inv;
     }
-    const float fxIz = float(plane[0][1]), fxSz = float(plane[1][1]), fxTz = float(plane[2][1]);
+    return true;
+}
+
+/// What a tile knows about its pixels while it rasterizes.
+struct TileState
+{
+    int px0, py0, px1, py1; ///< pixel rectangle [px0, px1) x [py0, py1)
+    std::uint32_t full;     ///< the done mask of a whole row
+    int fullRows;           ///< rows whose pixels are all done
+    std::uint32_t done[32]; ///< bit x: pixel px0 + x of the row reached the termination alpha
+};
+
+/// One triangle's fragments inside a tile, blended under what `out` holds; returns the fragments
+/// fetched. A row visits only the span the edges allow, widened by a pixel so that rounding of
+/// the span never drops a covered centre, and within it only the pixels not yet done (a done
+/// pixel takes no more fragments: half of the pixels a 512^3 path frame visited were done).
+std::uint64_t rasterize(const ScreenTriangle& t, const SlabImage& img, const CameraMap& cam, double sxScale,
+                        double syScale, float termination, TileState& tile, Image& out)
+{
+    const int x0 = std::max(tile.px0, t.x0), x1 = std::min(tile.px1 - 1, t.x1);
+    const int y0 = std::max(tile.py0, t.y0), y1 = std::min(tile.py1 - 1, t.y1);
+    if (x0 > x1 || y0 > y1) return 0;
+    const float *X = t.X, *Y = t.Y, *A = t.A, *B = t.B, *C = t.C, *invA = t.invA;
+    const float fxIz = float(t.plane[0][1]), fxSz = float(t.plane[1][1]), fxTz = float(t.plane[2][1]);
     const int W = cam.width;
     const float invSx = float(1.0 / sxScale), invSy = float(1.0 / syScale), halfW = float(cam.halfW),
                 halfH = float(cam.halfH);
     std::uint64_t frags = 0;
     for (int y = y0; y <= y1; ++y) {
+        std::uint32_t& done = tile.done[y - tile.py0];
+        if (done == tile.full) continue;
         const float py = float(y) + 0.5f;
         float r[3];
         float lo = float(x0), hi = float(x1);
@@ -187,7 +212,7 @@ std::uint64_t rasterize(const ScreenTriangle& t, const SlabImage& img, const Cam
         for (int k = 0; k < 3; ++k) {
             r[k] = B[k] * py + C[k];
             if (A[k] == 0.0f) {
-                empty = empty || !(r[k] > 0.0f || (r[k] == 0.0f && topLeft[k]));
+                empty = empty || !(r[k] > 0.0f || (r[k] == 0.0f && (t.topLeft >> k & 1u)));
                 continue;
             }
             const float xs = -r[k] * invA[k] - 0.5f; // pixel whose centre lies on the edge (+-1e-4)
@@ -198,22 +223,25 @@ std::uint64_t rasterize(const ScreenTriangle& t, const SlabImage& img, const Cam
         }
         if (empty || lo > hi) continue;
         const int xl = int(lo), xr = int(hi);
-        // Attributes at (x0 + 0.5, py) relative to the first vertex.
+        const std::uint64_t span =
+            ((std::uint64_t(2) << (xr - tile.px0)) - 1) & ~((std::uint64_t(1) << (xl - tile.px0)) - 1);
+        std::uint32_t todo = std::uint32_t(span) & ~done;
+        if (todo == 0) continue;
+        // Attributes at (xl + 0.5, py) relative to the first vertex.
         const double dyv = double(py) - Y[0], dxv = double(xl) + 0.5 - X[0];
-        const float rowIz = float(plane[0][0] + plane[0][2] * dyv + plane[0][1] * dxv);
-        const float rowSz = float(plane[1][0] + plane[1][2] * dyv + plane[1][1] * dxv);
-        const float rowTz = float(plane[2][0] + plane[2][2] * dyv + plane[2][1] * dxv);
+        const float rowIz = float(t.plane[0][0] + t.plane[0][2] * dyv + t.plane[0][1] * dxv);
+        const float rowSz = float(t.plane[1][0] + t.plane[1][2] * dyv + t.plane[1][1] * dxv);
+        const float rowTz = float(t.plane[2][0] + t.plane[2][2] * dyv + t.plane[2][1] * dxv);
         const float ny = halfH - py * invSy, ny2 = ny * ny;
         float* row = out.rgba.data() + 4 * (std::size_t(y) * W);
         float* drow = out.depth.data() + std::size_t(y) * W;
-        for (int x = xl; x <= xr; ++x) {
-            float* dst = row + 4 * x;
-            if (dst[3] >= termination) continue;
+        for (; todo != 0; todo &= todo - 1) {
+            const int bit = __builtin_ctz(todo), x = tile.px0 + bit;
             const float px = float(x) + 0.5f;
             bool in = true; // bitwise, not short-circuit: edge pixels mispredict
             for (int k = 0; k < 3; ++k) {
                 const float e = A[k] * px + r[k];
-                in &= (e > 0.0f) | ((e == 0.0f) & topLeft[k]);
+                in &= (e > 0.0f) | ((e == 0.0f) & bool(t.topLeft >> k & 1u));
             }
             if (!in) continue;
             const float dx = float(x - xl);
@@ -227,26 +255,60 @@ std::uint64_t rasterize(const ScreenTriangle& t, const SlabImage& img, const Cam
             const float nx = px * invSx - halfW;
             const float hit = cam.ortho ? zz : zz * std::sqrt(1.0f + nx * nx + ny2);
             drow[x] = drow[x] == Image::kNoHit && src[3] > 0.0f ? hit : drow[x];
+            float* dst = row + 4 * x;
             F4 d;
             std::memcpy(&d, dst, sizeof(d));
             d += (1.0f - d[3]) * src;
             std::memcpy(dst, &d, sizeof(d));
+            if (d[3] >= termination) {
+                done |= 1u << bit;
+                if (done == tile.full) ++tile.fullRows;
+            }
         }
     }
     return frags;
 }
 
+constexpr std::uint32_t kChunkTriangles = 1024;
+
 } // namespace
+
+/// The geometry of a run of up to kChunkTriangles triangles of one item, binned to tiles: chunks
+/// are set up in parallel and each tile then walks them in draw order.
+struct CpuCompositor::Chunk
+{
+    std::uint32_t item = 0, begin = 0, end = 0; ///< triangles [begin, end) of the item's order
+    std::vector<ScreenTriangle> tris;
+    std::vector<std::uint32_t> binned;   ///< indices into tris, grouped by tile, in draw order
+    std::vector<std::uint32_t> binStart; ///< per tile, its first entry in binned (tiles + 1)
+    std::vector<std::uint32_t> tileOf;   ///< scratch: per entry, its tile
+    std::vector<std::uint32_t> triOf;    ///< scratch: per entry, its triangle
+};
 
 struct CpuCompositor::State
 {
-    std::vector<ScreenTriangle> tris;
-    std::vector<std::vector<std::uint32_t>> bins;
+    std::vector<Chunk> chunks;
+    std::vector<std::vector<openvdb::Vec3d>> camPos; ///< per item, its mesh in camera space
     std::vector<std::uint64_t> tileFragments;
 };
 
 CpuCompositor::CpuCompositor() : mState(std::make_unique<State>()) {}
 CpuCompositor::~CpuCompositor() = default;
+
+namespace {
+
+template <typename Body> void forEach(bool threaded, std::size_t n, const Body& body)
+{
+    if (threaded)
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1),
+                          [&](const tbb::blocked_range<std::size_t>& r) {
+                              for (std::size_t i = r.begin(); i != r.end(); ++i) body(i);
+                          });
+    else
+        for (std::size_t i = 0; i < n; ++i) body(i);
+}
+
+} // namespace
 
 void CpuCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>& items, float termination,
                               bool threaded, Image& out, CompositeStats& stats, const Image* front)
@@ -255,103 +317,143 @@ void CpuCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>&
     const int W = cam.width, H = cam.height;
     if (front && (front->width != W || front->height != H))
         throw Error("CPU compositor: front image size differs");
-    // Not `out = front ? *front : Image(W, H)`: that conditional is a const prvalue, which
-    // copy-assigns 5 MB per 512^2 frame (a third of the compositor's time).
-    if (front)
-        out = *front;
-    else
-        out = Image(W, H);
+    // A caller's image of the right size is reused and each tile clears (or copies `front` into)
+    // its own pixels, in parallel; a new one comes cleared.
+    const std::size_t pixels = std::size_t(W) * H;
+    const bool cleared =
+        !(out.width == W && out.height == H && out.rgba.size() == 4 * pixels && out.depth.size() == pixels);
+    if (cleared) out = Image(W, H);
     const int ntx = (W + kTile - 1) / kTile, nty = (H + kTile - 1) / kTile;
-    st.bins.resize(std::size_t(ntx) * nty);
-    for (auto& b : st.bins) b.clear();
-    st.tris.clear();
+    const std::size_t tiles = std::size_t(ntx) * nty;
 
-    // Geometry: clip at z = zNear, project, bin. Sequential: the bins must keep the draw order.
+    // Geometry: camera space per item, then per chunk clip at z = zNear, project, set up, bin.
     const double sxScale = 0.5 * W / cam.halfW, syScale = 0.5 * H / cam.halfH;
-    std::vector<openvdb::Vec3d> camPos;
-    auto emit = [&](const ClipVertex* v, std::uint32_t item) {
-        ScreenTriangle t;
-        t.item = item;
-        for (int k = 0; k < 3; ++k) {
-            const double iz = cam.ortho ? 1.0 : 1.0 / v[k].z;
-            t.x[k] = float((v[k].x * iz + cam.halfW) * sxScale);
-            t.y[k] = float((cam.halfH - v[k].y * iz) * syScale);
-            t.iz[k] = float(iz), t.sz[k] = float(v[k].s * iz), t.tz[k] = float(v[k].t * iz);
+    st.camPos.resize(std::max(st.camPos.size(), items.size()));
+    forEach(threaded, items.size(), [&](std::size_t it) {
+        const WarpMesh& m = *items[it].mesh;
+        std::vector<openvdb::Vec3d>& p = st.camPos[it];
+        p.resize(m.position.size());
+        for (std::size_t i = 0; i < p.size(); ++i) p[i] = cam.toCamera(m.position[i]);
+    });
+    std::size_t nChunks = 0;
+    for (std::uint32_t it = 0; it < items.size(); ++it)
+        for (std::uint32_t b = 0; b < items[it].triangles; b += kChunkTriangles, ++nChunks) {
+            if (st.chunks.size() == nChunks) st.chunks.emplace_back();
+            Chunk& c = st.chunks[nChunks];
+            c.item = it, c.begin = b, c.end = std::min(items[it].triangles, b + kChunkTriangles);
         }
-        const float area = (t.x[1] - t.x[0]) * (t.y[2] - t.y[0]) - (t.y[1] - t.y[0]) * (t.x[2] - t.x[0]);
-        if (!(std::abs(area) > 1e-12f)) return; // degenerate or not finite
-        const float x0 = std::min({t.x[0], t.x[1], t.x[2]}), x1 = std::max({t.x[0], t.x[1], t.x[2]});
-        const float y0 = std::min({t.y[0], t.y[1], t.y[2]}), y1 = std::max({t.y[0], t.y[1], t.y[2]});
-        if (x1 < 0.0f || y1 < 0.0f || x0 > float(W) || y0 > float(H)) return;
-        const int bx0 = std::max(0, int(x0) / kTile),
-                  bx1 = std::min(ntx - 1, int(std::min(x1, float(W))) / kTile);
-        const int by0 = std::max(0, int(y0) / kTile),
-                  by1 = std::min(nty - 1, int(std::min(y1, float(H))) / kTile);
-        const std::uint32_t id = std::uint32_t(st.tris.size());
-        st.tris.push_back(t);
-        for (int by = by0; by <= by1; ++by)
-            for (int bx = bx0; bx <= bx1; ++bx) st.bins[std::size_t(by) * ntx + bx].push_back(id);
-    };
-    for (std::uint32_t it = 0; it < items.size(); ++it) {
-        const DrawItem& d = items[it];
+    forEach(threaded, nChunks, [&](std::size_t ci) {
+        Chunk& c = st.chunks[ci];
+        c.tris.clear(), c.tileOf.clear(), c.triOf.clear();
+        auto emit = [&](const ClipVertex* v) {
+            float x[3], y[3], iz[3], sz[3], tz[3];
+            for (int k = 0; k < 3; ++k) {
+                const double w = cam.ortho ? 1.0 : 1.0 / v[k].z;
+                x[k] = float((v[k].x * w + cam.halfW) * sxScale);
+                y[k] = float((cam.halfH - v[k].y * w) * syScale);
+                iz[k] = float(w), sz[k] = float(v[k].s * w), tz[k] = float(v[k].t * w);
+            }
+            ScreenTriangle t;
+            const float* const attr[3] = {iz, sz, tz};
+            if (!setUp(x, y, attr, W, H, t)) return;
+            t.item = c.item;
+            const float xmax = std::max({x[0], x[1], x[2]}), ymax = std::max({y[0], y[1], y[2]});
+            const int bx0 = std::max(0, t.x0) / kTile,
+                      bx1 = std::min(ntx - 1, int(std::min(xmax, float(W))) / kTile);
+            const int by0 = std::max(0, t.y0) / kTile,
+                      by1 = std::min(nty - 1, int(std::min(ymax, float(H))) / kTile);
+            const std::uint32_t id = std::uint32_t(c.tris.size());
+            c.tris.push_back(t);
+            for (int by = by0; by <= by1; ++by)
+                for (int bx = bx0; bx <= bx1; ++bx)
+                    c.tileOf.push_back(std::uint32_t(by * ntx + bx)), c.triOf.push_back(id);
+        };
+        const DrawItem& d = items[c.item];
         const WarpMesh& m = *d.mesh;
-        camPos.resize(m.position.size());
-        for (std::size_t i = 0; i < m.position.size(); ++i) camPos[i] = cam.toCamera(m.position[i]);
-        for (std::uint32_t k = 0; k < d.triangles; ++k) {
+        const std::vector<openvdb::Vec3d>& camPos = st.camPos[c.item];
+        for (std::uint32_t k = c.begin; k < c.end; ++k) {
             const std::uint32_t tri = d.order[k];
             ClipVertex v[3];
             int inside = 0;
-            for (int c = 0; c < 3; ++c) {
-                const std::uint32_t vi = m.triangles[3 * tri + std::uint32_t(c)];
+            for (int n = 0; n < 3; ++n) {
+                const std::uint32_t vi = m.triangles[3 * tri + std::uint32_t(n)];
                 const openvdb::Vec3d& p = camPos[vi];
-                v[c] = {p[0], p[1], p[2], m.texel[vi][0], m.texel[vi][1]};
+                v[n] = {p[0], p[1], p[2], m.texel[vi][0], m.texel[vi][1]};
                 inside += p[2] >= cam.zNear ? 1 : 0;
             }
-            ++stats.triangles;
             if (inside == 3) {
-                emit(v, it);
+                emit(v);
                 continue;
             }
             if (inside == 0) continue;
             // Sutherland-Hodgman against z = zNear: a triangle or a quad (two triangles).
             ClipVertex poly[4];
             int n = 0;
-            for (int c = 0; c < 3; ++c) {
-                const ClipVertex &a = v[c], &b = v[(c + 1) % 3];
+            for (int e = 0; e < 3; ++e) {
+                const ClipVertex &a = v[e], &b = v[(e + 1) % 3];
                 const bool ain = a.z >= cam.zNear, bin = b.z >= cam.zNear;
                 if (ain) poly[n++] = a;
                 if (ain != bin) poly[n++] = lerp(a, b, (cam.zNear - a.z) / (b.z - a.z));
             }
-            emit(poly, it);
+            emit(poly);
             if (n == 4) {
                 const ClipVertex second[3] = {poly[0], poly[2], poly[3]};
-                emit(second, it);
+                emit(second);
             }
         }
-    }
-
-    // Rasterization, one tile per task.
-    st.tileFragments.assign(st.bins.size(), 0);
-    auto tileBody = [&](std::size_t tile) {
-        const int tx = int(tile) % ntx, ty = int(tile) / ntx;
-        const int px0 = tx * kTile, py0 = ty * kTile, px1 = std::min(W, px0 + kTile),
-                  py1 = std::min(H, py0 + kTile);
-        std::uint64_t frags = 0;
-        for (const std::uint32_t id : st.bins[tile]) {
-            const ScreenTriangle& t = st.tris[id];
-            frags += rasterize(t, *items[t.item].image, cam, sxScale, syScale, termination, px0, py0, px1,
-                               py1, out);
+        // A counting sort by tile, stable: each tile's triangles stay in draw order.
+        c.binStart.assign(tiles + 1, 0);
+        for (const std::uint32_t tile : c.tileOf) ++c.binStart[tile + 1];
+        for (std::size_t i = 0; i < tiles; ++i) c.binStart[i + 1] += c.binStart[i];
+        c.binned.resize(c.tileOf.size());
+        std::vector<std::uint32_t>& next = c.tileOf; // reused in place: read each tile, then write
+        for (std::size_t e = 0; e < next.size(); ++e) {
+            const std::uint32_t tile = next[e];
+            next[e] = c.binStart[tile]++; // the entry's slot, and the bin's end moves on
         }
-        st.tileFragments[tile] = frags;
-    };
-    if (threaded) {
-        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, st.bins.size(), 1),
-                          [&](const tbb::blocked_range<std::size_t>& r) {
-                              for (std::size_t t = r.begin(); t != r.end(); ++t) tileBody(t);
-                          });
-    } else {
-        for (std::size_t t = 0; t < st.bins.size(); ++t) tileBody(t);
-    }
+        for (std::size_t e = 0; e < next.size(); ++e) c.binned[next[e]] = c.triOf[e];
+        for (std::size_t i = tiles; i > 0; --i) c.binStart[i] = c.binStart[i - 1]; // back to starts
+        c.binStart[0] = 0;
+    });
+    for (const DrawItem& d : items) stats.triangles += d.triangles;
+
+    // Rasterization, one tile per task: its pixels first (cleared or copied from `front`), then
+    // every chunk's triangles binned to it, in draw order, until all its pixels are done.
+    st.tileFragments.assign(tiles, 0);
+    forEach(threaded, tiles, [&](std::size_t tileIndex) {
+        TileState tile;
+        tile.px0 = int(tileIndex % std::size_t(ntx)) * kTile,
+        tile.py0 = int(tileIndex / std::size_t(ntx)) * kTile;
+        tile.px1 = std::min(W, tile.px0 + kTile), tile.py1 = std::min(H, tile.py0 + kTile);
+        const int tw = tile.px1 - tile.px0, th = tile.py1 - tile.py0;
+        tile.full = std::uint32_t((std::uint64_t(1) << tw) - 1);
+        tile.fullRows = 0;
+        for (int y = 0; y < th; ++y) {
+            const std::size_t first = std::size_t(tile.py0 + y) * W + std::size_t(tile.px0);
+            float* rgba = out.rgba.data() + 4 * first;
+            float* depth = out.depth.data() + first;
+            if (front) {
+                std::memcpy(rgba, front->rgba.data() + 4 * first, sizeof(float) * 4 * std::size_t(tw));
+                std::memcpy(depth, front->depth.data() + first, sizeof(float) * std::size_t(tw));
+            } else if (!cleared) {
+                std::fill(rgba, rgba + 4 * tw, 0.0f);
+                std::fill(depth, depth + tw, Image::kNoHit);
+            }
+            std::uint32_t done = 0;
+            for (int x = 0; x < tw; ++x) done |= std::uint32_t(rgba[4 * x + 3] >= termination) << x;
+            tile.done[y] = done;
+            tile.fullRows += done == tile.full ? 1 : 0;
+        }
+        std::uint64_t frags = 0;
+        for (std::size_t ci = 0; ci < nChunks && tile.fullRows < th; ++ci) {
+            const Chunk& c = st.chunks[ci];
+            const SlabImage& img = *items[c.item].image;
+            for (std::uint32_t e = c.binStart[tileIndex]; e < c.binStart[tileIndex + 1] && tile.fullRows < th;
+                 ++e)
+                frags += rasterize(c.tris[c.binned[e]], img, cam, sxScale, syScale, termination, tile, out);
+        }
+        st.tileFragments[tileIndex] = frags;
+    });
     for (std::uint64_t f : st.tileFragments) stats.fragments += f;
 }
 

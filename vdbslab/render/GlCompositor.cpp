@@ -428,7 +428,12 @@ void GlCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>& 
     Impl& im = *mImpl;
     im.makeCurrent();
     im.drawOwn(cam, items, stats, front);
-    out = Image(cam.width, cam.height);
+    const std::size_t pixels = std::size_t(cam.width) * cam.height;
+    if (out.width == cam.width && out.height == cam.height && out.rgba.size() == 4 * pixels &&
+        out.depth.size() == pixels)
+        std::fill(out.depth.begin(), out.depth.end(), Image::kNoHit); // RGBA is overwritten below
+    else
+        out = Image(cam.width, cam.height);
     im.readback.resize(std::size_t(cam.width) * cam.height * 4);
     glPixelStorei(GL_PACK_ALIGNMENT, 4);
     glReadPixels(0, 0, cam.width, cam.height, GL_RGBA, GL_FLOAT, im.readback.data());

@@ -402,6 +402,12 @@ std::size_t obtainImages(SlabRenderer::Impl& im, const SlabSet& set, const SlabR
 Image SlabRenderer::render(const Camera& camera, SlabFrameStats* stats)
 {
     Image out;
+    render(camera, out, stats);
+    return out;
+}
+
+void SlabRenderer::render(const Camera& camera, Image& out, SlabFrameStats* stats)
+{
     Impl& im = *mImpl;
     const int before = im.previousAxis;
     SlabFrameStats st;
@@ -427,7 +433,6 @@ Image SlabRenderer::render(const Camera& camera, SlabFrameStats* stats)
     }
     if (stats) *stats = st;
     render_detail::checkFrame(out, "slab renderer");
-    return out;
 }
 
 void SlabRenderer::renderToFramebuffer(const Camera& camera, unsigned int fbo, SlabFrameStats* stats)

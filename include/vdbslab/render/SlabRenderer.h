@@ -160,6 +160,10 @@ public:
     /// Renders one frame into memory. Not thread-safe (the caches are state); one renderer per
     /// thread. Deterministic for a given sequence of frames, independent of the thread count.
     Image render(const Camera& camera, SlabFrameStats* stats = nullptr);
+    /// The same frame into `out`, reusing its storage when it already has the camera's size (a
+    /// viewer's frame loop then allocates and clears no 5 MB image per 512^2 frame: the CPU
+    /// compositor clears each tile as it starts it, in parallel).
+    void render(const Camera& camera, Image& out, SlabFrameStats* stats = nullptr);
 
     /// Embedding: composites into the caller's framebuffer object `fbo` of the GL context that is
     /// current on this thread (viewport = camera size, y up as GL expects), blending over what is
