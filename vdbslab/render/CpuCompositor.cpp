@@ -101,23 +101,65 @@ inline void unpackPair(const std::uint32_t* p, F4& a, F4& b)
 #endif
 }
 
-/// floor(x) for x already in a range well inside int.
-inline int floorInRange(float x)
+typedef std::int32_t I4 __attribute__((vector_size(16)));
+
+inline F4 splat(float v)
 {
-    const int i = int(x);
-    return i - (x < float(i) ? 1 : 0);
+    return F4{v, v, v, v};
 }
 
-/// Bilinear fetch with clamped edges, texel centres at k + 0.5 (as GL_LINEAR, CLAMP_TO_EDGE), in
-/// [0, 1]. Coordinates beyond [-1, size] read the edge texel twice, so clamping them there first
-/// changes nothing but keeps the integer conversion defined (and a NaN coordinate reads texel 0).
-inline F4 fetch(const SlabImage& img, float s, float t)
+/// Lanes 0-3 of a comparison result as bits 0-3.
+inline std::uint32_t laneBits(I4 m)
+{
+#if defined(__SSE2__)
+    return std::uint32_t(_mm_movemask_ps(_mm_castsi128_ps(__m128i(m))));
+#else
+    return std::uint32_t((m[0] & 1) | (m[1] & 2) | (m[2] & 4) | (m[3] & 8));
+#endif
+}
+
+inline F4 sqrt4(F4 v)
+{
+#if defined(__SSE2__)
+    return F4(_mm_sqrt_ps(__m128(v)));
+#else
+    return F4{std::sqrt(v[0]), std::sqrt(v[1]), std::sqrt(v[2]), std::sqrt(v[3])};
+#endif
+}
+
+/// Where four bilinear fetches read, with clamped edges and texel centres at k + 0.5 (as
+/// GL_LINEAR, CLAMP_TO_EDGE): the texel left of / above each sample and the weights of the next.
+/// Coordinates beyond [-1, size] read the edge texel twice, so clamping them there first changes
+/// nothing but keeps the integer conversion defined (and a NaN coordinate reads texel 0).
+struct Footprint4
+{
+    I4 ix, iy;
+    F4 ax, ay;
+};
+
+inline Footprint4 footprint(int w, int h, F4 s, F4 t)
+{
+    auto clampEdge = [](F4 v, float size) {
+        v = v > -1.0f ? v : splat(-1.0f); // NaN -> -1
+        return v < size ? v : splat(size);
+    };
+    auto floorInRange = [](F4 v) { // v well inside int
+        const I4 i = __builtin_convertvector(v, I4);
+        return i + (v < __builtin_convertvector(i, F4)); // true is -1
+    };
+    const F4 x = clampEdge(s - 0.5f, float(w)), y = clampEdge(t - 0.5f, float(h));
+    Footprint4 f;
+    f.ix = floorInRange(x), f.iy = floorInRange(y);
+    f.ax = x - __builtin_convertvector(f.ix, F4), f.ay = y - __builtin_convertvector(f.iy, F4);
+    return f;
+}
+
+/// The bilinear fetch of lane `l` of a footprint, in [0, 1].
+inline F4 fetch(const SlabImage& img, const Footprint4& f, int l)
 {
     const int w = img.proj.width, h = img.proj.height;
-    const float x = std::min(float(w), std::max(-1.0f, s - 0.5f));
-    const float y = std::min(float(h), std::max(-1.0f, t - 0.5f));
-    const int ix = floorInRange(x), iy = floorInRange(y);
-    const float ax = x - float(ix), ay = y - float(iy);
+    const int ix = f.ix[l], iy = f.iy[l];
+    const float ax = f.ax[l], ay = f.ay[l];
     const int y0 = std::max(iy, 0), y1 = std::min(iy + 1, h - 1);
     const std::uint32_t* row0 = img.rgba.data() + std::size_t(y0) * w;
     const std::uint32_t* row1 = img.rgba.data() + std::size_t(y1) * w;
@@ -235,34 +277,48 @@ std::uint64_t rasterize(const ScreenTriangle& t, const SlabImage& img, const Cam
         const float ny = halfH - py * invSy, ny2 = ny * ny;
         float* row = out.rgba.data() + 4 * (std::size_t(y) * W);
         float* drow = out.depth.data() + std::size_t(y) * W;
-        for (; todo != 0; todo &= todo - 1) {
-            const int bit = __builtin_ctz(todo), x = tile.px0 + bit;
-            const float px = float(x) + 0.5f;
-            bool in = true; // bitwise, not short-circuit: edge pixels mispredict
+        // Four pixels at a time (a group of the tile's row): coverage, 1/z, texel coordinates
+        // and ray lengths in SIMD lanes, then the fetch and blend of each covered lane. The lanes
+        // compute exactly what one pixel at a time did (same operations, same order).
+        const F4 lane = {0.5f, 1.5f, 2.5f, 3.5f};
+        for (std::uint32_t rest = todo; rest != 0;) {
+            const int g = __builtin_ctz(rest) & ~3;
+            const std::uint32_t group = (rest >> g) & 0xFu;
+            rest &= ~(0xFu << g);
+            const int xg = tile.px0 + g;
+            const F4 px = splat(float(xg)) + lane; // float(x) + 0.5f exactly (x < 2^24)
+            I4 in = px == px;
             for (int k = 0; k < 3; ++k) {
-                const float e = A[k] * px + r[k];
-                in &= (e > 0.0f) | ((e == 0.0f) & bool(t.topLeft >> k & 1u));
+                const F4 e = A[k] * px + r[k];
+                const I4 topLeft = I4{} - int(t.topLeft >> k & 1u); // all ones on a top-left edge
+                in &= (e > 0.0f) | ((e == 0.0f) & topLeft);
             }
-            if (!in) continue;
-            const float dx = float(x - xl);
-            const float iz = rowIz + fxIz * dx;
-            const float zz = 1.0f / iz;
-            const F4 src = fetch(img, (rowSz + fxSz * dx) * zz, (rowTz + fxTz * dx) * zz);
-            ++frags;
-            // Distance along the pixel's ray from the eye (perspective), as the reference, at the
-            // first fragment of non-zero opacity; a select, since transparent texels come in
-            // patches that mispredict. A zero texel blends as a no-op (d + 0 = d).
-            const float nx = px * invSx - halfW;
-            const float hit = cam.ortho ? zz : zz * std::sqrt(1.0f + nx * nx + ny2);
-            drow[x] = drow[x] == Image::kNoHit && src[3] > 0.0f ? hit : drow[x];
-            float* dst = row + 4 * x;
-            F4 d;
-            std::memcpy(&d, dst, sizeof(d));
-            d += (1.0f - d[3]) * src;
-            std::memcpy(dst, &d, sizeof(d));
-            if (d[3] >= termination) {
-                done |= 1u << bit;
-                if (done == tile.full) ++tile.fullRows;
+            std::uint32_t lanes = group & laneBits(in);
+            if (lanes == 0) continue;
+            const F4 dx = px - (float(xl) + 0.5f); // float(x - xl) exactly
+            const F4 iz = rowIz + fxIz * dx;
+            const F4 zz = 1.0f / iz;
+            const Footprint4 fp = footprint(img.proj.width, img.proj.height, (rowSz + fxSz * dx) * zz,
+                                            (rowTz + fxTz * dx) * zz);
+            const F4 nx = px * invSx - halfW;
+            const F4 hit = cam.ortho ? zz : zz * sqrt4(1.0f + nx * nx + ny2);
+            for (; lanes != 0; lanes &= lanes - 1) {
+                const int l = __builtin_ctz(lanes), bit = g + l, x = xg + l;
+                const F4 src = fetch(img, fp, l);
+                ++frags;
+                // Distance along the pixel's ray from the eye (perspective), as the reference, at
+                // the first fragment of non-zero opacity; a select, since transparent texels come
+                // in patches that mispredict. A zero texel blends as a no-op (d + 0 = d).
+                drow[x] = drow[x] == Image::kNoHit && src[3] > 0.0f ? hit[l] : drow[x];
+                float* dst = row + 4 * x;
+                F4 d;
+                std::memcpy(&d, dst, sizeof(d));
+                d += (1.0f - d[3]) * src;
+                std::memcpy(dst, &d, sizeof(d));
+                if (d[3] >= termination) {
+                    done |= 1u << bit;
+                    if (done == tile.full) ++tile.fullRows;
+                }
             }
         }
     }
