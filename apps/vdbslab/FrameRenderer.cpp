@@ -35,10 +35,12 @@ FrameRenderer::FrameRenderer(const RenderArgs& a, const Asset& asset, Interrupte
     mSlab = std::make_unique<SlabRenderer>(asset.density, asset.lumen, std::move(sets), tf, o);
 }
 
-Image FrameRenderer::render(const Camera& camera)
+void FrameRenderer::render(const Camera& camera, Image& out)
 {
-    if (mSlab) return mSlab->render(camera, &mSlabStats);
-    return mReference->render(camera, mReferenceOptions, &mReferenceStats);
+    if (mSlab)
+        mSlab->render(camera, out, &mSlabStats);
+    else
+        out = mReference->render(camera, mReferenceOptions, &mReferenceStats);
 }
 
 std::size_t FrameRenderer::prefetch(const std::vector<Camera>& upcoming, std::size_t maxImages)

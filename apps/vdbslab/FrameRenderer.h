@@ -17,7 +17,8 @@ class FrameRenderer
 public:
     /// Builds the asked renderer (slab: loads or builds the slab sets, chooses the compositor).
     FrameRenderer(const RenderArgs& args, const Asset& asset, Interrupter* interrupter);
-    Image render(const Camera& camera);
+    /// One frame into `out` (the slab renderer reuses its storage when the size matches).
+    void render(const Camera& camera, Image& out);
     /// Slab renderer: SlabRenderer::prefetch (the images cast); the reference caches nothing: 0.
     std::size_t prefetch(const std::vector<Camera>& upcoming, std::size_t maxImages);
     bool isSlab() const { return bool(mSlab); }

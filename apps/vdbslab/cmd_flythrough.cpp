@@ -76,9 +76,10 @@ int runFly(const FlyArgs& a, const Context& ctx)
     std::vector<double> ms;
     std::size_t prefetched = 0;
     auto cameraAt = [&](std::size_t f) { return makeCamera(a, poses[f].eye, poses[f].dir, poses[f].up); };
+    Image img; // reused frame to frame, as a viewer's would be
     for (std::size_t f = 0; f < poses.size(); ++f) {
         const auto t0 = std::chrono::steady_clock::now();
-        const Image img = renderer.render(cameraAt(f));
+        renderer.render(cameraAt(f), img);
         if (a.prefetch > 0) { // part of the frame's time: the casts move earlier, they are not free
             std::vector<Camera> next;
             for (std::size_t g = f + 1; g < poses.size() && g <= f + std::size_t(a.prefetch); ++g)

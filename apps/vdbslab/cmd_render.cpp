@@ -185,7 +185,7 @@ int runRender(const RenderCommandArgs& a, const Context& ctx)
     double best = INFINITY, total = 0.0, first = 0.0;
     for (int i = 0; i < a.repeat; ++i) {
         const auto t1 = std::chrono::steady_clock::now();
-        img = renderer.render(cam);
+        renderer.render(cam, img);
         const double ms = 1e3 * secondsSince(t1);
         if (i == 0) first = ms;
         best = std::min(best, ms), total += ms;

@@ -151,7 +151,7 @@ struct SlabRenderer::Impl
     /// Keys of L2 images that prefetch() cast and no frame has used yet (SlabFrameStats::prefetchHits).
     std::unordered_set<std::uint64_t> prefetched;
     std::vector<std::vector<std::uint32_t>> orders;
-    std::vector<float> orderScratch;
+    std::vector<std::vector<float>> orderScratch; ///< per draw item (the orders are made in parallel)
 };
 
 SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGrid::ConstPtr lumen,
@@ -596,15 +596,16 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
 
     const CameraMap cam = makeCameraMap(camera, xf, im.caster->voxelSizeMm());
     im.orders.resize(entries.size());
+    im.orderScratch.resize(entries.size());
     plan.items.resize(entries.size());
-    for (std::size_t i = 0; i < entries.size(); ++i) {
+    auto orderOne = [&](std::size_t i) {
         const WarpSet& ws = *plan.meshes[i];
         std::size_t level = 0;
         while (level + 1 < ws.levels.size() &&
                ws.levels[level + 1].errorVoxels * pxPerVoxel(i) <= o.mipmeshScreenErrorPx)
             ++level;
         const WarpMesh& mesh = ws.levels[level];
-        occlusionOrder(mesh, epipole(plan.images[i]->proj, eye), im.orders[i], im.orderScratch);
+        occlusionOrder(mesh, epipole(plan.images[i]->proj, eye), im.orders[i], im.orderScratch[i]);
         DrawItem& d = plan.items[i];
         d.image = plan.images[i].get();
         d.mesh = &mesh;
@@ -612,7 +613,11 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
         d.triangles = std::uint32_t(im.orders[i].size());
         d.textureKey = entries[i].key;
         d.meshLevel = std::uint32_t(level);
-    }
+    };
+    if (o.threaded)
+        tbb::parallel_for(std::size_t(0), entries.size(), orderOne);
+    else
+        for (std::size_t i = 0; i < entries.size(); ++i) orderOne(i);
     st.msWarp = msSince(t2);
 
     // 4. Compositing.
