@@ -111,8 +111,8 @@ ReferenceRenderer::SkipStructure::SkipStructure(const openvdb::FloatTree& tree, 
                     mask = blockMaskFromRegion(vals.data(), tf);
                 } else {
                     mask = isTransparentRangeSafe(tf, tileLo, tileHi) ? 0 : all;
-                    // One value, bit for bit (not -0 beside +0), finite (inf - inf is NaN) and not
-                    // -0 (the tree path's lerps turn a -0 corner into +0).
+                    // One value, bit for bit (-0 and +0 count as two), finite (inf - inf is NaN)
+                    // and not -0 (the tree path's lerps turn a -0 corner into +0).
                     std::uint32_t a, b;
                     std::memcpy(&a, &tileLo, 4), std::memcpy(&b, &tileHi, 4);
                     if (mask != 0 && a == b && std::isfinite(tileLo) &&
