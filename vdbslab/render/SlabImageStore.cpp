@@ -46,6 +46,11 @@ public:
                 }
             word(rotl(lane[0], 1) + rotl(lane[1], 7) + rotl(lane[2], 12) + rotl(lane[3], 18));
         }
+        bytesShort(p, n);
+    }
+    /// What bytes() does after the stripes: 8-byte words, then the tail tagged by its length.
+    void bytesShort(const unsigned char* p, std::size_t n)
+    {
         for (; n >= 8; p += 8, n -= 8) {
             std::uint64_t w;
             std::memcpy(&w, p, 8);
@@ -55,6 +60,54 @@ public:
         std::memcpy(&tail, p, n);
         word(tail ^ (std::uint64_t(n) << 56));
     }
+    /// bytes() over a run of `total` bytes handed over in pieces (feed them in order, then
+    /// finish): the same value as one bytes() call on their concatenation, so a file's header and
+    /// pixels are hashed where they were read to.
+    class Run
+    {
+    public:
+        Run(Hasher& h, std::size_t total)
+            : mHasher(h), mLong(total >= 32), mLane{h.mH + kP1 + kP2, h.mH + kP2, h.mH, h.mH - kP1}
+        {
+        }
+        void feed(const void* data, std::size_t n)
+        {
+            const auto* p = static_cast<const unsigned char*>(data);
+            if (mPending > 0) { // complete the stripe begun by the last piece
+                const std::size_t k = std::min(n, std::size_t(32) - mPending);
+                std::memcpy(mStripe + mPending, p, k);
+                mPending += k, p += k, n -= k;
+                if (mPending < 32) return;
+                stripe(mStripe), mPending = 0;
+            }
+            for (; n >= 32; p += 32, n -= 32) stripe(p);
+            std::memcpy(mStripe, p, n);
+            mPending = n;
+        }
+        void finish()
+        {
+            if (mLong)
+                mHasher.word(rotl(mLane[0], 1) + rotl(mLane[1], 7) + rotl(mLane[2], 12) + rotl(mLane[3], 18));
+            const std::size_t n = mPending;
+            mPending = 0;
+            mHasher.bytesShort(mStripe, n);
+        }
+
+    private:
+        void stripe(const unsigned char* p)
+        {
+            for (int i = 0; i < 4; ++i) {
+                std::uint64_t w;
+                std::memcpy(&w, p + 8 * i, 8);
+                mLane[i] = rotl(mLane[i] + w * kP2, 31) * kP1;
+            }
+        }
+        Hasher& mHasher;
+        bool mLong;
+        std::uint64_t mLane[4];
+        unsigned char mStripe[32];
+        std::size_t mPending = 0;
+    };
     template <class T> void value(T v) { bytes(&v, sizeof(v)); } ///< arithmetic types only
     std::uint64_t digest() const
     {
@@ -216,12 +269,6 @@ std::shared_ptr<const SlabImage> SlabImageStore::read(std::uint64_t key, const S
         ++misses;
         return nullptr;
     }
-    // One bulk read (an istreambuf_iterator copy runs at about 200 MB/s: 1.3 ms per 512^3 image).
-    const std::streamoff length = in.tellg();
-    std::string file(std::size_t(std::max<std::streamoff>(0, length)), '\0');
-    in.seekg(0);
-    in.read(file.data(), std::streamsize(file.size()));
-    if (!in) file.clear(); // unreadable: rejected below
     std::string head(kMagic, sizeof(kMagic));
     auto put = [&head](const auto& v) { head.append(reinterpret_cast<const char*>(&v), sizeof(v)); };
     put(kVersion), put(kByteOrder), put(key);
@@ -230,25 +277,38 @@ std::shared_ptr<const SlabImage> SlabImageStore::read(std::uint64_t key, const S
         std::size_t(std::max(0, expected.width)) * std::size_t(std::max(0, expected.height));
     const std::size_t size = head.size() + 8 + n * 8 + 8;
     // The header must be exactly the one this image would get: same key, the same projection bit
-    // for bit (anything else is another image), and the file exactly its size.
-    if (file.size() != size || file.compare(0, head.size(), head) != 0) {
+    // for bit (anything else is another image), and the file exactly its size (checked before
+    // the pixels are allocated).
+    const std::streamoff length = in.tellg();
+    std::string fileHead(head.size(), '\0');
+    in.seekg(0);
+    in.read(fileHead.data(), std::streamsize(fileHead.size()));
+    if (!in || length != std::streamoff(size) || fileHead != head) {
         ++rejected;
         return nullptr;
     }
-    std::uint64_t sum;
-    std::memcpy(&sum, file.data() + size - 8, 8);
-    if (sum != checksum(file.data(), size - 8)) {
-        ++rejected;
-        return nullptr;
-    }
+    // The pixels are read straight into the image (bulk reads: an istreambuf_iterator copy runs
+    // at about 200 MB/s, and a whole-file buffer cost two more passes over it) and hashed there.
     auto img = std::make_shared<SlabImage>();
     img->proj = expected;
-    const char* p = file.data() + head.size();
-    std::memcpy(&img->samples, p, 8);
     img->rgba.resize(n);
     img->depth.resize(n);
-    std::memcpy(img->rgba.data(), p + 8, n * 4);
-    std::memcpy(img->depth.data(), p + 8 + n * 4, n * 4);
+    std::uint64_t sum = 0;
+    in.read(reinterpret_cast<char*>(&img->samples), 8);
+    in.read(reinterpret_cast<char*>(img->rgba.data()), std::streamsize(n * 4));
+    in.read(reinterpret_cast<char*>(img->depth.data()), std::streamsize(n * 4));
+    in.read(reinterpret_cast<char*>(&sum), 8);
+    Hasher h;
+    Hasher::Run run(h, size - 8);
+    run.feed(head.data(), head.size());
+    run.feed(&img->samples, 8);
+    run.feed(img->rgba.data(), n * 4);
+    run.feed(img->depth.data(), n * 4);
+    run.finish();
+    if (!in || sum != h.digest()) {
+        ++rejected;
+        return nullptr;
+    }
     ++hits;
     touch(key, size);
     return img;
