@@ -329,8 +329,8 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     // Temporal stability: each configuration's previous frame, slab set and eye layer.
     Image previousRef;
     std::vector<Image> previous(o.configs.size());
-    std::vector<Image> spare(
-        o.configs.size()); // slab frames render into recycled images, as a viewer's would
+    // Slab frames render into recycled images, as a viewer's would.
+    std::vector<Image> spare(o.configs.size());
     std::vector<int> previousAxis(o.configs.size(), -1);
     std::vector<std::int64_t> previousLayer(o.configs.size(), 0);
     std::vector<std::vector<std::uint8_t>> events(o.configs.size()); // 1 plane crossed, 2 set switched
