@@ -11,6 +11,7 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 
@@ -120,6 +121,51 @@ TEST(SlabImageStore, BudgetDeletesTheLeastRecentlyUsedImages)
     tiny.write(4, big);
     EXPECT_EQ(tiny.writes, 0u);
     EXPECT_EQ(tiny.read(4, img.proj), nullptr);
+}
+
+TEST(SlabImageStore, BudgetCoversTheFoldersOfOtherInputs)
+{
+    // A changed input reads another digest folder; the old one's images must not pile up beyond
+    // the budget: they count towards it and the oldest go first, whichever input they belong to.
+    const std::string dir = freshFolder("l3-other-inputs");
+    const SlabImage img = sampleImage();
+    std::uint64_t fileBytes = 0;
+    std::string oldFolder;
+    {
+        SlabImageStore old(dir, 1);
+        for (std::uint64_t k = 1; k <= 3; ++k) old.write(k, img);
+        fileBytes = old.bytes() / 3;
+        oldFolder = old.folder();
+    }
+    // Written an hour ago: older than anything the next input writes.
+    for (const fs::directory_entry& e : fs::directory_iterator(oldFolder))
+        fs::last_write_time(e.path(), fs::file_time_type::clock::now() - std::chrono::hours(1));
+    // Things in the root that are not the database's stay whatever happens.
+    std::ofstream(fs::path(dir) / "notes.txt") << "mine";
+    fs::create_directories(fs::path(dir) / "keep");
+    std::ofstream(fs::path(dir) / "keep" / "0123456789abcdef.slab") << "not in a digest folder";
+
+    SlabImageStore next(dir, 2, 4 * fileBytes + fileBytes / 2); // room for four images in all
+    EXPECT_EQ(next.otherBytes(), 3 * fileBytes);
+    EXPECT_EQ(next.evictions, 0u);
+    next.write(10, img); // four in all
+    EXPECT_EQ(next.evictions, 0u);
+    next.write(11, img); // five: the oldest of the other input's goes, not one of this input's
+    EXPECT_EQ(next.evictions, 1u);
+    EXPECT_EQ(next.otherBytes(), 2 * fileBytes);
+    EXPECT_EQ(next.bytes(), 2 * fileBytes);
+    EXPECT_EQ(countFilesContaining(oldFolder, ".slab"), 2);
+    EXPECT_NE(next.read(10, img.proj), nullptr);
+
+    // A third input with room for one image: at once every other image but the newest goes, and
+    // the first input's folder, left empty, is removed.
+    SlabImageStore third(dir, 3, fileBytes + fileBytes / 2);
+    EXPECT_EQ(third.evictions, 3u);
+    EXPECT_EQ(third.otherBytes(), fileBytes);
+    EXPECT_FALSE(fs::exists(oldFolder));
+    EXPECT_EQ(countFilesContaining(next.folder(), ".slab"), 1);
+    EXPECT_TRUE(fs::exists(fs::path(dir) / "notes.txt"));
+    EXPECT_TRUE(fs::exists(fs::path(dir) / "keep" / "0123456789abcdef.slab"));
 }
 
 TEST(SlabImageStore, DigestFollowsEveryInput)

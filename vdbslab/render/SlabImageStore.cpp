@@ -124,6 +124,21 @@ private:
     std::uint64_t mH = 0x27D4EB2F165667C5ull, mWords = 0;
 };
 
+/// True when `name` is 16 hex digits followed by `suffix` (a key or digest name); its value.
+bool parseHexName(const std::string& name, const char* suffix, std::uint64_t& value)
+{
+    const std::size_t n = std::strlen(suffix);
+    if (name.size() != 16 + n || name.compare(16, n, suffix) != 0) return false;
+    value = 0;
+    for (std::size_t i = 0; i < 16; ++i) {
+        const char c = name[i];
+        const int d = c >= '0' && c <= '9' ? c - '0' : c >= 'a' && c <= 'f' ? c - 'a' + 10 : -1;
+        if (d < 0) return false; // hex16 writes lower case only
+        value = value << 4 | std::uint64_t(d);
+    }
+    return true;
+}
+
 std::string hex16(std::uint64_t v)
 {
     char s[17];
@@ -204,47 +219,68 @@ SlabImageStore::SlabImageStore(const std::string& root, std::uint64_t digest, st
     if (!fs::is_directory(mFolder, ec))
         throw OutputError(mFolder, "cannot create the slab image database folder" +
                                        (ec ? " (" + ec.message() + ")" : std::string()));
-    // The images of earlier runs, oldest first: they are the first to go over budget.
+    // The images of earlier runs, this input's and other inputs', oldest first: they are the
+    // first to go over budget.
     struct Found
     {
         fs::file_time_type time;
         std::uint64_t key, size;
+        std::string path;
     };
-    std::vector<Found> found;
-    for (const fs::directory_entry& e : fs::directory_iterator(mFolder, ec)) {
-        const std::string name = e.path().filename().string();
-        if (name.size() != 21 || name.compare(16, 5, ".slab") != 0) continue;
-        const std::string hex = name.substr(0, 16); // `end` points into it: it must outlive the check
-        char* end = nullptr;
-        const unsigned long long key = std::strtoull(hex.c_str(), &end, 16);
-        std::error_code fe;
-        const std::uint64_t size = e.file_size(fe);
-        const fs::file_time_type time = e.last_write_time(fe);
-        if (!fe && end && *end == '\0') found.push_back({time, std::uint64_t(key), size});
+    auto scan = [](const fs::path& folder, std::vector<Found>& found) {
+        std::error_code ec;
+        for (const fs::directory_entry& e : fs::directory_iterator(folder, ec)) {
+            std::uint64_t key;
+            if (!parseHexName(e.path().filename().string(), ".slab", key)) continue;
+            std::error_code fe;
+            const std::uint64_t size = e.file_size(fe);
+            const fs::file_time_type time = e.last_write_time(fe);
+            if (!fe) found.push_back({time, key, size, e.path().string()});
+        }
+        std::sort(found.begin(), found.end(), [](const Found& a, const Found& b) {
+            return a.time != b.time ? a.time < b.time : a.path < b.path;
+        });
+    };
+    std::vector<Found> own, others;
+    scan(mFolder, own);
+    for (const fs::directory_entry& e : fs::directory_iterator(root, ec)) {
+        std::uint64_t other;
+        std::error_code de;
+        if (parseHexName(e.path().filename().string(), "", other) && other != digest && e.is_directory(de))
+            scan(e.path(), others);
     }
-    std::sort(found.begin(), found.end(), [](const Found& a, const Found& b) {
-        return a.time != b.time ? a.time < b.time : a.key < b.key;
+    std::sort(others.begin(), others.end(), [](const Found& a, const Found& b) {
+        return a.time != b.time ? a.time < b.time : a.path < b.path;
     });
-    for (const Found& f : found) touch(f.key, f.size);
-    evictOverBudget(); // a smaller budget than the last run's
+    for (const Found& f : own) touch(f.key, f.size, f.time);
+    for (const Found& f : others) mOthers.push_back({f.time, f.path, f.size}), mOtherBytes += f.size;
+    evictOverBudget(); // a smaller budget than the last run's, or other inputs' images
 }
 
 void SlabImageStore::evictOverBudget()
 {
-    while (mBytes > mBudget && !mOrder.empty()) {
-        const std::uint64_t old = mOrder.front();
+    while (mBytes + mOtherBytes > mBudget && !(mOrder.empty() && mOthers.empty())) {
         std::error_code ec;
-        fs::remove(path(old), ec);
-        forget(old);
+        if (!mOthers.empty() && (mOrder.empty() || mOthers.front().time <= mFiles[mOrder.front()].time)) {
+            const OtherFile old = mOthers.front();
+            mOthers.pop_front();
+            mOtherBytes -= old.size;
+            fs::remove(old.path, ec);
+            fs::remove(fs::path(old.path).parent_path(), ec); // only when it is left empty
+        } else {
+            const std::uint64_t old = mOrder.front();
+            fs::remove(path(old), ec);
+            forget(old);
+        }
         ++evictions;
     }
 }
 
-void SlabImageStore::touch(std::uint64_t key, std::uint64_t size)
+void SlabImageStore::touch(std::uint64_t key, std::uint64_t size, Time time)
 {
     forget(key);
     mOrder.push_back(key);
-    mFiles[key] = {std::prev(mOrder.end()), size};
+    mFiles[key] = {std::prev(mOrder.end()), size, time};
     mBytes += size;
 }
 
@@ -252,8 +288,8 @@ void SlabImageStore::forget(std::uint64_t key)
 {
     const auto it = mFiles.find(key);
     if (it == mFiles.end()) return;
-    mBytes -= it->second.second;
-    mOrder.erase(it->second.first);
+    mBytes -= it->second.size;
+    mOrder.erase(it->second.order);
     mFiles.erase(it);
 }
 

@@ -6,8 +6,9 @@
 // option never serves a stale image: it reads another folder. Files are written atomically and
 // checked on reading (size, magic, version, key, the expected projection bit for bit, a checksum
 // of the pixels); an unusable file is a miss, counted, and the next write replaces it. A byte
-// budget bounds the folder: beyond it the least recently used files go (files found at start
-// are ordered by their modification time).
+// budget bounds the whole root: beyond it the least recently used files go, whichever input's
+// folder holds them (files found at start are ordered by their modification time; a folder of
+// another input left empty is removed), so changed inputs do not pile up folders forever.
 #pragma once
 
 #include "SlabImage.h"
@@ -15,6 +16,8 @@
 #include <vdbslab/render/SlabRenderer.h>
 
 #include <cstdint>
+#include <deque>
+#include <filesystem>
 #include <list>
 #include <memory>
 #include <string>
@@ -34,8 +37,8 @@ class SlabImageStore
 {
 public:
     /// Creates <root>/<digest>/ when missing (throws OutputError naming it when it cannot) and
-    /// takes stock of the images already there; `budgetBytes` bounds their total size (the
-    /// oldest go at once when they exceed it).
+    /// takes stock of the images already there and in the root's other digest folders;
+    /// `budgetBytes` bounds their total size (the oldest go at once when they exceed it).
     SlabImageStore(const std::string& root, std::uint64_t digest,
                    std::uint64_t budgetBytes = ~std::uint64_t(0));
 
@@ -48,19 +51,36 @@ public:
     void write(std::uint64_t key, const SlabImage& image);
 
     const std::string& folder() const { return mFolder; }
-    std::uint64_t bytes() const { return mBytes; } ///< of the images this store knows of
+    std::uint64_t bytes() const { return mBytes; }           ///< of this input's images
+    std::uint64_t otherBytes() const { return mOtherBytes; } ///< of other inputs' images it knows of
     std::uint64_t hits = 0, misses = 0, rejected = 0, writes = 0, writeErrors = 0, evictions = 0;
 
 private:
     std::string path(std::uint64_t key) const;
-    void touch(std::uint64_t key, std::uint64_t size); ///< most recently used, with this size
+    using Time = std::filesystem::file_time_type;
+    /// Most recently used, with this size, last used at `time`.
+    void touch(std::uint64_t key, std::uint64_t size, Time time = Time::clock::now());
     void forget(std::uint64_t key);
     void evictOverBudget(); ///< deletes least recently used files until within the budget
 
+    struct Entry
+    {
+        std::list<std::uint64_t>::iterator order;
+        std::uint64_t size;
+        Time time;
+    };
+    struct OtherFile ///< an image of another input, found at start
+    {
+        Time time;
+        std::string path;
+        std::uint64_t size;
+    };
+
     std::string mFolder;
-    std::uint64_t mBudget, mBytes = 0;
+    std::uint64_t mBudget, mBytes = 0, mOtherBytes = 0;
     std::list<std::uint64_t> mOrder; ///< least recently used first
-    std::unordered_map<std::uint64_t, std::pair<std::list<std::uint64_t>::iterator, std::uint64_t>> mFiles;
+    std::unordered_map<std::uint64_t, Entry> mFiles;
+    std::deque<OtherFile> mOthers; ///< oldest first
 };
 
 } // namespace vdbslab::render_detail

@@ -100,8 +100,9 @@ struct SlabRenderOptions
     /// pre-rendering pass) casts nothing. Keyed by a digest of the density, slab sets, transfer
     /// function, shading and image options, so a changed input never serves a stale image.
     std::string diskCachePath;
-    /// L3 budget: beyond it the least recently used images are deleted (files of earlier runs
-    /// count by age). Per input digest: the folders of other inputs are not touched.
+    /// L3 budget for the whole folder: beyond it the least recently used images are deleted
+    /// (files of earlier runs count by age), whichever input's digest folder holds them, so the
+    /// folders of changed inputs do not pile up (one left empty is removed).
     std::uint64_t diskCacheBytes = std::uint64_t(4) << 30;
     /// Smooth slab-set switching (the paper's open problem): for this many frames after the set
     /// changes, render() cross-fades the new set's image with the old set's, which is rendered
