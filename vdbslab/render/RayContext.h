@@ -259,7 +259,7 @@ struct ReferenceRenderer::RayContext
                 dist = bi < 0 ? 0 : sk.distance(bi);
                 vox = slot < 0 ? nullptr : sk.store().voxels(slot);
                 cellDist = slot < 0 ? nullptr : sk.store().distances(slot);
-                uniform = bi < 0 || slot >= 0 ? NAN : sk.uniformValue(bi);
+                uniform = bi < 0 ? NAN : sk.uniformValue(bi); // NaN for stored (leaf) blocks
             }
             if (mask == 0) {
                 k = leapBlocks(k, b, dist);
