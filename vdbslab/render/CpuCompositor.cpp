@@ -7,9 +7,7 @@
 // the top-left fill rule (Pineda 1988) so shared mesh edges are blended exactly once,
 // perspective-correct attributes.
 #include "render/Compositor.h"
-
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
+#include "util/ParallelFor.h"
 
 #include <algorithm>
 #include <cmath>
@@ -351,21 +349,6 @@ struct CpuCompositor::State
 CpuCompositor::CpuCompositor() : mState(std::make_unique<State>()) {}
 CpuCompositor::~CpuCompositor() = default;
 
-namespace {
-
-template <typename Body> void forEach(bool threaded, std::size_t n, const Body& body)
-{
-    if (threaded)
-        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1),
-                          [&](const tbb::blocked_range<std::size_t>& r) {
-                              for (std::size_t i = r.begin(); i != r.end(); ++i) body(i);
-                          });
-    else
-        for (std::size_t i = 0; i < n; ++i) body(i);
-}
-
-} // namespace
-
 void CpuCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>& items, float termination,
                               bool threaded, Image& out, CompositeStats& stats, const Image* front)
 {
@@ -385,7 +368,7 @@ void CpuCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>&
     // Geometry: camera space per item, then per chunk clip at z = zNear, project, set up, bin.
     const double sxScale = 0.5 * W / cam.halfW, syScale = 0.5 * H / cam.halfH;
     st.camPos.resize(std::max(st.camPos.size(), items.size()));
-    forEach(threaded, items.size(), [&](std::size_t it) {
+    util_detail::forEachIndex(threaded, items.size(), [&](std::size_t it) {
         const WarpMesh& m = *items[it].mesh;
         std::vector<openvdb::Vec3d>& p = st.camPos[it];
         p.resize(m.position.size());
@@ -398,7 +381,7 @@ void CpuCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>&
             Chunk& c = st.chunks[nChunks];
             c.item = it, c.begin = b, c.end = std::min(items[it].triangles, b + kChunkTriangles);
         }
-    forEach(threaded, nChunks, [&](std::size_t ci) {
+    util_detail::forEachIndex(threaded, nChunks, [&](std::size_t ci) {
         Chunk& c = st.chunks[ci];
         c.tris.clear(), c.tileOf.clear(), c.triOf.clear();
         auto emit = [&](const ClipVertex* v) {
@@ -476,7 +459,7 @@ void CpuCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>&
     // Rasterization, one tile per task: its pixels first (cleared or copied from `front`), then
     // every chunk's triangles binned to it, in draw order, until all its pixels are done.
     st.tileFragments.assign(tiles, 0);
-    forEach(threaded, tiles, [&](std::size_t tileIndex) {
+    util_detail::forEachIndex(threaded, tiles, [&](std::size_t tileIndex) {
         TileState tile;
         tile.px0 = int(tileIndex % std::size_t(ntx)) * kTile,
         tile.py0 = int(tileIndex / std::size_t(ntx)) * kTile;

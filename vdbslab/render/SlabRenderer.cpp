@@ -14,8 +14,7 @@
 #include "render/SlabImage.h"
 #include "render/SlabImageStore.h"
 #include "render/WarpMesh.h"
-
-#include <tbb/parallel_for.h>
+#include "util/ParallelFor.h"
 
 #include <algorithm>
 #include <chrono>
@@ -381,10 +380,7 @@ std::size_t obtainImages(SlabRenderer::Impl& im, const SlabSet& set, const SlabR
         const std::size_t k = cast[c];
         images[which[k]] = std::make_shared<const SlabImage>(renderSlabImage(*im.caster, proj[k], ro));
     };
-    if (o.threaded)
-        tbb::parallel_for(std::size_t(0), cast.size(), renderOne);
-    else
-        for (std::size_t c = 0; c < cast.size(); ++c) renderOne(c);
+    util_detail::forEachIndex(o.threaded, cast.size(), renderOne);
     if (im.disk) {
         const std::uint64_t evictions = im.disk->evictions, writes = im.disk->writes;
         for (const std::size_t k : cast) im.disk->write(entries[which[k]].key, *images[which[k]]);
@@ -584,10 +580,7 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
         for (WarpMesh& level : ws->levels) markBlankTriangles(level, img);
         plan.meshes[i] = std::move(ws);
     };
-    if (o.threaded)
-        tbb::parallel_for(std::size_t(0), toBuild.size(), buildOne);
-    else
-        for (std::size_t k = 0; k < toBuild.size(); ++k) buildOne(k);
+    util_detail::forEachIndex(o.threaded, toBuild.size(), buildOne);
     for (const std::size_t i : toBuild)
         im.meshCache.insert(entries[i].key, plan.meshes[i], plan.meshes[i]->bytes());
     st.textureHits = entries.size() - toBuild.size();
@@ -614,10 +607,7 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
         d.textureKey = entries[i].key;
         d.meshLevel = std::uint32_t(level);
     };
-    if (o.threaded)
-        tbb::parallel_for(std::size_t(0), entries.size(), orderOne);
-    else
-        for (std::size_t i = 0; i < entries.size(); ++i) orderOne(i);
+    util_detail::forEachIndex(o.threaded, entries.size(), orderOne);
     st.msWarp = msSince(t2);
 
     // 4. Compositing.
