@@ -478,8 +478,11 @@ void CpuCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>&
                 std::fill(rgba, rgba + 4 * tw, 0.0f);
                 std::fill(depth, depth + tw, Image::kNoHit);
             }
-            std::uint32_t done = 0;
-            for (int x = 0; x < tw; ++x) done |= std::uint32_t(rgba[4 * x + 3] >= termination) << x;
+            // A cleared pixel (alpha 0) is done only when the termination is 0; front pixels
+            // have their own alpha.
+            std::uint32_t done = 0.0f >= termination ? tile.full : 0u;
+            if (front)
+                for (int x = 0; x < tw; ++x) done |= std::uint32_t(rgba[4 * x + 3] >= termination) << x;
             tile.done[y] = done;
             tile.fullRows += done == tile.full ? 1 : 0;
         }
