@@ -35,20 +35,11 @@ public:
     }
     void bytes(const void* data, std::size_t n)
     {
-        const auto* p = static_cast<const unsigned char*>(data);
-        if (n >= 32) { // four independent lanes per 32-byte stripe hide the multiply latency (xxHash64)
-            std::uint64_t lane[4] = {mH + kP1 + kP2, mH + kP2, mH, mH - kP1};
-            for (; n >= 32; p += 32, n -= 32)
-                for (int i = 0; i < 4; ++i) {
-                    std::uint64_t w;
-                    std::memcpy(&w, p + 8 * i, 8);
-                    lane[i] = rotl(lane[i] + w * kP2, 31) * kP1;
-                }
-            word(rotl(lane[0], 1) + rotl(lane[1], 7) + rotl(lane[2], 12) + rotl(lane[3], 18));
-        }
-        bytesShort(p, n);
+        Run run(*this, n);
+        run.feed(data, n);
+        run.finish();
     }
-    /// What bytes() does after the stripes: 8-byte words, then the tail tagged by its length.
+    /// After the stripes: 8-byte words, then the tail tagged by its length.
     void bytesShort(const unsigned char* p, std::size_t n)
     {
         for (; n >= 8; p += 8, n -= 8) {
@@ -60,9 +51,9 @@ public:
         std::memcpy(&tail, p, n);
         word(tail ^ (std::uint64_t(n) << 56));
     }
-    /// bytes() over a run of `total` bytes handed over in pieces (feed them in order, then
-    /// finish): the same value as one bytes() call on their concatenation, so a file's header and
-    /// pixels are hashed where they were read to.
+    /// A run of `total` bytes hashed as it is handed over in pieces (feed them in order, then
+    /// finish): the value depends only on the concatenation (bytes() is a run of one piece), so a
+    /// file's header and pixels are hashed where they were read to.
     class Run
     {
     public:
@@ -94,7 +85,7 @@ public:
         }
 
     private:
-        void stripe(const unsigned char* p)
+        void stripe(const unsigned char* p) // four independent lanes hide the multiply latency (xxHash64)
         {
             for (int i = 0; i < 4; ++i) {
                 std::uint64_t w;
@@ -237,9 +228,9 @@ SlabImageStore::SlabImageStore(const std::string& root, std::uint64_t digest, st
             const fs::file_time_type time = e.last_write_time(fe);
             if (!fe) found.push_back({time, key, size, e.path().string()});
         }
-        std::sort(found.begin(), found.end(), [](const Found& a, const Found& b) {
-            return a.time != b.time ? a.time < b.time : a.path < b.path;
-        });
+    };
+    auto byAge = [](const Found& a, const Found& b) {
+        return a.time != b.time ? a.time < b.time : a.path < b.path;
     };
     std::vector<Found> own, others;
     scan(mFolder, own);
@@ -249,9 +240,8 @@ SlabImageStore::SlabImageStore(const std::string& root, std::uint64_t digest, st
         if (parseHexName(e.path().filename().string(), "", other) && other != digest && e.is_directory(de))
             scan(e.path(), others);
     }
-    std::sort(others.begin(), others.end(), [](const Found& a, const Found& b) {
-        return a.time != b.time ? a.time < b.time : a.path < b.path;
-    });
+    std::sort(own.begin(), own.end(), byAge);
+    std::sort(others.begin(), others.end(), byAge);
     for (const Found& f : own) touch(f.key, f.size, f.time);
     for (const Found& f : others) mOthers.push_back({f.time, f.path, f.size}), mOtherBytes += f.size;
     evictOverBudget(); // a smaller budget than the last run's, or other inputs' images
