@@ -17,6 +17,16 @@
 #include <emmintrin.h>
 #endif
 
+// Rasterizing is the frame's hot loop. Built a second time for AVX2 (VEX three-operand forms,
+// SSE4.1 rounding, minimum and maximum) it is faster with the same bits: FMA, which would round
+// differently, is not enabled. The dynamic loader picks the clone the CPU runs (ifunc), so the
+// library still runs on every x86-64.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && defined(__ELF__)
+#define VDBSLAB_HOT_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define VDBSLAB_HOT_CLONES
+#endif
+
 namespace vdbslab::render_detail {
 
 CameraMap makeCameraMap(const Camera& camera, const openvdb::math::Transform& xf, double voxelMm)
@@ -152,12 +162,10 @@ inline Footprint4 footprint(int w, int h, F4 s, F4 t)
     return f;
 }
 
-/// The bilinear fetch of lane `l` of a footprint, in [0, 1].
-inline F4 fetch(const SlabImage& img, const Footprint4& f, int l)
+/// The bilinear fetch at texel (ix, iy) + (ax, ay) of a footprint, in [0, 1].
+inline F4 fetch(const SlabImage& img, int ix, int iy, float ax, float ay)
 {
     const int w = img.proj.width, h = img.proj.height;
-    const int ix = f.ix[l], iy = f.iy[l];
-    const float ax = f.ax[l], ay = f.ay[l];
     const int y0 = std::max(iy, 0), y1 = std::min(iy + 1, h - 1);
     const std::uint32_t* row0 = img.rgba.data() + std::size_t(y0) * w;
     const std::uint32_t* row1 = img.rgba.data() + std::size_t(y1) * w;
@@ -170,6 +178,21 @@ inline F4 fetch(const SlabImage& img, const Footprint4& f, int l)
     }
     const F4 top = c00 + ax * (c10 - c00), bottom = c01 + ax * (c11 - c01);
     return (top + ay * (bottom - top)) * (1.0f / 255.0f);
+}
+
+/// `hit` where `depth` has no hit yet and the fragment's `alpha` is not zero, else `depth`: the
+/// first fragment of non-zero opacity sets a pixel's depth. In SSE2 masks rather than the
+/// compiler's branches, which transparent texels, coming in patches, mispredict.
+inline float firstHit(float depth, float alpha, float hit)
+{
+#if defined(__SSE2__)
+    const __m128 d = _mm_set_ss(depth);
+    const __m128 take = _mm_and_ps(_mm_cmpeq_ss(d, _mm_set_ss(Image::kNoHit)),
+                                   _mm_cmpgt_ss(_mm_set_ss(alpha), _mm_setzero_ps()));
+    return _mm_cvtss_f32(_mm_or_ps(_mm_and_ps(take, _mm_set_ss(hit)), _mm_andnot_ps(take, d)));
+#else
+    return depth == Image::kNoHit && alpha > 0.0f ? hit : depth;
+#endif
 }
 
 /// The set-up of the triangle with projected vertices x, y and attributes 1/z, s/z, t/z, false
@@ -230,8 +253,9 @@ struct TileState
 /// fetched. A row visits only the span the edges allow, widened by a pixel so that rounding of
 /// the span never drops a covered centre, and within it only the pixels not yet done (a done
 /// pixel takes no more fragments: half of the pixels a 512^3 path frame visited were done).
-std::uint64_t rasterize(const ScreenTriangle& t, const SlabImage& img, const CameraMap& cam, double sxScale,
-                        double syScale, float termination, TileState& tile, Image& out)
+VDBSLAB_HOT_CLONES std::uint64_t rasterize(const ScreenTriangle& t, const SlabImage& img,
+                                           const CameraMap& cam, double sxScale, double syScale,
+                                           float termination, TileState& tile, Image& out)
 {
     const int x0 = std::max(tile.px0, t.x0), x1 = std::min(tile.px1 - 1, t.x1);
     const int y0 = std::max(tile.py0, t.y0), y1 = std::min(tile.py1 - 1, t.y1);
@@ -275,24 +299,29 @@ std::uint64_t rasterize(const ScreenTriangle& t, const SlabImage& img, const Cam
         const float ny = halfH - py * invSy, ny2 = ny * ny;
         float* row = out.rgba.data() + 4 * (std::size_t(y) * W);
         float* drow = out.depth.data() + std::size_t(y) * W;
-        // Four pixels at a time (a group of the tile's row): coverage, 1/z, texel coordinates
-        // and ray lengths in SIMD lanes, then the fetch and blend of each covered lane. The lanes
-        // compute exactly what one pixel at a time did (same operations, same order).
+        // Two passes over the row. First four pixels at a time (a group of the tile's row):
+        // coverage, 1/z, texel coordinates and ray lengths in SIMD lanes, kept per pixel. Then
+        // the fetch and blend of each covered pixel, a loop without the lanes' branches, so that
+        // the loads of consecutive fragments overlap. The lanes compute exactly what one pixel at
+        // a time did (same operations, same order).
+        alignas(16) std::int32_t fx[kTile], fy[kTile];
+        alignas(16) float fax[kTile], fay[kTile], fhit[kTile];
+        std::uint32_t covered = 0;
         const F4 lane = {0.5f, 1.5f, 2.5f, 3.5f};
         for (std::uint32_t rest = todo; rest != 0;) {
             const int g = __builtin_ctz(rest) & ~3;
             const std::uint32_t group = (rest >> g) & 0xFu;
             rest &= ~(0xFu << g);
-            const int xg = tile.px0 + g;
-            const F4 px = splat(float(xg)) + lane; // float(x) + 0.5f exactly (x < 2^24)
+            const F4 px = splat(float(tile.px0 + g)) + lane; // float(x) + 0.5f exactly (x < 2^24)
             I4 in = px == px;
             for (int k = 0; k < 3; ++k) {
                 const F4 e = A[k] * px + r[k];
                 const I4 topLeft = I4{} - int(t.topLeft >> k & 1u); // all ones on a top-left edge
                 in &= (e > 0.0f) | ((e == 0.0f) & topLeft);
             }
-            std::uint32_t lanes = group & laneBits(in);
+            const std::uint32_t lanes = group & laneBits(in);
             if (lanes == 0) continue;
+            covered |= lanes << g;
             const F4 dx = px - (float(xl) + 0.5f); // float(x - xl) exactly
             const F4 iz = rowIz + fxIz * dx;
             const F4 zz = 1.0f / iz;
@@ -300,25 +329,27 @@ std::uint64_t rasterize(const ScreenTriangle& t, const SlabImage& img, const Cam
                                             (rowTz + fxTz * dx) * zz);
             const F4 nx = px * invSx - halfW;
             const F4 hit = cam.ortho ? zz : zz * sqrt4(1.0f + nx * nx + ny2);
-            for (; lanes != 0; lanes &= lanes - 1) {
-                const int l = __builtin_ctz(lanes), bit = g + l, x = xg + l;
-                const F4 src = fetch(img, fp, l);
-                ++frags;
-                // Distance along the pixel's ray from the eye (perspective), as the reference, at
-                // the first fragment of non-zero opacity; a select, since transparent texels come
-                // in patches that mispredict. A zero texel blends as a no-op (d + 0 = d).
-                drow[x] = drow[x] == Image::kNoHit && src[3] > 0.0f ? hit[l] : drow[x];
-                float* dst = row + 4 * x;
-                F4 d;
-                std::memcpy(&d, dst, sizeof(d));
-                d += (1.0f - d[3]) * src;
-                std::memcpy(dst, &d, sizeof(d));
-                if (d[3] >= termination) {
-                    done |= 1u << bit;
-                    if (done == tile.full) ++tile.fullRows;
-                }
-            }
+            std::memcpy(fx + g, &fp.ix, sizeof(fp.ix)), std::memcpy(fy + g, &fp.iy, sizeof(fp.iy));
+            std::memcpy(fax + g, &fp.ax, sizeof(fp.ax)), std::memcpy(fay + g, &fp.ay, sizeof(fp.ay));
+            std::memcpy(fhit + g, &hit, sizeof(hit));
         }
+        frags += std::uint64_t(__builtin_popcount(covered));
+        for (; covered != 0; covered &= covered - 1) {
+            const int bit = __builtin_ctz(covered), x = tile.px0 + bit;
+            const F4 src = fetch(img, fx[bit], fy[bit], fax[bit], fay[bit]);
+            // Distance along the pixel's ray from the eye (perspective), as the reference, at the
+            // first fragment of non-zero opacity. A zero texel blends as a no-op (d + 0 = d).
+            drow[x] = firstHit(drow[x], src[3], fhit[bit]);
+            float* dst = row + 4 * x;
+            F4 d;
+            std::memcpy(&d, dst, sizeof(d));
+            d += (1.0f - d[3]) * src;
+            std::memcpy(dst, &d, sizeof(d));
+            // Without a branch: most pixels terminate at their first fragment, which would
+            // mispredict about every other time and serialise the fragments behind the fetch.
+            done |= std::uint32_t(d[3] >= termination) << bit;
+        }
+        if (done == tile.full) ++tile.fullRows;
     }
     return frags;
 }
@@ -490,9 +521,15 @@ void CpuCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>&
         for (std::size_t ci = 0; ci < nChunks && tile.fullRows < th; ++ci) {
             const Chunk& c = st.chunks[ci];
             const SlabImage& img = *items[c.item].image;
-            for (std::uint32_t e = c.binStart[tileIndex]; e < c.binStart[tileIndex + 1] && tile.fullRows < th;
-                 ++e)
+            const std::uint32_t end = c.binStart[tileIndex + 1];
+            for (std::uint32_t e = c.binStart[tileIndex]; e < end && tile.fullRows < th; ++e) {
+                // A tile's triangles lie scattered in the chunk: fetch the next one's set-up early.
+                if (e + 1 < end) {
+                    const char* next = reinterpret_cast<const char*>(&c.tris[c.binned[e + 1]]);
+                    for (std::size_t b = 0; b < sizeof(ScreenTriangle); b += 64) __builtin_prefetch(next + b);
+                }
                 frags += rasterize(c.tris[c.binned[e]], img, cam, sxScale, syScale, termination, tile, out);
+            }
         }
         st.tileFragments[tileIndex] = frags;
     });
