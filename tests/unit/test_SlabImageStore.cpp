@@ -123,6 +123,34 @@ TEST(SlabImageStore, BudgetDeletesTheLeastRecentlyUsedImages)
     EXPECT_EQ(tiny.read(4, img.proj), nullptr);
 }
 
+TEST(SlabImageStore, AnImageReadInALaterRunOutlivesANewerUnreadOne)
+{
+    const std::string dir = freshFolder("l3-read-age");
+    const SlabImage img = sampleImage();
+    std::uint64_t fileBytes = 0;
+    std::string folder;
+    {
+        SlabImageStore first(dir, 9);
+        first.write(1, img);
+        first.write(2, img);
+        fileBytes = first.bytes() / 2;
+        folder = first.folder();
+    }
+    // 1 written two hours ago, 2 one hour ago.
+    const auto now = fs::file_time_type::clock::now();
+    auto file = [&](char key) { return fs::path(folder) / (std::string(15, '0') + key + ".slab"); };
+    fs::last_write_time(file('1'), now - std::chrono::hours(2));
+    fs::last_write_time(file('2'), now - std::chrono::hours(1));
+    {
+        SlabImageStore second(dir, 9); // a run that reads 1 only
+        ASSERT_NE(second.read(1, img.proj), nullptr);
+    }
+    SlabImageStore third(dir, 9, fileBytes + 1); // room for one: the least recently used goes
+    EXPECT_EQ(third.evictions, 1u);
+    EXPECT_NE(third.read(1, img.proj), nullptr) << "read by the run before: the most recently used";
+    EXPECT_EQ(third.read(2, img.proj), nullptr);
+}
+
 TEST(SlabImageStore, BudgetCoversTheFoldersOfOtherInputs)
 {
     // A changed input reads another digest folder; the old one's images must not pile up beyond

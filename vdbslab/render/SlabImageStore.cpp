@@ -337,6 +337,11 @@ std::shared_ptr<const SlabImage> SlabImageStore::read(std::uint64_t key, const S
     }
     ++hits;
     touch(key, size);
+    // A later run orders the files by modification time: a read makes the file recent there too,
+    // or an image read in every run but written long ago would be the first to go. Best effort:
+    // a folder that cannot be written keeps its order.
+    std::error_code ec;
+    fs::last_write_time(path(key), fs::file_time_type::clock::now(), ec);
     return img;
 }
 
