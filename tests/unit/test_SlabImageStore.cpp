@@ -45,6 +45,17 @@ std::string freshFolder(const std::string& name)
     return dir;
 }
 
+/// Writes sampleImage() under keys 1..count into the store of `digest` in `dir`; sets `folder` to
+/// the store's folder and returns one file's size.
+std::uint64_t writeImages(const std::string& dir, std::uint64_t digest, std::uint64_t count,
+                          std::string& folder)
+{
+    SlabImageStore store(dir, digest);
+    for (std::uint64_t k = 1; k <= count; ++k) store.write(k, sampleImage());
+    folder = store.folder();
+    return store.bytes() / count;
+}
+
 } // namespace
 
 TEST(SlabImageStore, RoundTripAndEveryCheckOnReading)
@@ -127,15 +138,8 @@ TEST(SlabImageStore, AnImageReadInALaterRunOutlivesANewerUnreadOne)
 {
     const std::string dir = freshFolder("l3-read-age");
     const SlabImage img = sampleImage();
-    std::uint64_t fileBytes = 0;
     std::string folder;
-    {
-        SlabImageStore first(dir, 9);
-        first.write(1, img);
-        first.write(2, img);
-        fileBytes = first.bytes() / 2;
-        folder = first.folder();
-    }
+    const std::uint64_t fileBytes = writeImages(dir, 9, 2, folder);
     // 1 written two hours ago, 2 one hour ago.
     const auto now = fs::file_time_type::clock::now();
     auto file = [&](char key) { return fs::path(folder) / (std::string(15, '0') + key + ".slab"); };
@@ -157,14 +161,8 @@ TEST(SlabImageStore, BudgetCoversTheFoldersOfOtherInputs)
     // the budget: they count towards it and the oldest go first, whichever input they belong to.
     const std::string dir = freshFolder("l3-other-inputs");
     const SlabImage img = sampleImage();
-    std::uint64_t fileBytes = 0;
     std::string oldFolder;
-    {
-        SlabImageStore old(dir, 1);
-        for (std::uint64_t k = 1; k <= 3; ++k) old.write(k, img);
-        fileBytes = old.bytes() / 3;
-        oldFolder = old.folder();
-    }
+    const std::uint64_t fileBytes = writeImages(dir, 1, 3, oldFolder);
     // Written an hour ago: older than anything the next input writes.
     for (const fs::directory_entry& e : fs::directory_iterator(oldFolder))
         fs::last_write_time(e.path(), fs::file_time_type::clock::now() - std::chrono::hours(1));
