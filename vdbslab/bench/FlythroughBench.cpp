@@ -145,9 +145,11 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
             b.slab.meshGridPixels = px;
             c.push_back(b);
         }
-    } else if (family == "switch") {
-        for (int n : {4, 8}) {
-            BenchConfig b = mesh("slab mesh, set switch faded over " + std::to_string(n) + " frames");
+    } else if (family == "switch") { // with the unfaded row, so that the fade is weighed in one run
+        for (int n : {0, 4, 8}) {
+            BenchConfig b =
+                mesh(n == 0 ? std::string("slab mesh, set switch not faded")
+                            : "slab mesh, set switch faded over " + std::to_string(n) + " frames");
             b.slab.switchFadeFrames = n;
             c.push_back(b);
         }
