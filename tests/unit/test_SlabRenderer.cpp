@@ -13,13 +13,16 @@
 #include <vdbslab/segment/LumenSegmentation.h>
 
 #include <gtest/gtest.h>
+
 #include <openvdb/openvdb.h>
 #include <tbb/global_control.h>
 
+#include <array>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <memory>
+#include <set>
 
 using namespace vdbslab;
 
@@ -317,6 +320,52 @@ TEST(SlabRenderer, SetSwitchCrossFades)
     EXPECT_EQ(weights, (std::vector<float>{0.75f, 0.5f, 0.25f}));
 }
 
+TEST(SlabRenderer, SetsBlendByViewAngleWithContinuousWeights)
+{
+    // Turn in place, 5 degrees a frame, from +z to +x: the set boundary is at 45 degrees, and an
+    // 18 degree band blends at 40, 45 and 50 degrees (the two axes 10, 0 and 10 degrees apart).
+    // A frame's step moves the axes' gap by 10 degrees, so no weight may move by more than
+    // 1/2 x 10 / 18.
+    const Scene& s = scene();
+    const std::vector<Camera> turn = turnInPlace(s.cameras[2].eye);
+    SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
+    auto plain = makeRenderer(o);
+    o.switchBlendDegrees = 18.0;
+    auto blending = makeRenderer(o);
+    std::array<float, 3> before{};
+    int blended = 0, sameAsPlain = 0;
+    float heaviest = 0.0f;
+    std::set<int> primaries;
+    for (std::size_t f = 0; f < turn.size(); ++f) {
+        SlabFrameStats a, b;
+        const Image ia = plain->render(turn[f], &a), ib = blending->render(turn[f], &b);
+        ASSERT_TRUE(isValidFrame(ib)) << "frame " << f;
+        primaries.insert(b.axis);
+        std::array<float, 3> weight{};
+        weight[std::size_t(b.axis)] = 1.0f;
+        if (b.fadeAxis >= 0) {
+            ASSERT_NE(b.fadeAxis, b.axis);
+            EXPECT_GT(b.fadeWeight, 0.0f);
+            EXPECT_LE(b.fadeWeight, 0.5f);
+            weight[std::size_t(b.axis)] -= b.fadeWeight, weight[std::size_t(b.fadeAxis)] = b.fadeWeight;
+            heaviest = std::max(heaviest, b.fadeWeight);
+            ++blended;
+        } else if (a.axis == b.axis) {
+            EXPECT_EQ(maxRgbaDifference(ia, ib), 0.0f) << "frame " << f << ": one set, the same image";
+            ++sameAsPlain;
+        }
+        for (int k = 0; f > 0 && k < 3; ++k) {
+            EXPECT_LE(std::abs(weight[std::size_t(k)] - before[std::size_t(k)]), 0.5f * 10.0f / 18.0f + 1e-4f)
+                << "frame " << f << ", axis " << k << ": the weights are continuous in the direction";
+        }
+        before = weight;
+    }
+    EXPECT_EQ(primaries, (std::set<int>{0, 2})) << "the turn crosses the boundary";
+    EXPECT_EQ(blended, 3);
+    EXPECT_GT(heaviest, 0.49f) << "half and half on the boundary";
+    EXPECT_GE(sameAsPlain, int(turn.size()) - 4);
+}
+
 TEST(SlabRenderer, PrefetchCastsTheNextFramesImagesAheadWithoutChangingThem)
 {
     // Turn in place (one set switch); after each frame, prefetch the next three.
@@ -425,6 +474,11 @@ TEST(SlabRenderer, RejectsBadOptions)
     o = cpuOptions(WarpMode::Mesh);
     o.switchFadeFrames = -1;
     EXPECT_THROW(makeRenderer(o), Error);
+    for (double band : {-1.0, 46.0, double(NAN)}) {
+        o = cpuOptions(WarpMode::Mesh);
+        o.switchBlendDegrees = band;
+        EXPECT_THROW(makeRenderer(o), Error) << band;
+    }
     for (int pitch : {0, 17}) {
         o = cpuOptions(WarpMode::Mesh);
         o.exactPixelPitch = pitch;

@@ -153,6 +153,12 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
             b.slab.switchFadeFrames = n;
             c.push_back(b);
         }
+        for (int deg : {5, 10}) {
+            BenchConfig b =
+                mesh("slab mesh, sets blended within " + std::to_string(deg) + " deg of a set boundary");
+            b.slab.switchBlendDegrees = deg;
+            c.push_back(b);
+        }
     } else if (family == "pitch") {
         for (int p : {2, 4, 8}) {
             BenchConfig ref;

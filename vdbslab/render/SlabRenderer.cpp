@@ -177,6 +177,8 @@ SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGr
         throw Error("slab renderer: exact layers' refine threshold must be in [0, 1]");
     if (o.switchFadeFrames < 0 || o.switchFadeFrames > 1000)
         throw Error("slab renderer: switch fade must be in [0, 1000] frames");
+    if (!(o.switchBlendDegrees >= 0.0 && o.switchBlendDegrees <= 45.0))
+        throw Error("slab renderer: switch blend band must be in [0, 45] degrees");
     for (int a = 0; a < 3; ++a)
         if ((*mSets)[a].slabs.size() >= (std::size_t(1) << 26))
             throw ResourceError("slab renderer: more than 2^26 slabs in one set (cache keys hold 26 bits)");
@@ -405,27 +407,53 @@ Image SlabRenderer::render(const Camera& camera, SlabFrameStats* stats)
 void SlabRenderer::render(const Camera& camera, Image& out, SlabFrameStats* stats)
 {
     Impl& im = *mImpl;
-    const int before = im.previousAxis;
     SlabFrameStats st;
-    frame(camera, &out, 0, &st);
-    const int n = mOptions.switchFadeFrames;
-    if (n > 0 && before >= 0 && st.axis != before) im.fadeAxis = before, im.fadeLeft = n;
-    if (n > 0 && im.fadeLeft > 0 && im.fadeAxis != st.axis) {
-        // Linear in premultiplied colour: the old set's weight falls n / (n + 1), ..., 1 / (n + 1).
+    // Blends set `axis`'s frame of this camera into `out` at weight w (linear in premultiplied
+    // colour; the nearer depth).
+    auto blendIn = [&](int axis, float w) {
         SlabFrameStats fs;
-        Image old;
-        frame(camera, &old, 0, &fs, im.fadeAxis);
-        const float w = float(im.fadeLeft) / float(n + 1);
-        for (std::size_t i = 0; i < out.rgba.size(); ++i) out.rgba[i] += w * (old.rgba[i] - out.rgba[i]);
+        Image other;
+        frame(camera, &other, 0, &fs, axis);
+        for (std::size_t i = 0; i < out.rgba.size(); ++i) out.rgba[i] += w * (other.rgba[i] - out.rgba[i]);
         for (std::size_t i = 0; i < out.depth.size(); ++i)
-            out.depth[i] = std::min(out.depth[i], old.depth[i]);
-        st.fadeAxis = im.fadeAxis, st.fadeWeight = w;
+            out.depth[i] = std::min(out.depth[i], other.depth[i]);
+        st.fadeAxis = axis, st.fadeWeight = w;
         st.msTotal += fs.msTotal;
         st.slabsRendered += fs.slabsRendered;
         st.triangles += fs.triangles, st.fragments += fs.fragments;
-        --im.fadeLeft;
-    } else {
+    };
+    if (mOptions.switchBlendDegrees > 0.0) {
+        // The two axes nearest the view direction (in index space, as the set choice) and how
+        // much farther the second one is, in degrees: 0 on the boundary between their sets.
+        camera.validate();
+        openvdb::Vec3d f, r, u;
+        camera.basis(f, r, u);
+        const openvdb::math::Transform& xf = im.lumen->transform();
+        openvdb::Vec3d d = xf.worldToIndex(camera.eye + f) - xf.worldToIndex(camera.eye);
+        d.normalize();
+        int axes[3] = {0, 1, 2};
+        std::sort(axes, axes + 3, [&](int p, int q) {
+            return std::fabs(d[p]) != std::fabs(d[q]) ? std::fabs(d[p]) > std::fabs(d[q]) : p < q;
+        });
+        auto offAxis = [&](int a) { return std::acos(std::min(1.0, std::fabs(d[a]))) * 180.0 / M_PI; };
+        const double gap = offAxis(axes[1]) - offAxis(axes[0]);
+        frame(camera, &out, 0, &st, axes[0]);
+        im.previousAxis = axes[0];
+        if (gap < mOptions.switchBlendDegrees)
+            blendIn(axes[1], float(0.5 * (1.0 - gap / mOptions.switchBlendDegrees)));
         im.fadeLeft = 0;
+    } else {
+        const int before = im.previousAxis;
+        frame(camera, &out, 0, &st);
+        const int n = mOptions.switchFadeFrames;
+        if (n > 0 && before >= 0 && st.axis != before) im.fadeAxis = before, im.fadeLeft = n;
+        if (n > 0 && im.fadeLeft > 0 && im.fadeAxis != st.axis) {
+            // The old set's weight falls n / (n + 1), ..., 1 / (n + 1).
+            blendIn(im.fadeAxis, float(im.fadeLeft) / float(n + 1));
+            --im.fadeLeft;
+        } else {
+            im.fadeLeft = 0;
+        }
     }
     if (stats) *stats = st;
     render_detail::checkFrame(out, "slab renderer");

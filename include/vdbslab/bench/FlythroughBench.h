@@ -55,10 +55,10 @@ std::vector<std::string> benchSweepFamilies();
 /// "thickness" (slab mesh at 8, 16, 32 voxels), "tolerance" (2, 5, 10 degrees), "step" (the
 /// reference and slab mesh at 1.0 / 0.5 / 0.25 voxel; errors stay against the run's 0.5-voxel
 /// reference, so the reference rows show its own discretisation error), "grid" (mesh vertex
-/// spacing 4, 2, 1 pixels), "switch" (slab-set switches not faded and cross-faded over 4 and 8 frames), "pitch"
-/// (the reference at one ray per 2x2, 4x4 and 8x8 pixels, upsampled, and at 4x4 and 8x8 with
-/// adaptive refinement at 8/255; slab mesh with 1 and 2 exact
-/// layers cast at pitch 2 and 4), "prefetch" (slab mesh casting the next 8 frames' slab images
+/// spacing 4, 2, 1 pixels), "switch" (slab-set switches not faded, cross-faded over 4 and 8 frames, and
+/// blended by view angle within 5 and 10 degrees of a set boundary), "pitch" (the reference at one ray per
+/// 2x2, 4x4 and 8x8 pixels, upsampled, and at 4x4 and 8x8 with adaptive refinement at 8/255; slab mesh with 1
+/// and 2 exact layers cast at pitch 2 and 4), "prefetch" (slab mesh casting the next 8 frames' slab images
 /// ahead, at most 2 or 4 per frame), "disk" (slab mesh filling an L3 disk database, and one
 /// reading it: the images the row before wrote), "warm" (slab mesh on a second flight of the
 /// path with every image and mesh cached, CPU and GL compositor), or "all".

@@ -108,6 +108,14 @@ struct SlabRenderOptions
     /// changes, render() cross-fades the new set's image with the old set's, which is rendered
     /// too (those frames cost about twice); 0: switch at once. renderToFramebuffer never fades.
     int switchFadeFrames = 0;
+    /// Smooth slab-set switching by view angle: where the view direction is within this many
+    /// degrees of the boundary between its two nearest slab axes (where both are 45 degrees off
+    /// for directions between two axes), render() blends the two sets' images, the farther one's
+    /// weight falling linearly from 1/2 on the boundary to 0 at the band's edge. The weights are
+    /// continuous in the view direction, so crossing the boundary changes the frame gradually;
+    /// outside the band the nearer axis is used (no hysteresis). Frames in the band cost about
+    /// twice. 0: off. Takes the place of switchFadeFrames when set; renderToFramebuffer never blends.
+    double switchBlendDegrees = 0.0;
     float terminationAlpha = 0.99f; ///< slab ray casts and the CPU compositor stop here
     bool shading = true;
     bool threaded = true;
@@ -136,7 +144,7 @@ struct SlabFrameStats
     /// GL textures + mesh buffers (GL path, L1; driver memory, in host RAM on llvmpipe).
     std::uint64_t hostCacheBytes = 0, meshCacheBytes = 0, gpuCacheBytes = 0;
     std::string compositor;  ///< "cpu" or "gl (<renderer string>)"
-    int fadeAxis = -1;       ///< the old set still faded in (switchFadeFrames), or -1
+    int fadeAxis = -1;       ///< the other set blended in (switchFadeFrames, switchBlendDegrees), or -1
     float fadeWeight = 0.0f; ///< its weight in this frame
 };
 
