@@ -110,6 +110,23 @@ std::vector<Camera> turnInPlace(const openvdb::Vec3d& eye)
     return turn;
 }
 
+/// The in-place turn at the third scene camera, a plain CPU mesh renderer and one whose options
+/// `change` alters.
+struct TurnComparison
+{
+    std::vector<Camera> turn;
+    std::unique_ptr<SlabRenderer> plain, changed;
+};
+
+template <class Change> TurnComparison turnComparison(Change change)
+{
+    SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
+    TurnComparison c{turnInPlace(scene().cameras[2].eye), makeRenderer(o), nullptr};
+    change(o);
+    c.changed = makeRenderer(o);
+    return c;
+}
+
 } // namespace
 
 TEST(SlabRenderer, EveryWarpModeApproximatesTheReference)
@@ -294,12 +311,7 @@ TEST(SlabRenderer, HardCamerasGiveFiniteImages)
 TEST(SlabRenderer, SetSwitchCrossFades)
 {
     // Turn in place: the set switches once.
-    const Scene& s = scene();
-    const std::vector<Camera> turn = turnInPlace(s.cameras[2].eye);
-    SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
-    auto plain = makeRenderer(o);
-    o.switchFadeFrames = 3;
-    auto fading = makeRenderer(o);
+    auto [turn, plain, fading] = turnComparison([](SlabRenderOptions& o) { o.switchFadeFrames = 3; });
     int switchFrame = -1;
     std::vector<float> weights;
     for (std::size_t f = 0; f < turn.size(); ++f) {
@@ -326,12 +338,7 @@ TEST(SlabRenderer, SetsBlendByViewAngleWithContinuousWeights)
     // 18 degree band blends at 40, 45 and 50 degrees (the two axes 10, 0 and 10 degrees apart).
     // A frame's step moves the axes' gap by 10 degrees, so no weight may move by more than
     // 1/2 x 10 / 18.
-    const Scene& s = scene();
-    const std::vector<Camera> turn = turnInPlace(s.cameras[2].eye);
-    SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
-    auto plain = makeRenderer(o);
-    o.switchBlendDegrees = 18.0;
-    auto blending = makeRenderer(o);
+    auto [turn, plain, blending] = turnComparison([](SlabRenderOptions& o) { o.switchBlendDegrees = 18.0; });
     std::array<float, 3> before{};
     int blended = 0, sameAsPlain = 0;
     float heaviest = 0.0f;
