@@ -146,6 +146,7 @@ struct SlabRenderer::Impl
     std::string compositorReason;
     int previousAxis = -1;
     int fadeAxis = -1, fadeLeft = 0; ///< switchFadeFrames: the old set and frames still to fade
+    Image blendScratch;              ///< the other set's frame when two are blended
     VisibleSet visible;
     /// Keys of L2 images that prefetch() cast and no frame has used yet (SlabFrameStats::prefetchHits).
     std::unordered_set<std::uint64_t> prefetched;
@@ -412,7 +413,7 @@ void SlabRenderer::render(const Camera& camera, Image& out, SlabFrameStats* stat
     // colour; the nearer depth).
     auto blendIn = [&](int axis, float w) {
         SlabFrameStats fs;
-        Image other;
+        Image& other = im.blendScratch; // reused: no new 5 MB image per blended frame
         frame(camera, &other, 0, &fs, axis);
         for (std::size_t i = 0; i < out.rgba.size(); ++i) out.rgba[i] += w * (other.rgba[i] - out.rgba[i]);
         for (std::size_t i = 0; i < out.depth.size(); ++i)
@@ -423,24 +424,13 @@ void SlabRenderer::render(const Camera& camera, Image& out, SlabFrameStats* stat
         st.triangles += fs.triangles, st.fragments += fs.fragments;
     };
     if (mOptions.switchBlendDegrees > 0.0) {
-        // The two axes nearest the view direction (in index space, as the set choice) and how
-        // much farther the second one is, in degrees: 0 on the boundary between their sets.
+        // The two sets nearest the view direction, as the set choice sees it.
         camera.validate();
-        openvdb::Vec3d f, r, u;
-        camera.basis(f, r, u);
-        const openvdb::math::Transform& xf = im.lumen->transform();
-        openvdb::Vec3d d = xf.worldToIndex(camera.eye + f) - xf.worldToIndex(camera.eye);
-        d.normalize();
-        int axes[3] = {0, 1, 2};
-        std::sort(axes, axes + 3, [&](int p, int q) {
-            return std::fabs(d[p]) != std::fabs(d[q]) ? std::fabs(d[p]) > std::fabs(d[q]) : p < q;
-        });
-        auto offAxis = [&](int a) { return std::acos(std::min(1.0, std::fabs(d[a]))) * 180.0 / M_PI; };
-        const double gap = offAxis(axes[1]) - offAxis(axes[0]);
-        frame(camera, &out, 0, &st, axes[0]);
-        im.previousAxis = axes[0];
-        if (gap < mOptions.switchBlendDegrees)
-            blendIn(axes[1], float(0.5 * (1.0 - gap / mOptions.switchBlendDegrees)));
+        const SlabVisibility::NearestAxes n = im.visibility->nearestAxes(toViewFrustum(camera));
+        frame(camera, &out, 0, &st, n.first);
+        im.previousAxis = n.first;
+        if (n.gapDeg < mOptions.switchBlendDegrees)
+            blendIn(n.second, float(0.5 * (1.0 - n.gapDeg / mOptions.switchBlendDegrees)));
         im.fadeLeft = 0;
     } else {
         const int before = im.previousAxis;

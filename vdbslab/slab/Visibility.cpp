@@ -93,18 +93,43 @@ void SlabVisibility::frustumInIndexSpace(const ViewFrustum& camera, openvdb::Vec
     }
 }
 
-int SlabVisibility::chooseAxis(const ViewFrustum& camera, int previousAxis) const
+namespace {
+
+/// The view direction in index space, unit length (the transform is affine).
+openvdb::Vec3d indexViewDirection(const openvdb::math::Transform& xf, const ViewFrustum& camera)
 {
     const Basis b = cameraBasis(camera);
-    openvdb::Vec3d d = mXform->worldToIndex(camera.eye + b.f) - mXform->worldToIndex(camera.eye);
+    openvdb::Vec3d d = xf.worldToIndex(camera.eye + b.f) - xf.worldToIndex(camera.eye);
     d.normalize();
+    return d;
+}
+
+double degreesOffAxis(const openvdb::Vec3d& d, int axis)
+{
+    return std::acos(std::min(1.0, std::fabs(d[axis]))) * 180.0 / M_PI;
+}
+
+} // namespace
+
+int SlabVisibility::chooseAxis(const ViewFrustum& camera, int previousAxis) const
+{
+    const openvdb::Vec3d d = indexViewDirection(*mXform, camera);
     int best = 0;
     for (int a = 1; a < 3; ++a)
         if (std::fabs(d[a]) > std::fabs(d[best])) best = a;
     if (previousAxis < 0 || previousAxis > 2 || previousAxis == best) return best;
-    const double angBest = std::acos(std::min(1.0, std::fabs(d[best])));
-    const double angPrev = std::acos(std::min(1.0, std::fabs(d[previousAxis])));
-    return (angPrev - angBest) * 180.0 / M_PI < mOptions.hysteresisDeg ? previousAxis : best;
+    return degreesOffAxis(d, previousAxis) - degreesOffAxis(d, best) < mOptions.hysteresisDeg ? previousAxis
+                                                                                              : best;
+}
+
+SlabVisibility::NearestAxes SlabVisibility::nearestAxes(const ViewFrustum& camera) const
+{
+    const openvdb::Vec3d d = indexViewDirection(*mXform, camera);
+    int axes[3] = {0, 1, 2}; // ties go to the lower axis, as in chooseAxis
+    std::sort(axes, axes + 3, [&](int p, int q) {
+        return std::fabs(d[p]) != std::fabs(d[q]) ? std::fabs(d[p]) > std::fabs(d[q]) : p < q;
+    });
+    return {axes[0], axes[1], degreesOffAxis(d, axes[1]) - degreesOffAxis(d, axes[0])};
 }
 
 void SlabVisibility::query(const ViewFrustum& camera, int axis, VisibleSet& out)

@@ -63,6 +63,16 @@ public:
     /// previous axis (-1: none) is kept within the hysteresis margin.
     int chooseAxis(const ViewFrustum& camera, int previousAxis = -1) const;
 
+    /// The two index axes closest to the view direction (`first` is chooseAxis without a
+    /// previous axis) and how many degrees farther off the view `second` is than `first`: 0 on
+    /// the boundary between their sets.
+    struct NearestAxes
+    {
+        int first, second;
+        double gapDeg;
+    };
+    NearestAxes nearestAxes(const ViewFrustum& camera) const;
+
     /// Conservative visible slabs of set `axis`: every slab that a frustum ray reaches while it
     /// stays in the lumen (from the eye's voxel; see docs/slabs.md), and the wall slabs beyond
     /// (VisibilityOptions::wallMarginVoxels).
