@@ -56,6 +56,12 @@ std::uint64_t writeImages(const std::string& dir, std::uint64_t digest, std::uin
     return store.bytes() / count;
 }
 
+/// Sets the file's modification time `hours` before now (an earlier run's file).
+void writtenHoursAgo(const fs::path& file, int hours)
+{
+    fs::last_write_time(file, fs::file_time_type::clock::now() - std::chrono::hours(hours));
+}
+
 } // namespace
 
 TEST(SlabImageStore, RoundTripAndEveryCheckOnReading)
@@ -140,11 +146,9 @@ TEST(SlabImageStore, AnImageReadInALaterRunOutlivesANewerUnreadOne)
     const SlabImage img = sampleImage();
     std::string folder;
     const std::uint64_t fileBytes = writeImages(dir, 9, 2, folder);
-    // 1 written two hours ago, 2 one hour ago.
-    const auto now = fs::file_time_type::clock::now();
     auto file = [&](char key) { return fs::path(folder) / (std::string(15, '0') + key + ".slab"); };
-    fs::last_write_time(file('1'), now - std::chrono::hours(2));
-    fs::last_write_time(file('2'), now - std::chrono::hours(1));
+    writtenHoursAgo(file('1'), 2);
+    writtenHoursAgo(file('2'), 1);
     {
         SlabImageStore second(dir, 9); // a run that reads 1 only
         ASSERT_NE(second.read(1, img.proj), nullptr);
@@ -164,8 +168,7 @@ TEST(SlabImageStore, BudgetCoversTheFoldersOfOtherInputs)
     std::string oldFolder;
     const std::uint64_t fileBytes = writeImages(dir, 1, 3, oldFolder);
     // Written an hour ago: older than anything the next input writes.
-    for (const fs::directory_entry& e : fs::directory_iterator(oldFolder))
-        fs::last_write_time(e.path(), fs::file_time_type::clock::now() - std::chrono::hours(1));
+    for (const fs::directory_entry& e : fs::directory_iterator(oldFolder)) writtenHoursAgo(e.path(), 1);
     // Things in the root that are not the database's stay whatever happens.
     std::ofstream(fs::path(dir) / "notes.txt") << "mine";
     fs::create_directories(fs::path(dir) / "keep");
