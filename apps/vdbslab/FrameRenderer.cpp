@@ -25,6 +25,7 @@ FrameRenderer::FrameRenderer(const RenderArgs& a, const Asset& asset, Interrupte
     o.cache = parseCacheMode(a.cache);
     o.compositor = parseCompositor(a.compositor);
     o.toleranceDeg = a.tolerance;
+    o.meshPlanarToleranceVoxels = a.meshMerge;
     o.stepVoxels = a.step;
     o.exactLayers = a.exactLayers;
     o.exactPixelPitch = a.pitch;

@@ -57,6 +57,10 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a)
     sub->add_option("--tolerance", a.tolerance, "Slab image reuse tolerance, degrees")
         ->check(CLI::Range(0.5, 45.0))
         ->capture_default_str();
+    sub->add_option("--mesh-merge", a.meshMerge,
+                    "Mesh warp: draw grid blocks planar within V voxels as two triangles (0 = regular grid)")
+        ->check(CLI::Range(0.0, 64.0))
+        ->capture_default_str();
     sub->add_option("--disk-cache", a.diskCache,
                     "Slab renderer: folder of an on-disk slab image database (L3), read before casting "
                     "and filled by every cast; keyed by the asset and settings, so never stale");

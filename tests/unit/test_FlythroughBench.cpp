@@ -207,12 +207,15 @@ TEST(FlythroughBench, WarmRowsTimeASecondFlightFromTheCaches)
     const BenchScene sc(48);
     BenchOptions o = plainMeshRun(6);
     for (const BenchConfig& w : benchSweep("warm")) o.configs.push_back(w);
-    ASSERT_EQ(o.configs.size(), 3u);
+    ASSERT_EQ(o.configs.size(), 4u);
     EXPECT_EQ(o.configs[1].slab.compositor, CompositorKind::Cpu);
     EXPECT_EQ(o.configs[2].slab.compositor, CompositorKind::Gl);
+    EXPECT_EQ(o.configs[3].slab.compositor, CompositorKind::Cpu);
+    EXPECT_EQ(o.configs[3].slab.meshPlanarToleranceVoxels, 0.0);
     const BenchReport rep = runFlythroughBench(sc.asset, sc.sets, sc.cl.paths.at(0), o);
-    ASSERT_EQ(rep.results.size(), 3u);
-    const BenchResult &cold = rep.results[0], &warm = rep.results[1], &gl = rep.results[2];
+    ASSERT_EQ(rep.results.size(), 4u);
+    const BenchResult &cold = rep.results[0], &warm = rep.results[1], &gl = rep.results[2],
+                      &regular = rep.results[3];
     EXPECT_GT(cold.slabsRendered, 0.0);
     EXPECT_EQ(warm.slabsRendered, 0.0) << "the first flight cast every image the second needs";
     EXPECT_EQ(warm.hostHitRate, 1.0);
@@ -224,6 +227,8 @@ TEST(FlythroughBench, WarmRowsTimeASecondFlightFromTheCaches)
         EXPECT_NE(gl.name.find("no GL here"), std::string::npos) << gl.name;
     }
     EXPECT_EQ(gl.slabsRendered, 0.0);
+    EXPECT_EQ(regular.slabsRendered, 0.0);
+    EXPECT_GT(regular.triangles, warm.triangles) << "merged planar blocks draw fewer triangles";
 }
 
 TEST(FlythroughBench, SweepFamilies)
@@ -240,7 +245,12 @@ TEST(FlythroughBench, SweepFamilies)
     std::size_t steps = 0;
     for (const BenchConfig& c : benchSweep("step")) steps += c.stepVoxels == 0.25 ? 1 : 0;
     EXPECT_EQ(steps, 2u); // the reference and the slab renderer
-    EXPECT_EQ(benchSweep("grid").back().slab.meshGridPixels, 1);
+    const std::vector<BenchConfig> grid = benchSweep("grid");
+    ASSERT_EQ(grid.size(), 5u);
+    EXPECT_EQ(grid[2].slab.meshGridPixels, 1);
+    for (int k = 0; k < 3; ++k)
+        EXPECT_EQ(grid[k].slab.meshPlanarToleranceVoxels, 0.0) << "the paper's regular grids";
+    EXPECT_EQ(grid[3].slab.meshPlanarToleranceVoxels, SlabRenderOptions().meshPlanarToleranceVoxels);
     const std::vector<BenchConfig> pre = benchSweep("prefetch");
     ASSERT_EQ(pre.size(), 2u);
     EXPECT_EQ(pre[0].prefetchFrames, 8);

@@ -229,7 +229,9 @@ TEST(SlabRenderer, RenderingIntoAUsedImageEqualsAFreshFrame)
                           0);
                 EXPECT_EQ(
                     std::memcmp(used.depth.data(), want.depth.data(), want.depth.size() * sizeof(float)), 0);
-                if (exactLayers > 0) EXPECT_GT(st.slabsExact, 0u);
+                if (exactLayers > 0) {
+                    EXPECT_GT(st.slabsExact, 0u);
+                }
             }
         }
     }

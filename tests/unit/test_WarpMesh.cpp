@@ -12,6 +12,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <map>
+#include <optional>
 #include <random>
 
 using namespace vdbslab;
@@ -139,5 +141,141 @@ TEST(WarpMesh, LeavingBlankTrianglesOutChangesNoBit)
         double lit = 0;
         for (std::size_t i = 3; i < frame[0].rgba.size(); i += 4) lit += frame[0].rgba[i];
         EXPECT_GT(lit, 0.0) << "the blobs must be on screen, seed " << seed;
+    }
+}
+
+namespace {
+
+/// A depth image like a slab's: a tilted wall plane with a step and a bump, and a disc of rays
+/// that leave without a hit (zero texels, no depth).
+SlabImage terrainImage(int w, int h, unsigned seed)
+{
+    SlabImage img = blobImage(w, h, seed);
+    std::mt19937 rng(seed);
+    const double gx = 0.02 + 0.01 * double(rng() % 8u), gy = 0.01 * double(rng() % 8u);
+    const double stepX = w * (0.55 + 0.05 * double(rng() % 4u));
+    const double bx = w * 0.25, by = h * 0.7, br = 0.15 * w, dx = w * 0.4, dy = h * 0.35, dr = 0.12 * w;
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const std::size_t i = std::size_t(y) * w + x;
+            if (std::hypot(x - dx, y - dy) < dr) {
+                img.rgba[i] = 0u, img.depth[i] = Image::kNoHit;
+                continue;
+            }
+            const double bump = std::max(0.0, 1.0 - std::hypot(x - bx, y - by) / br);
+            img.depth[i] = float(1.0 + gx * x + gy * y + (x > stepX ? 2.5 : 0.0) + 2.0 * bump * bump);
+            img.rgba[i] = 0x80402010u;
+        }
+    return img;
+}
+
+/// Twice the signed area of triangle t in texel space (counter-clockwise positive).
+double twiceArea(const WarpMesh& m, std::size_t t)
+{
+    const openvdb::Vec2f &a = m.texel[m.triangles[3 * t]], &b = m.texel[m.triangles[3 * t + 1]],
+                         &c = m.texel[m.triangles[3 * t + 2]];
+    return double(b[0] - a[0]) * double(c[1] - a[1]) - double(b[1] - a[1]) * double(c[0] - a[0]);
+}
+
+} // namespace
+
+TEST(WarpMesh, QuadtreeMeshIsAWatertightTilingOfTheGrid)
+{
+    int merged = 0;
+    for (unsigned seed = 1; seed <= 4; ++seed)
+        for (int grid : {2, 4})
+            for (double tol : {0.25, 1.0, 4.0})
+                for (int levels : {1, 2, 3}) {
+                    const SlabImage img = terrainImage(70 + int(seed) * 9, 61, seed);
+                    const WarpMesh m = quadtreeDepthMesh(img, grid, nullptr, tol, levels);
+                    const WarpMesh regular = depthMesh(img, grid);
+                    merged += m.triangleCount() < regular.triangleCount();
+                    const float x0 = regular.texel.front()[0], y0 = regular.texel.front()[1];
+                    const float x1 = regular.texel.back()[0], y1 = regular.texel.back()[1];
+                    // Every triangle turns counter-clockwise (no flip, no sliver of zero area),
+                    // together they cover the grid's rectangle, and every edge is shared by two
+                    // triangles in opposite directions unless it lies on the rectangle's border:
+                    // a T-junction (a crack on screen) leaves an edge used once.
+                    double area = 0.0;
+                    std::map<std::pair<std::uint32_t, std::uint32_t>, int> edges;
+                    for (std::size_t t = 0; t < m.triangleCount(); ++t) {
+                        ASSERT_GT(twiceArea(m, t), 1e-6) << "triangle " << t;
+                        area += 0.5 * twiceArea(m, t);
+                        for (int k = 0; k < 3; ++k)
+                            ++edges[{m.triangles[3 * t + k], m.triangles[3 * t + (k + 1) % 3]}];
+                    }
+                    EXPECT_NEAR(area, double(x1 - x0) * double(y1 - y0), 1e-6);
+                    for (const auto& [e, uses] : edges) {
+                        ASSERT_EQ(uses, 1);
+                        const openvdb::Vec2f &p = m.texel[e.first], &q = m.texel[e.second];
+                        const bool border = (p[0] == x0 && q[0] == x0) || (p[0] == x1 && q[0] == x1) ||
+                                            (p[1] == y0 && q[1] == y0) || (p[1] == y1 && q[1] == y1);
+                        if (border) continue;
+                        ASSERT_EQ(edges.count({e.second, e.first}), 1u)
+                            << "edge (" << p[0] << "," << p[1] << ")-(" << q[0] << "," << q[1]
+                            << ") has no twin: seed " << seed << ", grid " << grid << ", tolerance " << tol
+                            << ", levels " << levels;
+                    }
+                }
+    EXPECT_GT(merged, 60); // of 72: the wall's ramps and the blank disc merge
+}
+
+TEST(WarpMesh, QuadtreeMeshStaysWithinTwiceItsToleranceOfEveryGridVertex)
+{
+    for (unsigned seed = 1; seed <= 4; ++seed)
+        for (double tol : {0.25, 1.0}) {
+            const SlabImage img = terrainImage(83, 64, seed);
+            const WarpMesh m = quadtreeDepthMesh(img, 2, nullptr, tol, 3);
+            const WarpMesh regular = depthMesh(img, 2);
+            ASSERT_LT(m.position.size(), regular.position.size());
+            // The image's projection is along +z from z = 0: a vertex's depth is its z.
+            for (std::size_t v = 0; v < regular.position.size(); ++v) {
+                const openvdb::Vec2f& s = regular.texel[v];
+                std::optional<double> z;
+                for (std::size_t t = 0; t < m.triangleCount() && !z; ++t) {
+                    const std::uint32_t* tri = &m.triangles[3 * t];
+                    const openvdb::Vec2f &a = m.texel[tri[0]], &b = m.texel[tri[1]], &c = m.texel[tri[2]];
+                    const double d = twiceArea(m, t);
+                    const double wa =
+                        (double(b[0] - s[0]) * (c[1] - s[1]) - double(b[1] - s[1]) * (c[0] - s[0])) / d;
+                    const double wb =
+                        (double(c[0] - s[0]) * (a[1] - s[1]) - double(c[1] - s[1]) * (a[0] - s[0])) / d;
+                    const double wc = 1.0 - wa - wb;
+                    if (wa >= -1e-9 && wb >= -1e-9 && wc >= -1e-9)
+                        z = wa * m.position[tri[0]][2] + wb * m.position[tri[1]][2] +
+                            wc * m.position[tri[2]][2];
+                }
+                ASSERT_TRUE(z.has_value()) << "grid vertex " << v << " outside the mesh";
+                ASSERT_LE(std::abs(*z - regular.position[v][2]), 2.0 * tol + 1e-5)
+                    << "grid vertex (" << s[0] << "," << s[1] << "), seed " << seed << ", tolerance " << tol;
+            }
+        }
+}
+
+TEST(WarpMesh, QuadtreeMeshMergesAPlaneFullyAndDrawsTheRegularMeshsTexels)
+{
+    // A plane: every whole block merges, and the mesh has two triangles per top-level block.
+    SlabImage plane = terrainImage(65, 65, 1);
+    for (int y = 0; y < 65; ++y)
+        for (int x = 0; x < 65; ++x) {
+            plane.rgba[std::size_t(y) * 65 + x] = 0x80402010u;
+            plane.depth[std::size_t(y) * 65 + x] = float(1.0 + 0.05 * x + 0.03 * y);
+        }
+    EXPECT_EQ(quadtreeDepthMesh(plane, 4, nullptr, 0.01, 2).triangleCount(), 32u); // 16 x 16 cells
+    EXPECT_EQ(quadtreeDepthMesh(plane, 4, nullptr, 0.01, 3).triangleCount(), 8u);
+    EXPECT_EQ(quadtreeDepthMesh(plane, 4, nullptr, 0.0, 3).triangles, depthMesh(plane, 4).triangles);
+
+    // Blocks merge only where their cells are all blank or all drawn, so the triangles left to
+    // draw cover what the regular grid's cover: no extra fragment.
+    for (unsigned seed = 1; seed <= 4; ++seed) {
+        const SlabImage img = terrainImage(90, 77, seed);
+        double area[2] = {0.0, 0.0};
+        for (int k = 0; k < 2; ++k) {
+            WarpMesh m = k == 0 ? depthMesh(img, 4) : quadtreeDepthMesh(img, 4, nullptr, 4.0, 3);
+            markBlankTriangles(m, img);
+            for (std::size_t t = 0; t < m.triangleCount(); ++t)
+                if (!m.blank[t]) area[k] += 0.5 * twiceArea(m, t);
+        }
+        EXPECT_NEAR(area[1], area[0], 1e-6) << "seed " << seed;
     }
 }

@@ -140,9 +140,16 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
             c.push_back(b);
         }
     } else if (family == "grid") {
-        for (int px : {4, 2, 1}) {
+        for (int px : {4, 2, 1}) { // the paper's regular grids (Table 2)
             BenchConfig b = mesh("slab mesh, grid " + std::to_string(px) + "x" + std::to_string(px) + " px");
             b.slab.meshGridPixels = px;
+            b.slab.meshPlanarToleranceVoxels = 0.0;
+            c.push_back(b);
+        }
+        for (double v : {1.0, 4.0}) { // the default and a looser restricted quadtree
+            BenchConfig b = mesh("slab mesh, grid 4x4 px, planar blocks within " + std::to_string(int(v)) +
+                                 " voxel" + (v == 1.0 ? "" : "s") + " merged");
+            b.slab.meshPlanarToleranceVoxels = v;
             c.push_back(b);
         }
     } else if (family == "switch") { // with the unfaded row, so that the fade is weighed in one run
@@ -206,6 +213,10 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
             b.warm = true;
             c.push_back(b);
         }
+        BenchConfig regular = c.front(); // what the merged blocks save, in the same run
+        regular.name += ", regular grid";
+        regular.slab.meshPlanarToleranceVoxels = 0.0;
+        c.push_back(regular);
     } else {
         std::string known;
         for (const std::string& f : benchSweepFamilies()) known += (known.empty() ? "" : ", ") + f;

@@ -171,6 +171,10 @@ SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGr
     if (o.meshGridPixels < 1 || o.meshGridPixels > 256 || o.mipmeshBaseGridPixels < 1 ||
         o.mipmeshBaseGridPixels > 256)
         throw Error("slab renderer: mesh grids must be in [1, 256] pixels");
+    if (!(o.meshPlanarToleranceVoxels >= 0.0 && o.meshPlanarToleranceVoxels <= 64.0))
+        throw Error("slab renderer: mesh planar tolerance must be in [0, 64] voxels");
+    if (o.meshMergeLevels < 0 || o.meshMergeLevels > 6)
+        throw Error("slab renderer: mesh merge levels must be in [0, 6]");
     if (!(o.mipmeshScreenErrorPx > 0.0)) throw Error("slab renderer: mipmesh screen error must be > 0");
     if (o.exactPixelPitch < 1 || o.exactPixelPitch > 16)
         throw Error("slab renderer: exact layers' pixel pitch must be in [1, 16]");
@@ -584,7 +588,8 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
             break;
         case WarpMode::Mesh: {
             const PortalFrame frame = portalFrame(img, set, entries[i].slab);
-            ws->levels.push_back(depthMesh(img, o.meshGridPixels, &frame));
+            ws->levels.push_back(quadtreeDepthMesh(img, o.meshGridPixels, &frame, o.meshPlanarToleranceVoxels,
+                                                   o.meshMergeLevels));
             break;
         }
         case WarpMode::MipMesh: {

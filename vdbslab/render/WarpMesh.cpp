@@ -9,14 +9,6 @@ namespace vdbslab::render_detail {
 
 namespace {
 
-/// Adds vertex (texel x, y) lifted to lambda; returns its index.
-std::uint32_t addVertex(WarpMesh& m, const SlabProjection& p, double x, double y, double lambda)
-{
-    m.position.push_back(openvdb::Vec3f(p.point(x - 0.5, y - 0.5, lambda)));
-    m.texel.emplace_back(float(x), float(y));
-    return std::uint32_t(m.position.size() - 1);
-}
-
 /// Triangulates an nx x ny vertex grid (row-major, starting at vertex `base`).
 void gridTriangles(WarpMesh& m, std::uint32_t base, int nx, int ny)
 {
@@ -29,7 +21,15 @@ void gridTriangles(WarpMesh& m, std::uint32_t base, int nx, int ny)
     }
 }
 
-/// Grid positions 0.5, 0.5 + g, ... and always the last texel centre n - 0.5.
+} // namespace
+
+std::uint32_t addVertex(WarpMesh& m, const SlabProjection& p, double x, double y, double lambda)
+{
+    m.position.push_back(openvdb::Vec3f(p.point(x - 0.5, y - 0.5, lambda)));
+    m.texel.emplace_back(float(x), float(y));
+    return std::uint32_t(m.position.size() - 1);
+}
+
 std::vector<double> gridStops(int n, int g)
 {
     std::vector<double> s;
@@ -39,7 +39,17 @@ std::vector<double> gridStops(int n, int g)
     return s;
 }
 
-} // namespace
+double vertexDepth(const SlabImage& image, const PortalFrame* frame, double x, double y)
+{
+    const SlabProjection& p = image.proj;
+    const std::size_t i = std::size_t(y - 0.5) * p.width + std::size_t(x - 0.5);
+    const float d = image.depth[i];
+    const double lambda = d == Image::kNoHit ? p.thickness : std::clamp(double(d), 0.0, p.thickness);
+    // A ray opaque from the start shows the wall that the front face cuts: that texel belongs
+    // on the portal model's wall, not on the face.
+    if (frame && d != Image::kNoHit && lambda < kCutFaceDepth) return frame->depth(x, y);
+    return lambda;
+}
 
 WarpMesh planeMesh(const SlabImage& image)
 {
@@ -120,17 +130,8 @@ WarpMesh depthMesh(const SlabImage& image, int gridPixels, const PortalFrame* fr
     WarpMesh m;
     m.position.reserve(xs.size() * ys.size());
     m.texel.reserve(xs.size() * ys.size());
-    for (double y : ys) {
-        for (double x : xs) {
-            const std::size_t i = std::size_t(y - 0.5) * p.width + std::size_t(x - 0.5);
-            const float d = image.depth[i];
-            double lambda = d == Image::kNoHit ? p.thickness : std::clamp(double(d), 0.0, p.thickness);
-            // A ray opaque from the start shows the wall that the front face cuts: that texel
-            // belongs on the portal model's wall, not on the face.
-            if (frame && d != Image::kNoHit && lambda < kCutFaceDepth) lambda = frame->depth(x, y);
-            addVertex(m, p, x, y, lambda);
-        }
-    }
+    for (double y : ys)
+        for (double x : xs) addVertex(m, p, x, y, vertexDepth(image, frame, x, y));
     gridTriangles(m, 0, int(xs.size()), int(ys.size()));
     return m;
 }
@@ -172,27 +173,43 @@ void occlusionOrder(const WarpMesh& mesh, const openvdb::Vec2d& e, std::vector<s
             order.end());
 }
 
-void markBlankTriangles(WarpMesh& m, const SlabImage& image)
+NonZeroTexels::NonZeroTexels(const SlabImage& image) : mWidth(image.proj.width), mHeight(image.proj.height)
 {
-    const int w = image.proj.width, h = image.proj.height;
-    const std::size_t n = m.triangleCount();
-    m.blank.assign(n, 0);
-    if (w < 1 || h < 1 || image.rgba.size() != std::size_t(w) * h) return;
+    if (mWidth < 1 || mHeight < 1 || image.rgba.size() != std::size_t(mWidth) * mHeight) {
+        mWidth = mHeight = 0;
+        return;
+    }
     // Summed-area table of non-zero texels: any rectangle's count in four look-ups.
-    std::vector<std::uint32_t> sat(std::size_t(w + 1) * (h + 1), 0);
-    auto at = [&](int x, int y) -> std::uint32_t& { return sat[std::size_t(y) * (w + 1) + x]; };
-    for (int y = 0; y < h; ++y) {
+    mSat.assign(std::size_t(mWidth + 1) * (mHeight + 1), 0);
+    for (int y = 0; y < mHeight; ++y) {
         std::uint32_t row = 0;
-        for (int x = 0; x < w; ++x) {
-            row += image.rgba[std::size_t(y) * w + x] != 0 ? 1u : 0u;
+        for (int x = 0; x < mWidth; ++x) {
+            row += image.rgba[std::size_t(y) * mWidth + x] != 0 ? 1u : 0u;
             at(x + 1, y + 1) = at(x + 1, y) + row;
         }
     }
+}
+
+bool NonZeroTexels::anyRead(double s0, double s1, double t0, double t1) const
+{
+    if (mSat.empty()) return true;
     // A fetch at texel coordinate s reads texels floor(s - 0.5) and the next, clamped to the image.
-    auto texelRange = [](float lo, float hi, int size, int& a, int& b) {
-        const double l = std::floor(double(lo) - 0.5) - 1.0, u = std::floor(double(hi) - 0.5) + 2.0;
+    auto texelRange = [](double lo, double hi, int size, int& a, int& b) {
+        const double l = std::floor(lo - 0.5) - 1.0, u = std::floor(hi - 0.5) + 2.0;
         a = int(std::clamp(l, 0.0, double(size - 1))), b = int(std::clamp(u, 0.0, double(size - 1)));
     };
+    int x0, x1, y0, y1;
+    texelRange(s0, s1, mWidth, x0, x1);
+    texelRange(t0, t1, mHeight, y0, y1);
+    return at(x1 + 1, y1 + 1) - at(x0, y1 + 1) - at(x1 + 1, y0) + at(x0, y0) != 0;
+}
+
+void markBlankTriangles(WarpMesh& m, const SlabImage& image)
+{
+    const std::size_t n = m.triangleCount();
+    m.blank.assign(n, 0);
+    const NonZeroTexels texels(image);
+    if (texels.empty()) return;
     for (std::size_t t = 0; t < n; ++t) {
         float s0 = INFINITY, s1 = -INFINITY, t0 = INFINITY, t1 = -INFINITY;
         bool finite = true;
@@ -202,12 +219,7 @@ void markBlankTriangles(WarpMesh& m, const SlabImage& image)
             s0 = std::min(s0, q[0]), s1 = std::max(s1, q[0]), t0 = std::min(t0, q[1]),
             t1 = std::max(t1, q[1]);
         }
-        if (!finite) continue;
-        int x0, x1, y0, y1;
-        texelRange(s0, s1, w, x0, x1);
-        texelRange(t0, t1, h, y0, y1);
-        const std::uint32_t count = at(x1 + 1, y1 + 1) - at(x0, y1 + 1) - at(x1 + 1, y0) + at(x0, y0);
-        m.blank[t] = count == 0 ? 1 : 0;
+        if (finite) m.blank[t] = texels.anyRead(s0, s1, t0, t1) ? 0 : 1;
     }
 }
 

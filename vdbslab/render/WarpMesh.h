@@ -59,12 +59,47 @@ constexpr double kCutFaceDepth = 0.5;
 /// on (the wall cut by the face, which parallel rays along a tube see instead of its inside) take
 /// the portal model's depth: the mesh refines the portal model wherever real surfaces are hit.
 WarpMesh depthMesh(const SlabImage& image, int gridPixels, const PortalFrame* frame = nullptr);
+/// Adaptive depth mesh: the depth mesh at `gridPixels` on a restricted quadtree (Pajarola 1998).
+/// Aligned blocks of 2^l x 2^l grid cells (l <= `maxLevels`) whose grid vertices all lie within
+/// `toleranceVoxels` of the block's two corner triangles are drawn as those two triangles;
+/// neighbouring blocks differ by at most one level, and a block next to finer ones is drawn as a
+/// fan around its centre through their shared edge midpoints, so no T-junction opens a crack.
+/// Every grid vertex the mesh leaves out lies within about 2 x `toleranceVoxels` of it.
+/// `toleranceVoxels` <= 0 or `maxLevels` 0: the regular depth mesh.
+WarpMesh quadtreeDepthMesh(const SlabImage& image, int gridPixels, const PortalFrame* frame,
+                           double toleranceVoxels, int maxLevels = 2);
 /// Mipmesh: level 0 the depth mesh at `gridPixels`, then OpenMesh Decimater (quadric error,
 /// no image-plane flips, border locked) with the error bounds 0.25, 0.5, 1, 2, 4 voxels, as far
 /// as the levels' bounds (2 e) stay within `maxErrorVoxels` (decimation is the costly part: no
 /// level is built that the slab could not draw).
 std::vector<WarpMesh> mipMesh(const SlabImage& image, int gridPixels, const PortalFrame* frame = nullptr,
                               double maxErrorVoxels = 8.0);
+
+/// Building blocks shared by the depth meshes.
+/// Grid positions 0.5, 0.5 + g, ... and always the last texel centre n - 0.5 (texels).
+std::vector<double> gridStops(int n, int g);
+/// The depth (lambda, voxels) a mesh vertex at texel centre (x, y) takes (see depthMesh).
+double vertexDepth(const SlabImage& image, const PortalFrame* frame, double x, double y);
+/// Adds vertex (texel x, y) lifted to lambda; returns its index.
+std::uint32_t addVertex(WarpMesh& m, const SlabProjection& p, double x, double y, double lambda);
+
+/// Which texels of a slab image are non-zero (premultiplied: blend anything), as a summed-area
+/// table: whether any texel a bilinear fetch inside a texel rectangle can read is non-zero.
+class NonZeroTexels
+{
+public:
+    explicit NonZeroTexels(const SlabImage& image);
+    bool empty() const { return mSat.empty(); } ///< an image without texels (or malformed)
+    /// Any non-zero texel read by fetches at texel coordinates [s0, s1] x [t0, t1], grown by one
+    /// texel for rounding of interpolated coordinates. True when empty() (nothing is known).
+    bool anyRead(double s0, double s1, double t0, double t1) const;
+
+private:
+    std::uint32_t at(int x, int y) const { return mSat[std::size_t(y) * (mWidth + 1) + x]; }
+    std::uint32_t& at(int x, int y) { return mSat[std::size_t(y) * (mWidth + 1) + x]; }
+    int mWidth = 0, mHeight = 0;
+    std::vector<std::uint32_t> mSat;
+};
 
 /// Marks the triangles of `m` that blend nothing: every texel a bilinear fetch inside the
 /// triangle's texel bounding box can read (grown by one texel for rounding of interpolated

@@ -86,10 +86,16 @@ struct SlabRenderOptions
     /// With exactPixelPitch > 1: their coarse grid is refined adaptively at this threshold
     /// (ReferenceRenderOptions::refineThreshold; 0: none).
     float exactRefineThreshold = 0.0f;
-    double pixelSpacingVoxels = 0.5;   ///< slab image pixel spacing (paper: 0.5 voxel)
-    double stepVoxels = 0.5;           ///< sample distance of the slab ray casts
-    int marginVoxels = 2;              ///< slab boxes grow by this much (the wall beyond the lumen)
-    int meshGridPixels = 4;            ///< Mesh: vertex spacing in slab image pixels (4 = 2 voxels)
+    double pixelSpacingVoxels = 0.5; ///< slab image pixel spacing (paper: 0.5 voxel)
+    double stepVoxels = 0.5;         ///< sample distance of the slab ray casts
+    int marginVoxels = 2;            ///< slab boxes grow by this much (the wall beyond the lumen)
+    int meshGridPixels = 4;          ///< Mesh: vertex spacing in slab image pixels (4 = 2 voxels)
+    /// Mesh: aligned blocks of up to 2^meshMergeLevels x 2^meshMergeLevels grid cells whose
+    /// vertices lie within this many voxels (of depth) of the block's two corner triangles are
+    /// drawn as those two: a restricted quadtree, crack free, drawing no fragment the regular grid
+    /// does not (docs/slab-renderer.md). 0: the regular grid of the paper.
+    double meshPlanarToleranceVoxels = 1.0;
+    int meshMergeLevels = 2;
     int mipmeshBaseGridPixels = 4;     ///< MipMesh: level 0 vertex spacing (as Mesh), then decimated
     double mipmeshScreenErrorPx = 1.0; ///< MipMesh: largest projected geometric error allowed
     std::size_t hostCacheBytes = std::size_t(512) << 20;
