@@ -54,7 +54,7 @@ void bindPhantom(py::module_& m)
                 truthJson = phantomTruthToJson(p);
                 if (!out.empty()) {
                     intr.stage("writing");
-                    writeVolume(p.volume, out);
+                    writeVolume(p.volume, out, false, &intr);
                     writeAtomically(truthOut, [&](const std::string& temp) {
                         std::ofstream f(temp);
                         f << truthJson << '\n';

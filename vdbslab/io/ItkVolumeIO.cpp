@@ -153,7 +153,7 @@ CtVolume readImageFile(const std::string& path, const ReadOptions& options)
     return v;
 }
 
-void writeVolume(const CtVolume& volume, const std::string& path, bool asFloat)
+void writeVolume(const CtVolume& volume, const std::string& path, bool asFloat, Interrupter* interrupter)
 {
     std::string format;
     itk::ImageIOBase::Pointer io = ioFor(path, format);
@@ -162,6 +162,7 @@ void writeVolume(const CtVolume& volume, const std::string& path, bool asFloat)
     if (!io || hasExtension(path, ".mhd") || hasExtension(path, ".nhdr"))
         throw OutputError(path, "unsupported output type (use .nii, .nii.gz, .mha or .nrrd)");
     validateVolume(volume, "volume for " + path);
+    checkInterrupt(interrupter, 0);
 
     auto fill = [&](auto image) {
         using ImageT = typename decltype(image)::ObjectType;
@@ -209,6 +210,9 @@ void writeVolume(const CtVolume& volume, const std::string& path, bool asFloat)
             } catch (const itk::ExceptionObject& e) {
                 throw OutputError(path, describe(e));
             }
+            // ITK's writer cannot be stopped part way; an interrupt during it still leaves no
+            // file (the temporary one is removed).
+            checkInterrupt(interrupter, 100);
         });
     };
     if (asFloat)

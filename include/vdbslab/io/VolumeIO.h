@@ -38,7 +38,10 @@ CtVolume readImageFile(const std::string& path, const ReadOptions& options = {})
 
 /// Writes a volume as NIfTI (.nii, .nii.gz), MetaImage (.mha) or NRRD (.nrrd) as int16 HU
 /// (values are rounded and clamped) or float32 when `asFloat`. Atomic: on failure no file is left.
-void writeVolume(const CtVolume& volume, const std::string& path, bool asFloat = false);
+/// The `interrupter` is polled before writing and once more before the file is committed: an
+/// interrupt while the writer runs leaves no file either (InterruptedError).
+void writeVolume(const CtVolume& volume, const std::string& path, bool asFloat = false,
+                 Interrupter* interrupter = nullptr);
 
 /// Throws ResourceError when a dense float volume of `voxels` voxels exceeds the budget.
 void checkMemoryBudget(std::uint64_t voxels, const ReadOptions& options, const std::string& path);
