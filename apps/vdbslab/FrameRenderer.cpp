@@ -26,6 +26,8 @@ FrameRenderer::FrameRenderer(const RenderArgs& a, const Asset& asset, Interrupte
     o.compositor = parseCompositor(a.compositor);
     o.toleranceDeg = a.tolerance;
     o.meshPlanarToleranceVoxels = a.meshMerge;
+    o.switchBlendDegrees = a.switchBlend;
+    o.switchFadeFrames = a.switchFade;
     o.stepVoxels = a.step;
     o.exactLayers = a.exactLayers;
     o.exactPixelPitch = a.pitch;

@@ -61,6 +61,16 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a)
                     "Mesh warp: draw grid blocks planar within V voxels as two triangles (0 = regular grid)")
         ->check(CLI::Range(0.0, 64.0))
         ->capture_default_str();
+    sub->add_option("--switch-blend", a.switchBlend,
+                    "Slab renderer: blend the two nearest slab sets within DEG of their boundary (0 = off; "
+                    "frames there cost about twice)")
+        ->check(CLI::Range(0.0, 45.0))
+        ->capture_default_str();
+    sub->add_option("--switch-fade", a.switchFade,
+                    "Slab renderer: cross-fade each slab-set switch over N frames (0 = off; ignored with "
+                    "--switch-blend)")
+        ->check(CLI::Range(0, 1000))
+        ->capture_default_str();
     sub->add_option("--disk-cache", a.diskCache,
                     "Slab renderer: folder of an on-disk slab image database (L3), read before casting "
                     "and filled by every cast; keyed by the asset and settings, so never stale");

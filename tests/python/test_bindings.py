@@ -238,6 +238,17 @@ def test_slab_renderer_frame(asset):
         vdbslab.SlabRenderer(asset, warp="nope")
     with pytest.raises(vdbslab.Error):
         vdbslab.SlabRenderer(asset, exact_refine_threshold=2)
+    # The paper's regular mesh grid draws more triangles than the default merged one.
+    regular = vdbslab.SlabRenderer(asset, compositor="cpu", mesh_merge=0)
+    regular.render(cam)
+    merged = vdbslab.SlabRenderer(asset, compositor="cpu")
+    merged.render(cam)
+    assert regular.stats["triangles"] > merged.stats["triangles"] > 0
+    # Set switching knobs reach the renderer (and are checked there).
+    assert np.isfinite(vdbslab.SlabRenderer(asset, compositor="cpu", switch_blend_degrees=45).render(cam)).all()
+    for bad in (dict(mesh_merge=-1), dict(switch_blend_degrees=46), dict(switch_fade_frames=-1)):
+        with pytest.raises(vdbslab.Error):
+            vdbslab.SlabRenderer(asset, **bad)
     # Prefetch: the images of a frame cast ahead; the frame then finds them all, the same image.
     ahead = vdbslab.SlabRenderer(asset, compositor="cpu")
     turned = vdbslab.Camera(eye=view["eye"], direction=[view["direction"][0] + 0.3, view["direction"][1],

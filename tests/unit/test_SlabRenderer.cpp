@@ -377,33 +377,43 @@ TEST(SlabRenderer, SetsBlendByViewAngleWithContinuousWeights)
 
 TEST(SlabRenderer, PrefetchCastsTheNextFramesImagesAheadWithoutChangingThem)
 {
-    // Turn in place (one set switch); after each frame, prefetch the next three.
+    // Turn in place (one set switch); after each frame, prefetch the next three. With the set
+    // switch faded or blended, the frames draw a second set, and prefetch casts it too.
     const Scene& s = scene();
     const std::vector<Camera> turn = turnInPlace(s.cameras[2].eye);
     SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
-    auto plain = makeRenderer(o), ahead = makeRenderer(o);
-    std::size_t prefetched = 0, prefetchHits = 0, plainCasts = 0, aheadCasts = 0;
-    for (std::size_t f = 0; f < turn.size(); ++f) {
-        SlabFrameStats a, b;
-        const Image ia = plain->render(turn[f], &a), ib = ahead->render(turn[f], &b);
-        EXPECT_EQ(a.axis, b.axis) << "prefetch leaves the set choice alone";
-        EXPECT_EQ(maxRgbaDifference(ia, ib), 0.0f) << "frame " << f;
-        if (f > 0) {
-            EXPECT_EQ(b.hostMisses, 0u) << "frame " << f << " was prefetched in full";
+    for (const char* mode : {"plain", "fade", "blend"}) {
+        SlabRenderOptions m = o;
+        if (mode == std::string("fade")) m.switchFadeFrames = 4;
+        if (mode == std::string("blend")) m.switchBlendDegrees = 18.0;
+        auto plain = makeRenderer(m), ahead = makeRenderer(m);
+        std::size_t prefetched = 0, prefetchHits = 0, plainCasts = 0, aheadCasts = 0, blended = 0;
+        for (std::size_t f = 0; f < turn.size(); ++f) {
+            SlabFrameStats a, b;
+            const Image ia = plain->render(turn[f], &a), ib = ahead->render(turn[f], &b);
+            EXPECT_EQ(a.axis, b.axis) << "prefetch leaves the set choice alone";
+            EXPECT_EQ(maxRgbaDifference(ia, ib), 0.0f) << mode << " frame " << f;
+            if (f > 0) {
+                EXPECT_EQ(b.slabsRendered, 0u) << mode << " frame " << f << " was prefetched in full";
+            }
+            blended += a.fadeAxis >= 0 ? 1 : 0;
+            plainCasts += a.slabsRendered;
+            aheadCasts += b.slabsRendered;
+            prefetchHits += b.prefetchHits;
+            const std::vector<Camera> next(turn.begin() + std::ptrdiff_t(std::min(turn.size(), f + 1)),
+                                           turn.begin() + std::ptrdiff_t(std::min(turn.size(), f + 4)));
+            prefetched += ahead->prefetch(next, 1000);
         }
-        plainCasts += a.slabsRendered;
-        aheadCasts += b.slabsRendered;
-        prefetchHits += b.prefetchHits;
-        const std::vector<Camera> next(turn.begin() + std::ptrdiff_t(std::min(turn.size(), f + 1)),
-                                       turn.begin() + std::ptrdiff_t(std::min(turn.size(), f + 4)));
-        prefetched += ahead->prefetch(next, 1000);
+        std::printf("[ measured ] %s: %zu frames (%zu with two sets): %zu casts without prefetch; with it %zu "
+                    "in frames + %zu ahead, %zu prefetch hits\n",
+                    mode, turn.size(), blended, plainCasts, aheadCasts, prefetched, prefetchHits);
+        EXPECT_GT(prefetched, 0u);
+        EXPECT_EQ(blended > 0, mode != std::string("plain")) << mode;
+        EXPECT_EQ(aheadCasts + prefetched, plainCasts) << mode << ": the same casts, earlier";
+        if (mode == std::string("plain")) { // the blended set's first hits are counted by its frame
+            EXPECT_EQ(prefetchHits, prefetched) << "every image cast ahead is used by a later frame";
+        }
     }
-    std::printf("[ measured ] %zu frames: %zu casts without prefetch; with it %zu in frames + %zu ahead, "
-                "%zu prefetch hits\n",
-                turn.size(), plainCasts, aheadCasts, prefetched, prefetchHits);
-    EXPECT_GT(prefetched, 0u);
-    EXPECT_EQ(prefetchHits, prefetched) << "every image cast ahead is used by a later frame";
-    EXPECT_EQ(aheadCasts + prefetched, plainCasts) << "the same casts, earlier";
 
     // The budget holds; nothing is cast twice, for an empty list, or without a host cache.
     auto budget = makeRenderer(o);

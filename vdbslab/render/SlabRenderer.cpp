@@ -144,9 +144,14 @@ struct SlabRenderer::Impl
     CpuCompositor cpu;
     std::unique_ptr<GlCompositor> gl;
     std::string compositorReason;
-    int previousAxis = -1;
-    int fadeAxis = -1, fadeLeft = 0; ///< switchFadeFrames: the old set and frames still to fade
-    Image blendScratch;              ///< the other set's frame when two are blended
+    /// The set choice's state: the last frame's set (hysteresis) and, with switchFadeFrames, the
+    /// old set and the frames it still fades over.
+    struct SetSchedule
+    {
+        int previousAxis = -1;
+        int fadeAxis = -1, fadeLeft = 0;
+    } schedule;
+    Image blendScratch; ///< the other set's frame when two are blended
     VisibleSet visible;
     /// Keys of L2 images that prefetch() cast and no frame has used yet (SlabFrameStats::prefetchHits).
     std::unordered_set<std::uint64_t> prefetched;
@@ -272,6 +277,42 @@ void SlabRenderer::clearCaches()
 }
 
 namespace {
+
+/// The sets one render() frame draws: `first`, and `second` (-1: none) blended in at `weight`.
+struct FrameSets
+{
+    int first = -1, second = -1;
+    float weight = 0.0f;
+};
+
+/// The sets of the next render() frame for `view`, advancing the schedule as that frame does:
+/// with switchBlendDegrees the two nearest axes near their boundary (no history), else the
+/// hysteresis choice and, for switchFadeFrames frames after it changes, the old set fading out.
+/// prefetch() runs the same schedule forward on a copy, so it casts what the frames will draw.
+FrameSets nextFrameSets(const SlabVisibility& visibility, const SlabRenderOptions& o, const ViewFrustum& view,
+                        SlabRenderer::Impl::SetSchedule& sc)
+{
+    FrameSets f;
+    if (o.switchBlendDegrees > 0.0) {
+        const SlabVisibility::NearestAxes n = visibility.nearestAxes(view);
+        f.first = sc.previousAxis = n.first;
+        sc.fadeLeft = 0;
+        if (n.gapDeg < o.switchBlendDegrees)
+            f.second = n.second, f.weight = float(0.5 * (1.0 - n.gapDeg / o.switchBlendDegrees));
+        return f;
+    }
+    const int before = sc.previousAxis, frames = o.switchFadeFrames;
+    f.first = sc.previousAxis = visibility.chooseAxis(view, sc.previousAxis);
+    if (frames > 0 && before >= 0 && f.first != before) sc.fadeAxis = before, sc.fadeLeft = frames;
+    if (frames > 0 && sc.fadeLeft > 0 && sc.fadeAxis != f.first) {
+        // The old set's weight falls n / (n + 1), ..., 1 / (n + 1).
+        f.second = sc.fadeAxis, f.weight = float(sc.fadeLeft) / float(frames + 1);
+        --sc.fadeLeft;
+    } else {
+        sc.fadeLeft = 0;
+    }
+    return f;
+}
 
 /// Everything prepared for one frame: slab images and meshes, front to back.
 struct FramePlan
@@ -427,28 +468,10 @@ void SlabRenderer::render(const Camera& camera, Image& out, SlabFrameStats* stat
         st.slabsRendered += fs.slabsRendered;
         st.triangles += fs.triangles, st.fragments += fs.fragments;
     };
-    if (mOptions.switchBlendDegrees > 0.0) {
-        // The two sets nearest the view direction, as the set choice sees it.
-        camera.validate();
-        const SlabVisibility::NearestAxes n = im.visibility->nearestAxes(toViewFrustum(camera));
-        frame(camera, &out, 0, &st, n.first);
-        im.previousAxis = n.first;
-        if (n.gapDeg < mOptions.switchBlendDegrees)
-            blendIn(n.second, float(0.5 * (1.0 - n.gapDeg / mOptions.switchBlendDegrees)));
-        im.fadeLeft = 0;
-    } else {
-        const int before = im.previousAxis;
-        frame(camera, &out, 0, &st);
-        const int n = mOptions.switchFadeFrames;
-        if (n > 0 && before >= 0 && st.axis != before) im.fadeAxis = before, im.fadeLeft = n;
-        if (n > 0 && im.fadeLeft > 0 && im.fadeAxis != st.axis) {
-            // The old set's weight falls n / (n + 1), ..., 1 / (n + 1).
-            blendIn(im.fadeAxis, float(im.fadeLeft) / float(n + 1));
-            --im.fadeLeft;
-        } else {
-            im.fadeLeft = 0;
-        }
-    }
+    camera.validate();
+    const FrameSets sets = nextFrameSets(*im.visibility, mOptions, toViewFrustum(camera), im.schedule);
+    frame(camera, &out, 0, &st, sets.first);
+    if (sets.second >= 0) blendIn(sets.second, sets.weight);
     if (stats) *stats = st;
     render_detail::checkFrame(out, "slab renderer");
 }
@@ -465,25 +488,29 @@ std::size_t SlabRenderer::prefetch(const std::vector<Camera>& upcoming, std::siz
     const SlabRenderOptions& o = mOptions;
     if (o.cache == CacheMode::None || maxImages == 0) return 0;
     for (const Camera& c : upcoming) c.validate();
-    // The images the upcoming frames will look up, nearest frame first: each frame's set is the
-    // hysteresis choice run forward from the current one (frame() keeps its own history).
+    // The images the upcoming frames will look up, nearest frame first: each frame's sets come
+    // from the set schedule run forward on a copy (render() keeps its own), the blended or
+    // fading second set included.
     std::vector<Entry> wanted[3];
     std::unordered_set<std::uint64_t> seen;
     std::size_t count = 0;
-    int axis = im.previousAxis;
+    Impl::SetSchedule schedule = im.schedule;
     const openvdb::math::Transform& xf = im.lumen->transform();
     for (std::size_t f = 0; f < upcoming.size() && count < maxImages; ++f) {
         const Camera& camera = upcoming[f];
-        axis = im.visibility->chooseAxis(toViewFrustum(camera), axis);
-        const SlabSet& set = (*mSets)[axis];
-        std::vector<Entry> entries = planSlabs(im, set, o, camera, axis);
-        openvdb::BBoxd clip; // the exact layers are cast per frame, never cached
-        takeExactLayers(entries, set, o, xf.worldToIndex(camera.eye)[axis], clip);
-        for (const Entry& e : entries) {
-            if (count == maxImages) break;
-            if (!seen.insert(e.key).second || im.hostCache.contains(e.key)) continue;
-            wanted[axis].push_back(e);
-            ++count;
+        const FrameSets sets = nextFrameSets(*im.visibility, o, toViewFrustum(camera), schedule);
+        for (const int axis : {sets.first, sets.second}) {
+            if (axis < 0) continue;
+            const SlabSet& set = (*mSets)[axis];
+            std::vector<Entry> entries = planSlabs(im, set, o, camera, axis);
+            openvdb::BBoxd clip; // the exact layers are cast per frame, never cached
+            takeExactLayers(entries, set, o, xf.worldToIndex(camera.eye)[axis], clip);
+            for (const Entry& e : entries) {
+                if (count == maxImages) break;
+                if (!seen.insert(e.key).second || im.hostCache.contains(e.key)) continue;
+                wanted[axis].push_back(e);
+                ++count;
+            }
         }
     }
     for (int a = 0; a < 3; ++a) {
@@ -516,9 +543,10 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
     const openvdb::Vec3d eye = xf.worldToIndex(camera.eye);
 
     // 1. Slab set (with hysteresis) and the visible slabs, front to back.
-    const int axis =
-        forcedAxis >= 0 ? forcedAxis : im.visibility->chooseAxis(toViewFrustum(camera), im.previousAxis);
-    if (forcedAxis < 0) im.previousAxis = axis;
+    const int axis = forcedAxis >= 0
+                         ? forcedAxis
+                         : im.visibility->chooseAxis(toViewFrustum(camera), im.schedule.previousAxis);
+    if (forcedAxis < 0) im.schedule.previousAxis = axis;
     st.axis = axis;
     const SlabSet& set = (*mSets)[axis];
     std::vector<Entry> entries = planSlabs(im, set, o, camera, axis);
