@@ -264,6 +264,14 @@ TEST(WarpMesh, QuadtreeMeshMergesAPlaneFullyAndDrawsTheRegularMeshsTexels)
     EXPECT_EQ(quadtreeDepthMesh(plane, 4, nullptr, 0.01, 2).triangleCount(), 32u); // 16 x 16 cells
     EXPECT_EQ(quadtreeDepthMesh(plane, 4, nullptr, 0.01, 3).triangleCount(), 8u);
     EXPECT_EQ(quadtreeDepthMesh(plane, 4, nullptr, 0.0, 3).triangles, depthMesh(plane, 4).triangles);
+    // A NaN depth is not planar with anything: its cells stay fine, so the NaN vertex is kept
+    // (its triangles are dropped by the compositors' set-up, as the regular grid's are).
+    SlabImage hole = plane;
+    hole.depth[std::size_t(32) * 65 + 32] = NAN; // texel centre 32.5: a grid vertex
+    const WarpMesh withHole = quadtreeDepthMesh(hole, 4, nullptr, 0.01, 2);
+    EXPECT_GT(withHole.triangleCount(), 32u);
+    EXPECT_TRUE(std::any_of(withHole.position.begin(), withHole.position.end(),
+                            [](const openvdb::Vec3f& q) { return std::isnan(q[2]); }));
 
     // Blocks merge only where their cells are all blank or all drawn, so the triangles left to
     // draw cover what the regular grid's cover: no extra fragment.

@@ -39,7 +39,7 @@ WarpMesh quadtreeDepthMesh(const SlabImage& image, int gridPixels, const PortalF
                 const double fx = (xs[i] - xs[i0]) / wx;
                 const double z =
                     fx >= fy ? za + fx * (zb - za) + fy * (zd - zb) : za + fy * (zc - za) + fx * (zd - zc);
-                if (std::abs(lam(i, j) - z) > toleranceVoxels) return false;
+                if (!(std::abs(lam(i, j) - z) <= toleranceVoxels)) return false; // NaN: not planar
             }
         }
         return true;
