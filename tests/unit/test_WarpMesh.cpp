@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <map>
 #include <optional>
@@ -169,12 +170,32 @@ SlabImage terrainImage(int w, int h, unsigned seed)
     return img;
 }
 
+/// Depth (z: the test images project along +z from z = 0) of mesh `m` at texel position s, from
+/// the triangle that holds s; nullopt outside the mesh.
+std::optional<double> surfaceDepthAt(const WarpMesh& m, const openvdb::Vec2f& s);
+
 /// Twice the signed area of triangle t in texel space (counter-clockwise positive).
 double twiceArea(const WarpMesh& m, std::size_t t)
 {
     const openvdb::Vec2f &a = m.texel[m.triangles[3 * t]], &b = m.texel[m.triangles[3 * t + 1]],
                          &c = m.texel[m.triangles[3 * t + 2]];
     return double(b[0] - a[0]) * double(c[1] - a[1]) - double(b[1] - a[1]) * double(c[0] - a[0]);
+}
+
+std::optional<double> surfaceDepthAt(const WarpMesh& m, const openvdb::Vec2f& s)
+{
+    for (std::size_t t = 0; t < m.triangleCount(); ++t) {
+        const std::uint32_t* tri = &m.triangles[3 * t];
+        const openvdb::Vec2f &a = m.texel[tri[0]], &b = m.texel[tri[1]], &c = m.texel[tri[2]];
+        const double d = twiceArea(m, t);
+        if (!(std::abs(d) > 1e-12)) continue;
+        const double wa = (double(b[0] - s[0]) * (c[1] - s[1]) - double(b[1] - s[1]) * (c[0] - s[0])) / d;
+        const double wb = (double(c[0] - s[0]) * (a[1] - s[1]) - double(c[1] - s[1]) * (a[0] - s[0])) / d;
+        const double wc = 1.0 - wa - wb;
+        if (wa >= -1e-9 && wb >= -1e-9 && wc >= -1e-9)
+            return wa * m.position[tri[0]][2] + wb * m.position[tri[1]][2] + wc * m.position[tri[2]][2];
+    }
+    return std::nullopt;
 }
 
 } // namespace
@@ -231,20 +252,7 @@ TEST(WarpMesh, QuadtreeMeshStaysWithinTwiceItsToleranceOfEveryGridVertex)
             // The image's projection is along +z from z = 0: a vertex's depth is its z.
             for (std::size_t v = 0; v < regular.position.size(); ++v) {
                 const openvdb::Vec2f& s = regular.texel[v];
-                std::optional<double> z;
-                for (std::size_t t = 0; t < m.triangleCount() && !z; ++t) {
-                    const std::uint32_t* tri = &m.triangles[3 * t];
-                    const openvdb::Vec2f &a = m.texel[tri[0]], &b = m.texel[tri[1]], &c = m.texel[tri[2]];
-                    const double d = twiceArea(m, t);
-                    const double wa =
-                        (double(b[0] - s[0]) * (c[1] - s[1]) - double(b[1] - s[1]) * (c[0] - s[0])) / d;
-                    const double wb =
-                        (double(c[0] - s[0]) * (a[1] - s[1]) - double(c[1] - s[1]) * (a[0] - s[0])) / d;
-                    const double wc = 1.0 - wa - wb;
-                    if (wa >= -1e-9 && wb >= -1e-9 && wc >= -1e-9)
-                        z = wa * m.position[tri[0]][2] + wb * m.position[tri[1]][2] +
-                            wc * m.position[tri[2]][2];
-                }
+                const std::optional<double> z = surfaceDepthAt(m, s);
                 ASSERT_TRUE(z.has_value()) << "grid vertex " << v << " outside the mesh";
                 ASSERT_LE(std::abs(*z - regular.position[v][2]), 2.0 * tol + 1e-5)
                     << "grid vertex (" << s[0] << "," << s[1] << "), seed " << seed << ", tolerance " << tol;
@@ -285,5 +293,33 @@ TEST(WarpMesh, QuadtreeMeshMergesAPlaneFullyAndDrawsTheRegularMeshsTexels)
                 if (!m.blank[t]) area[k] += 0.5 * twiceArea(m, t);
         }
         EXPECT_NEAR(area[1], area[0], 1e-6) << "seed " << seed;
+    }
+}
+
+TEST(WarpMesh, MipMeshLevelsStayWithinTheirErrorBoundOfTheRegularGrid)
+{
+    // Level 0 is the depth mesh; each coarser level has fewer triangles and keeps every vertex
+    // of the regular grid within its errorVoxels of its surface (texels of a one-texel image
+    // aside, the bound the level choice relies on).
+    for (unsigned seed = 1; seed <= 3; ++seed) {
+        const SlabImage img = terrainImage(83, 64, seed);
+        const WarpMesh regular = depthMesh(img, 2);
+        const std::vector<WarpMesh> levels = mipMesh(img, 2, nullptr, 8.0);
+        ASSERT_GE(levels.size(), 3u) << "seed " << seed;
+        EXPECT_EQ(levels[0].triangles, regular.triangles);
+        for (std::size_t k = 1; k < levels.size(); ++k) {
+            EXPECT_LT(levels[k].triangleCount(), levels[k - 1].triangleCount());
+            EXPECT_GT(levels[k].errorVoxels, levels[k - 1].errorVoxels);
+            double worst = 0.0;
+            for (std::size_t v = 0; v < regular.position.size(); ++v) {
+                const std::optional<double> z = surfaceDepthAt(levels[k], regular.texel[v]);
+                ASSERT_TRUE(z.has_value()) << "level " << k << " lost grid vertex " << v;
+                worst = std::max(worst, std::abs(*z - regular.position[v][2]));
+            }
+            std::printf(
+                "[ measured ] seed %u level %zu: %zu triangles, bound %.2f, worst grid vertex %.3f voxels\n",
+                seed, k, levels[k].triangleCount(), levels[k].errorVoxels, worst);
+            EXPECT_LE(worst, levels[k].errorVoxels + 1e-5) << "seed " << seed << ", level " << k;
+        }
     }
 }
