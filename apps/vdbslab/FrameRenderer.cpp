@@ -67,9 +67,22 @@ std::string FrameRenderer::describe() const
     const SlabRenderOptions& o = mSlab->options();
     const std::string exact =
         o.exactLayers > 0 ? ", " + std::to_string(o.exactLayers) + " exact layers" + pitch : std::string();
+    std::ostringstream extra; // the settings that leave the defaults
+    if (o.warp == WarpMode::Mesh &&
+        o.meshPlanarToleranceVoxels != SlabRenderOptions().meshPlanarToleranceVoxels) {
+        if (o.meshPlanarToleranceVoxels > 0.0)
+            extra << ", planar blocks merged within " << o.meshPlanarToleranceVoxels << " voxels";
+        else
+            extra << ", regular mesh grid";
+    }
+    if (o.switchBlendDegrees > 0.0)
+        extra << ", sets blended within " << o.switchBlendDegrees << " deg of a set boundary";
+    else if (o.switchFadeFrames > 0)
+        extra << ", set switches faded over " << o.switchFadeFrames << " frames";
     return std::string("slab (warp ") + toString(o.warp) + ", cache " + toString(o.cache) + ", thickness " +
-           std::to_string(mSlab->slabSets().thickness) + exact + ", " + mSlab->compositorName() +
-           " compositor" + (o.diskCachePath.empty() ? "" : ", disk cache " + mSlab->diskCacheFolder()) + ")";
+           std::to_string(mSlab->slabSets().thickness) + exact + extra.str() + ", " +
+           mSlab->compositorName() + " compositor" +
+           (o.diskCachePath.empty() ? "" : ", disk cache " + mSlab->diskCacheFolder()) + ")";
 }
 
 std::string FrameRenderer::compositorReason() const

@@ -176,6 +176,24 @@ TEST(Cli, SlabRenderFlythroughAndBench)
                " --frames 5 --res 32x32 --renderer slab --no-write --prefetch 3");
     ASSERT_EQ(r.exitCode, 0) << r.output;
     EXPECT_NE(r.output.find("slab images cast ahead"), std::string::npos) << r.output;
+    // Smooth set switching and the paper's regular mesh grid, from the command line.
+    r = runCli(
+        "flythrough " + quote(vdb) + " -o " + quote(outputPath("slab-fly")) +
+        " --frames 5 --res 32x32 --renderer slab --no-write --prefetch 2 --switch-blend 10 --mesh-merge 0");
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    EXPECT_NE(r.output.find("regular mesh grid, sets blended within 10 deg"), std::string::npos) << r.output;
+    r = runCli("flythrough " + quote(vdb) + " -o " + quote(outputPath("slab-fly")) +
+               " --frames 5 --res 32x32 --renderer slab --no-write --switch-fade 3 --mesh-merge 2.5");
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    EXPECT_NE(r.output.find("planar blocks merged within 2.5 voxels, set switches faded over 3 frames"),
+              std::string::npos)
+        << r.output;
+    for (const char* bad : {"--switch-blend 46", "--switch-fade -1", "--mesh-merge -1"}) {
+        const std::string png = outputPath("switch-bad.png");
+        r = runCli("render " + quote(vdb) + " -o " + quote(png) + " --res 32x32 --renderer slab " + bad);
+        EXPECT_EQ(r.exitCode, 2) << bad << ": " << r.output;
+        EXPECT_FALSE(fs::exists(png)) << bad;
+    }
     EXPECT_EQ(runCli("flythrough " + quote(vdb) + " -o " + quote(outputPath("ref-fly")) +
                      " --frames 2 --res 32x32 --no-write --prefetch 3")
                   .exitCode,
