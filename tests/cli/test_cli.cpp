@@ -168,26 +168,20 @@ TEST(Cli, SlabRenderFlythroughAndBench)
     EXPECT_EQ(
         runCli("render " + quote(vdb) + " -o " + quote(outputPath("pitch-bad.png")) + " --pitch 17").exitCode,
         2);
-    CommandResult r = runCli("flythrough " + quote(vdb) + " -o " + quote(outputPath("slab-fly")) +
-                             " --frames 5 --res 32x32 --renderer slab --no-write");
-    ASSERT_EQ(r.exitCode, 0) << r.output;
-    EXPECT_NE(r.output.find("fps"), std::string::npos) << r.output;
-    r = runCli("flythrough " + quote(vdb) + " -o " + quote(outputPath("slab-fly")) +
-               " --frames 5 --res 32x32 --renderer slab --no-write --prefetch 3");
-    ASSERT_EQ(r.exitCode, 0) << r.output;
-    EXPECT_NE(r.output.find("slab images cast ahead"), std::string::npos) << r.output;
+    // Slab fly-throughs of 5 frames: each prints what it ran with (the options reached the renderer).
+    const auto slabFly = [&](const std::string& options, const std::string& expected) {
+        const CommandResult f = runCli("flythrough " + quote(vdb) + " -o " + quote(outputPath("slab-fly")) +
+                                       " --frames 5 --res 32x32 --renderer slab --no-write " + options);
+        EXPECT_EQ(f.exitCode, 0) << options << ": " << f.output;
+        EXPECT_NE(f.output.find(expected), std::string::npos) << options << ": " << f.output;
+    };
+    slabFly("", "fps");
+    slabFly("--prefetch 3", "slab images cast ahead");
     // Smooth set switching and the paper's regular mesh grid, from the command line.
-    r = runCli(
-        "flythrough " + quote(vdb) + " -o " + quote(outputPath("slab-fly")) +
-        " --frames 5 --res 32x32 --renderer slab --no-write --prefetch 2 --switch-blend 10 --mesh-merge 0");
-    ASSERT_EQ(r.exitCode, 0) << r.output;
-    EXPECT_NE(r.output.find("regular mesh grid, sets blended within 10 deg"), std::string::npos) << r.output;
-    r = runCli("flythrough " + quote(vdb) + " -o " + quote(outputPath("slab-fly")) +
-               " --frames 5 --res 32x32 --renderer slab --no-write --switch-fade 3 --mesh-merge 2.5");
-    ASSERT_EQ(r.exitCode, 0) << r.output;
-    EXPECT_NE(r.output.find("planar blocks merged within 2.5 voxels, set switches faded over 3 frames"),
-              std::string::npos)
-        << r.output;
+    slabFly("--prefetch 2 --switch-blend 10 --mesh-merge 0", "regular mesh grid, sets blended within 10 deg");
+    slabFly("--switch-fade 3 --mesh-merge 2.5",
+            "planar blocks merged within 2.5 voxels, set switches faded over 3 frames");
+    CommandResult r;
     for (const char* bad : {"--switch-blend 46", "--switch-fade -1", "--mesh-merge -1"}) {
         const std::string png = outputPath("switch-bad.png");
         r = runCli("render " + quote(vdb) + " -o " + quote(png) + " --res 32x32 --renderer slab " + bad);
