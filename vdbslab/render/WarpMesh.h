@@ -61,9 +61,11 @@ constexpr double kCutFaceDepth = 0.5;
 WarpMesh depthMesh(const SlabImage& image, int gridPixels, const PortalFrame* frame = nullptr);
 /// Adaptive depth mesh: the depth mesh at `gridPixels` on a restricted quadtree (Pajarola 1998).
 /// Aligned blocks of 2^l x 2^l grid cells (l <= `maxLevels`) whose grid vertices all lie within
-/// `toleranceVoxels` of the block's two corner triangles are drawn as those two triangles;
-/// neighbouring blocks differ by at most one level, and a block next to finer ones is drawn as a
-/// fan around its centre through their shared edge midpoints, so no T-junction opens a crack.
+/// `toleranceVoxels` of the block's two corner triangles, and whose cells are all blank or all
+/// drawn (markBlankTriangles: no fragment the regular grid leaves out), are drawn as those two
+/// triangles; neighbouring blocks differ by at most one level, and a block next to finer ones is
+/// drawn as a fan through their shared edge midpoints (from a corner on no split edge, else from
+/// its centre), so no T-junction opens a crack.
 /// Every grid vertex the mesh leaves out lies within about 2 x `toleranceVoxels` of it.
 /// `toleranceVoxels` <= 0 or `maxLevels` 0: the regular depth mesh.
 WarpMesh quadtreeDepthMesh(const SlabImage& image, int gridPixels, const PortalFrame* frame,
