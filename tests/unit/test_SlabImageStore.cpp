@@ -30,10 +30,12 @@ SlabImage sampleImage()
     img.proj.wFront = 12.5, img.proj.thickness = 16, img.proj.qu = 0.05, img.proj.qv = -0.1;
     img.proj.u0 = -3.25, img.proj.v0 = 4.0, img.proj.h = 0.5, img.proj.width = 5, img.proj.height = 3;
     img.proj.clip = openvdb::BBoxd(openvdb::Vec3d(-4, 3, 0), openvdb::Vec3d(0, 6, 12.5));
+    std::vector<std::uint32_t> rgba;
     for (int i = 0; i < 15; ++i) {
-        img.rgba.push_back(0x01020304u * std::uint32_t(i + 1));
+        rgba.push_back(0x01020304u * std::uint32_t(i + 1));
         img.depth.push_back(i == 7 ? Image::kNoHit : 0.25f * float(i));
     }
+    img.rgba = BorderedTexels(5, 3, rgba.data());
     img.samples = 1234;
     return img;
 }
@@ -134,7 +136,8 @@ TEST(SlabImageStore, BudgetDeletesTheLeastRecentlyUsedImages)
     EXPECT_EQ(tiny.evictions, 1u);
     EXPECT_EQ(tiny.bytes(), fileBytes);
     SlabImage big = img;
-    big.proj.width = 6, big.rgba.resize(18), big.depth.resize(18);
+    const std::vector<std::uint32_t> bigTexels(18, 0x01020304u);
+    big.proj.width = 6, big.rgba = BorderedTexels(6, 3, bigTexels.data()), big.depth.resize(18);
     tiny.write(4, big);
     EXPECT_EQ(tiny.writes, 0u);
     EXPECT_EQ(tiny.read(4, img.proj), nullptr);

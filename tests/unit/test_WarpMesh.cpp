@@ -29,7 +29,7 @@ SlabImage blobImage(int w, int h, unsigned seed)
     img.proj.axis = 2, img.proj.u = 0, img.proj.v = 1, img.proj.sigma = 1;
     img.proj.wFront = 0.0, img.proj.thickness = 8.0, img.proj.h = 0.5;
     img.proj.width = w, img.proj.height = h;
-    img.rgba.assign(std::size_t(w) * h, 0u);
+    std::vector<std::uint32_t> rgba(std::size_t(w) * h, 0u);
     img.depth.assign(std::size_t(w) * h, Image::kNoHit);
     std::mt19937 rng(seed);
     for (int b = 0; b < 4; ++b) {
@@ -37,12 +37,13 @@ SlabImage blobImage(int w, int h, unsigned seed)
         for (int y = std::max(0, cy - r); y <= std::min(h - 1, cy + r); ++y)
             for (int x = std::max(0, cx - r); x <= std::min(w - 1, cx + r); ++x) {
                 const std::uint32_t a = 64u + rng() % 192u;
-                img.rgba[std::size_t(y) * w + x] = (a / 2) | (a / 3) << 8 | (a / 4) << 16 | a << 24;
+                rgba[std::size_t(y) * w + x] = (a / 2) | (a / 3) << 8 | (a / 4) << 16 | a << 24;
                 img.depth[std::size_t(y) * w + x] = float(rng() % 8u);
             }
     }
     // One lone texel with a single non-zero channel: blank must look at every channel.
-    img.rgba[std::size_t(h / 2) * w + 1] = 1u << 16;
+    rgba[std::size_t(h / 2) * w + 1] = 1u << 16;
+    img.rgba = BorderedTexels(w, h, rgba.data());
     return img;
 }
 
@@ -80,7 +81,7 @@ TEST(WarpMesh, BlankTrianglesReadOnlyZeroTexels)
                     bool near = false;
                     for (int y = std::max(0, y0); y <= std::min(img.proj.height - 1, y1); ++y)
                         for (int x = std::max(0, x0); x <= std::min(img.proj.width - 1, x1); ++x)
-                            near = near || img.rgba[std::size_t(y) * img.proj.width + x] != 0;
+                            near = near || img.rgba(x, y) != 0;
                     EXPECT_TRUE(near)
                         << "triangle " << tri << " drawn far from any texel (seed " << seed << ")";
                     continue;
@@ -94,7 +95,7 @@ TEST(WarpMesh, BlankTrianglesReadOnlyZeroTexels)
                         const double s = u * a[0] + v * b[0] + wgt * c[0],
                                      t = u * a[1] + v * b[1] + wgt * c[1];
                         texelsRead(img, s, t, [&](int x, int y) {
-                            ASSERT_EQ(img.rgba[std::size_t(y) * img.proj.width + x], 0u)
+                            ASSERT_EQ(img.rgba(x, y), 0u)
                                 << "blank triangle " << tri << " reads texel " << x << "," << y << " (seed "
                                 << seed << ", grid " << grid << ")";
                         });
@@ -152,6 +153,7 @@ namespace {
 SlabImage terrainImage(int w, int h, unsigned seed)
 {
     SlabImage img = blobImage(w, h, seed);
+    std::vector<std::uint32_t> rgba = img.rgba.unbordered();
     std::mt19937 rng(seed);
     const double gx = 0.02 + 0.01 * double(rng() % 8u), gy = 0.01 * double(rng() % 8u);
     const double stepX = w * (0.55 + 0.05 * double(rng() % 4u));
@@ -160,13 +162,14 @@ SlabImage terrainImage(int w, int h, unsigned seed)
         for (int x = 0; x < w; ++x) {
             const std::size_t i = std::size_t(y) * w + x;
             if (std::hypot(x - dx, y - dy) < dr) {
-                img.rgba[i] = 0u, img.depth[i] = Image::kNoHit;
+                rgba[i] = 0u, img.depth[i] = Image::kNoHit;
                 continue;
             }
             const double bump = std::max(0.0, 1.0 - std::hypot(x - bx, y - by) / br);
             img.depth[i] = float(1.0 + gx * x + gy * y + (x > stepX ? 2.5 : 0.0) + 2.0 * bump * bump);
-            img.rgba[i] = 0x80402010u;
+            rgba[i] = 0x80402010u;
         }
+    img.rgba = BorderedTexels(w, h, rgba.data());
     return img;
 }
 
@@ -264,11 +267,10 @@ TEST(WarpMesh, QuadtreeMeshMergesAPlaneFullyAndDrawsTheRegularMeshsTexels)
 {
     // A plane: every whole block merges, and the mesh has two triangles per top-level block.
     SlabImage plane = terrainImage(65, 65, 1);
+    const std::vector<std::uint32_t> wall(std::size_t(65) * 65, 0x80402010u);
+    plane.rgba = BorderedTexels(65, 65, wall.data());
     for (int y = 0; y < 65; ++y)
-        for (int x = 0; x < 65; ++x) {
-            plane.rgba[std::size_t(y) * 65 + x] = 0x80402010u;
-            plane.depth[std::size_t(y) * 65 + x] = float(1.0 + 0.05 * x + 0.03 * y);
-        }
+        for (int x = 0; x < 65; ++x) plane.depth[std::size_t(y) * 65 + x] = float(1.0 + 0.05 * x + 0.03 * y);
     EXPECT_EQ(quadtreeDepthMesh(plane, 4, nullptr, 0.01, 2).triangleCount(), 32u); // 16 x 16 cells
     EXPECT_EQ(quadtreeDepthMesh(plane, 4, nullptr, 0.01, 3).triangleCount(), 8u);
     EXPECT_EQ(quadtreeDepthMesh(plane, 4, nullptr, 0.0, 3).triangles, depthMesh(plane, 4).triangles);

@@ -138,7 +138,8 @@ inline F4 sqrt4(F4 v)
 /// Where four bilinear fetches read, with clamped edges and texel centres at k + 0.5 (as
 /// GL_LINEAR, CLAMP_TO_EDGE): the texel left of / above each sample and the weights of the next.
 /// Coordinates beyond [-1, size] read the edge texel twice, so clamping them there first changes
-/// nothing but keeps the integer conversion defined (and a NaN coordinate reads texel 0).
+/// nothing but keeps the integer conversion defined (and a NaN coordinate reads texel -1, the
+/// border copy of texel 0). The texels read, from -1 to size + 1, are all in BorderedTexels.
 struct Footprint4
 {
     I4 ix, iy;
@@ -162,20 +163,12 @@ inline Footprint4 footprint(int w, int h, F4 s, F4 t)
     return f;
 }
 
-/// The bilinear fetch at texel (ix, iy) + (ax, ay) of a footprint, in [0, 1].
-inline F4 fetch(const SlabImage& img, int ix, int iy, float ax, float ay)
+/// The bilinear fetch of the texels at p, p + 1 (row y) and p + stride, p + stride + 1 (row y + 1)
+/// of a bordered texture, weights (ax, ay), in [0, 1].
+inline F4 fetch(const std::uint32_t* p, int stride, float ax, float ay)
 {
-    const int w = img.proj.width, h = img.proj.height;
-    const int y0 = std::max(iy, 0), y1 = std::min(iy + 1, h - 1);
-    const std::uint32_t* row0 = img.rgba.data() + std::size_t(y0) * w;
-    const std::uint32_t* row1 = img.rgba.data() + std::size_t(y1) * w;
     F4 c00, c10, c01, c11;
-    if (ix >= 0 && ix + 1 < w) {
-        unpackPair(row0 + ix, c00, c10), unpackPair(row1 + ix, c01, c11);
-    } else {
-        const int x0 = std::max(ix, 0), x1 = std::min(ix + 1, w - 1);
-        c00 = unpack(row0[x0]), c10 = unpack(row0[x1]), c01 = unpack(row1[x0]), c11 = unpack(row1[x1]);
-    }
+    unpackPair(p, c00, c10), unpackPair(p + stride, c01, c11);
     const F4 top = c00 + ax * (c10 - c00), bottom = c01 + ax * (c11 - c01);
     return (top + ay * (bottom - top)) * (1.0f / 255.0f);
 }
@@ -253,7 +246,7 @@ struct TileState
 /// fetched. A row visits only the span the edges allow, widened by a pixel so that rounding of
 /// the span never drops a covered centre, and within it only the pixels not yet done (a done
 /// pixel takes no more fragments: half of the pixels a 512^3 path frame visited were done).
-VDBSLAB_HOT_CLONES std::uint64_t rasterize(const ScreenTriangle& t, const SlabImage& img,
+VDBSLAB_HOT_CLONES std::uint64_t rasterize(const ScreenTriangle& t, const BorderedTexels& tex,
                                            const CameraMap& cam, double sxScale, double syScale,
                                            float termination, TileState& tile, Image& out)
 {
@@ -304,7 +297,7 @@ VDBSLAB_HOT_CLONES std::uint64_t rasterize(const ScreenTriangle& t, const SlabIm
         // the fetch and blend of each covered pixel, a loop without the lanes' branches, so that
         // the loads of consecutive fragments overlap. The lanes compute exactly what one pixel at
         // a time did (same operations, same order).
-        alignas(16) std::int32_t fx[kTile], fy[kTile];
+        alignas(16) std::int32_t foffset[kTile]; // from tex.at(-1, -1): the texel left of / above
         alignas(16) float fax[kTile], fay[kTile], fhit[kTile];
         std::uint32_t covered = 0;
         const F4 lane = {0.5f, 1.5f, 2.5f, 3.5f};
@@ -325,30 +318,38 @@ VDBSLAB_HOT_CLONES std::uint64_t rasterize(const ScreenTriangle& t, const SlabIm
             const F4 dx = px - (float(xl) + 0.5f); // float(x - xl) exactly
             const F4 iz = rowIz + fxIz * dx;
             const F4 zz = 1.0f / iz;
-            const Footprint4 fp = footprint(img.proj.width, img.proj.height, (rowSz + fxSz * dx) * zz,
-                                            (rowTz + fxTz * dx) * zz);
+            const Footprint4 fp =
+                footprint(tex.width(), tex.height(), (rowSz + fxSz * dx) * zz, (rowTz + fxTz * dx) * zz);
             const F4 nx = px * invSx - halfW;
             const F4 hit = cam.ortho ? zz : zz * sqrt4(1.0f + nx * nx + ny2);
-            std::memcpy(fx + g, &fp.ix, sizeof(fp.ix)), std::memcpy(fy + g, &fp.iy, sizeof(fp.iy));
+            const I4 offset = (fp.iy + 1) * tex.stride() + (fp.ix + 1); // as BorderedTexels::at
+            std::memcpy(foffset + g, &offset, sizeof(offset));
             std::memcpy(fax + g, &fp.ax, sizeof(fp.ax)), std::memcpy(fay + g, &fp.ay, sizeof(fp.ay));
             std::memcpy(fhit + g, &hit, sizeof(hit));
         }
         frags += std::uint64_t(__builtin_popcount(covered));
+        // Locals, not the tile's and texture's members, which GCC reloads after every store.
+        const std::uint32_t* const texels = tex.at(-1, -1);
+        const int stride = tex.stride();
+        float* const tileRow = row + 4 * tile.px0;
+        float* const tileDepth = drow + tile.px0;
+        std::uint32_t rowDone = done;
         for (; covered != 0; covered &= covered - 1) {
-            const int bit = __builtin_ctz(covered), x = tile.px0 + bit;
-            const F4 src = fetch(img, fx[bit], fy[bit], fax[bit], fay[bit]);
+            const int bit = __builtin_ctz(covered);
+            const F4 src = fetch(texels + foffset[bit], stride, fax[bit], fay[bit]);
             // Distance along the pixel's ray from the eye (perspective), as the reference, at the
             // first fragment of non-zero opacity. A zero texel blends as a no-op (d + 0 = d).
-            drow[x] = firstHit(drow[x], src[3], fhit[bit]);
-            float* dst = row + 4 * x;
+            tileDepth[bit] = firstHit(tileDepth[bit], src[3], fhit[bit]);
+            float* dst = tileRow + 4 * bit;
             F4 d;
             std::memcpy(&d, dst, sizeof(d));
             d += (1.0f - d[3]) * src;
             std::memcpy(dst, &d, sizeof(d));
             // Without a branch: most pixels terminate at their first fragment, which would
             // mispredict about every other time and serialise the fragments behind the fetch.
-            done |= std::uint32_t(d[3] >= termination) << bit;
+            rowDone |= std::uint32_t(d[3] >= termination) << bit;
         }
+        done = rowDone;
         if (done == tile.full) ++tile.fullRows;
     }
     return frags;
@@ -520,7 +521,7 @@ void CpuCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>&
         std::uint64_t frags = 0;
         for (std::size_t ci = 0; ci < nChunks && tile.fullRows < th; ++ci) {
             const Chunk& c = st.chunks[ci];
-            const SlabImage& img = *items[c.item].image;
+            const BorderedTexels& tex = items[c.item].image->rgba;
             const std::uint32_t end = c.binStart[tileIndex + 1];
             for (std::uint32_t e = c.binStart[tileIndex]; e < end && tile.fullRows < th; ++e) {
                 // A tile's triangles lie scattered in the chunk: fetch the next one's set-up early.
@@ -528,7 +529,7 @@ void CpuCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>&
                     const char* next = reinterpret_cast<const char*>(&c.tris[c.binned[e + 1]]);
                     for (std::size_t b = 0; b < sizeof(ScreenTriangle); b += 64) __builtin_prefetch(next + b);
                 }
-                frags += rasterize(c.tris[c.binned[e]], img, cam, sxScale, syScale, termination, tile, out);
+                frags += rasterize(c.tris[c.binned[e]], tex, cam, sxScale, syScale, termination, tile, out);
             }
         }
         st.tileFragments[tileIndex] = frags;

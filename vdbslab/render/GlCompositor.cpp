@@ -313,8 +313,10 @@ void GlCompositor::Impl::draw(const CameraMap& cam, const std::vector<DrawItem>&
             glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
             glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
             glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+            glPixelStorei(GL_UNPACK_ROW_LENGTH, d.image->rgba.stride()); // the texels, not the border
             glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, tw, th, 0, GL_RGBA, GL_UNSIGNED_BYTE,
-                         d.image->rgba.data());
+                         d.image->rgba.at(0, 0));
+            glPixelStorei(GL_UNPACK_ROW_LENGTH, 0);
             const std::size_t bytes = std::size_t(tw) * th * 4;
             stats.bytesUploaded += bytes;
             const std::uint64_t ev = textures.evictions;

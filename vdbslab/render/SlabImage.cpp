@@ -2,9 +2,14 @@
 #include "render/SlabImage.h"
 #include "render/Upsample.h"
 
+#include <vdbslab/util/Error.h>
+
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
+#include <cstring>
+#include <string>
 #include <utility>
 
 namespace vdbslab::render_detail {
@@ -220,15 +225,44 @@ SlabImage renderSlabImage(const ReferenceRenderer& caster, const SlabProjection&
     out.proj = proj;
     out.samples = stats.samples;
     const std::size_t n = std::size_t(proj.width) * proj.height;
-    out.rgba.resize(n);
+    std::vector<std::uint32_t> rgba(n);
     out.depth.resize(n);
     const double invMm = 1.0 / rays.mmPerLambda();
     for (std::size_t i = 0; i < n; ++i) {
         const float* px = img.rgba.data() + 4 * i;
-        out.rgba[i] = toByte(px[0]) | toByte(px[1]) << 8 | toByte(px[2]) << 16 | toByte(px[3]) << 24;
+        rgba[i] = toByte(px[0]) | toByte(px[1]) << 8 | toByte(px[2]) << 16 | toByte(px[3]) << 24;
         const float t = img.depth[i];
         out.depth[i] = t == Image::kNoHit ? Image::kNoHit : float(double(t) * invMm);
     }
+    out.rgba = BorderedTexels(proj.width, proj.height, rgba.data());
+    return out;
+}
+
+BorderedTexels::BorderedTexels(int width, int height, const std::uint32_t* texels)
+{
+    if (width < 1 || height < 1) return;
+    // The compositor's fetch offsets are 32-bit.
+    if (double(width + 3) * double(height + 3) > double(INT32_MAX))
+        throw Error("slab image of " + std::to_string(width) + " x " + std::to_string(height) +
+                    " texels is too large");
+    mWidth = width, mHeight = height;
+    const std::size_t w = std::size_t(width);
+    mTexels.resize(std::size_t(stride()) * std::size_t(height + 3));
+    for (int y = -1; y <= height + 1; ++y) {
+        const std::uint32_t* src = texels + std::size_t(std::clamp(y, 0, height - 1)) * w;
+        std::uint32_t* dst = mTexels.data() + std::size_t(y + 1) * std::size_t(stride());
+        dst[0] = src[0];
+        std::memcpy(dst + 1, src, sizeof(std::uint32_t) * w);
+        dst[w + 1] = dst[w + 2] = src[w - 1];
+    }
+}
+
+std::vector<std::uint32_t> BorderedTexels::unbordered() const
+{
+    std::vector<std::uint32_t> out(std::size_t(mWidth) * std::size_t(mHeight));
+    for (int y = 0; y < mHeight; ++y)
+        std::memcpy(out.data() + std::size_t(y) * std::size_t(mWidth), at(0, y),
+                    sizeof(std::uint32_t) * std::size_t(mWidth));
     return out;
 }
 

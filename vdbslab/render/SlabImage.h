@@ -80,14 +80,48 @@ openvdb::BBoxd slabSubVolume(const SlabSet& set, std::uint32_t s, int margin);
 SlabProjection makeProjection(const SlabSet& set, std::uint32_t s, const SlabDirection& dir, double stepDeg,
                               double pixelSpacing, int margin);
 
+/// The RGBA8 texels of a width x height image (R | G << 8 | B << 16 | A << 24) stored with its
+/// edges replicated: one column and row before, two after. A bilinear fetch at a coordinate
+/// clamped to [-1, size] (GL_LINEAR with CLAMP_TO_EDGE) then reads its four texels at one offset
+/// without clamping each, which is most of what the CPU compositor does per fragment, for
+/// (width + 3)(height + 3) texels of storage instead of a second, bordered copy of the image.
+class BorderedTexels
+{
+public:
+    BorderedTexels() = default;
+    /// From `texels`, width * height of them row by row (none when either size is below 1).
+    BorderedTexels(int width, int height, const std::uint32_t* texels);
+
+    int width() const { return mWidth; }
+    int height() const { return mHeight; }
+    int stride() const { return mWidth + 3; } ///< texels from one row to the next
+    /// Texel (x, y): x in [-1, width + 1], y in [-1, height + 1], the border clamped to the edge.
+    const std::uint32_t* at(int x, int y) const
+    {
+        return mTexels.data() + std::ptrdiff_t(y + 1) * stride() + (x + 1);
+    }
+    std::uint32_t operator()(int x, int y) const { return *at(x, y); }
+    /// The image's texels row by row, without the border.
+    std::vector<std::uint32_t> unbordered() const;
+    std::size_t bytes() const { return mTexels.size() * 4; }
+    bool operator==(const BorderedTexels& o) const
+    {
+        return mWidth == o.mWidth && mHeight == o.mHeight && mTexels == o.mTexels;
+    }
+
+private:
+    int mWidth = 0, mHeight = 0;
+    std::vector<std::uint32_t> mTexels;
+};
+
 /// A rendered slab image: premultiplied RGBA8 (row j = v index, x = u index) and depth lambda.
 struct SlabImage
 {
     SlabProjection proj;
-    std::vector<std::uint32_t> rgba; ///< R | G << 8 | B << 16 | A << 24, premultiplied
-    std::vector<float> depth;        ///< lambda of the first non-transparent sample, or Image::kNoHit
+    BorderedTexels rgba;      ///< premultiplied, proj.width x proj.height
+    std::vector<float> depth; ///< lambda of the first non-transparent sample, or Image::kNoHit
     std::uint64_t samples = 0;
-    std::size_t bytes() const { return rgba.size() * 4 + depth.size() * 4 + sizeof(*this); }
+    std::size_t bytes() const { return rgba.bytes() + depth.size() * 4 + sizeof(*this); }
 };
 
 /// Ray casts one slab image with the reference caster (its march, skipping and shading).

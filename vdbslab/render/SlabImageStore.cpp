@@ -313,28 +313,29 @@ std::shared_ptr<const SlabImage> SlabImageStore::read(std::uint64_t key, const S
         ++rejected;
         return nullptr;
     }
-    // The pixels are read straight into the image (bulk reads: an istreambuf_iterator copy runs
-    // at about 200 MB/s, and a whole-file buffer cost two more passes over it) and hashed there.
+    // The pixels are read in bulk (an istreambuf_iterator copy runs at about 200 MB/s, and a
+    // whole-file buffer cost two more passes over it) and hashed there.
     auto img = std::make_shared<SlabImage>();
     img->proj = expected;
-    img->rgba.resize(n);
+    std::vector<std::uint32_t> rgba(n);
     img->depth.resize(n);
     std::uint64_t sum = 0;
     in.read(reinterpret_cast<char*>(&img->samples), 8);
-    in.read(reinterpret_cast<char*>(img->rgba.data()), std::streamsize(n * 4));
+    in.read(reinterpret_cast<char*>(rgba.data()), std::streamsize(n * 4));
     in.read(reinterpret_cast<char*>(img->depth.data()), std::streamsize(n * 4));
     in.read(reinterpret_cast<char*>(&sum), 8);
     Hasher h;
     Hasher::Run run(h, size - 8);
     run.feed(head.data(), head.size());
     run.feed(&img->samples, 8);
-    run.feed(img->rgba.data(), n * 4);
+    run.feed(rgba.data(), n * 4);
     run.feed(img->depth.data(), n * 4);
     run.finish();
     if (!in || sum != h.digest()) {
         ++rejected;
         return nullptr;
     }
+    img->rgba = BorderedTexels(expected.width, expected.height, rgba.data());
     ++hits;
     touch(key, size);
     // A later run orders the files by modification time: a read makes the file recent there too,
@@ -352,7 +353,8 @@ void SlabImageStore::write(std::uint64_t key, const SlabImage& image)
     put(kVersion), put(kByteOrder), put(key);
     putProjection(data, image.proj);
     put(image.samples);
-    data.append(reinterpret_cast<const char*>(image.rgba.data()), image.rgba.size() * 4);
+    for (int y = 0; y < image.rgba.height(); ++y) // the texels without their border
+        data.append(reinterpret_cast<const char*>(image.rgba.at(0, y)), std::size_t(image.rgba.width()) * 4);
     data.append(reinterpret_cast<const char*>(image.depth.data()), image.depth.size() * 4);
     put(checksum(data.data(), data.size()));
     if (data.size() > mBudget) return; // would not stay

@@ -175,7 +175,7 @@ void occlusionOrder(const WarpMesh& mesh, const openvdb::Vec2d& e, std::vector<s
 
 NonZeroTexels::NonZeroTexels(const SlabImage& image) : mWidth(image.proj.width), mHeight(image.proj.height)
 {
-    if (mWidth < 1 || mHeight < 1 || image.rgba.size() != std::size_t(mWidth) * mHeight) {
+    if (mWidth < 1 || mHeight < 1 || image.rgba.width() != mWidth || image.rgba.height() != mHeight) {
         mWidth = mHeight = 0;
         return;
     }
@@ -184,7 +184,7 @@ NonZeroTexels::NonZeroTexels(const SlabImage& image) : mWidth(image.proj.width),
     for (int y = 0; y < mHeight; ++y) {
         std::uint32_t row = 0;
         for (int x = 0; x < mWidth; ++x) {
-            row += image.rgba[std::size_t(y) * mWidth + x] != 0 ? 1u : 0u;
+            row += image.rgba(x, y) != 0 ? 1u : 0u;
             at(x + 1, y + 1) = at(x + 1, y) + row;
         }
     }
