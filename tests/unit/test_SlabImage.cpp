@@ -86,6 +86,7 @@ TEST(CpuCompositor, FetchesAreClampedToTheEdgesAsGlLinear)
     const CameraMap map = makeCameraMap(cam, *xf, 1.0);
     openvdb::Vec3d f, r, u;
     cam.basis(f, r, u);
+    const double halfH = 0.5 * cam.orthoHeightMm, halfW = halfH * W / H;
 
     auto texel = [&](int x, int y, int c) {
         return double((plain[std::size_t(std::clamp(y, 0, h - 1)) * w + std::clamp(x, 0, w - 1)] >> (8 * c)) &
@@ -99,7 +100,6 @@ TEST(CpuCompositor, FetchesAreClampedToTheEdgesAsGlLinear)
         double worst = 0.0;
         for (int py = 0; py < H; ++py)
             for (int px = 0; px < W; ++px) {
-                const double halfH = 0.5 * cam.orthoHeightMm, halfW = halfH * W / H;
                 const openvdb::Vec3d p = cam.eye + r * ((px + 0.5) / W * 2.0 * halfW - halfW) +
                                          u * (halfH - (py + 0.5) / H * 2.0 * halfH);
                 const double x = p[0] - 0.5, y = p[1] - 0.5; // texel centres at k + 0.5

@@ -173,10 +173,6 @@ SlabImage terrainImage(int w, int h, unsigned seed)
     return img;
 }
 
-/// Depth (z: the test images project along +z from z = 0) of mesh `m` at texel position s, from
-/// the triangle that holds s; nullopt outside the mesh.
-std::optional<double> surfaceDepthAt(const WarpMesh& m, const openvdb::Vec2f& s);
-
 /// Twice the signed area of triangle t in texel space (counter-clockwise positive).
 double twiceArea(const WarpMesh& m, std::size_t t)
 {
@@ -185,6 +181,8 @@ double twiceArea(const WarpMesh& m, std::size_t t)
     return double(b[0] - a[0]) * double(c[1] - a[1]) - double(b[1] - a[1]) * double(c[0] - a[0]);
 }
 
+/// Depth (z: the test images project along +z from z = 0) of mesh `m` at texel position s, from
+/// the triangle that holds s; nullopt outside the mesh.
 std::optional<double> surfaceDepthAt(const WarpMesh& m, const openvdb::Vec2f& s)
 {
     for (std::size_t t = 0; t < m.triangleCount(); ++t) {

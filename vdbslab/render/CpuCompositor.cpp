@@ -297,7 +297,7 @@ VDBSLAB_HOT_CLONES std::uint64_t rasterize(const ScreenTriangle& t, const Border
         // the fetch and blend of each covered pixel, a loop without the lanes' branches, so that
         // the loads of consecutive fragments overlap. The lanes compute exactly what one pixel at
         // a time did (same operations, same order).
-        alignas(16) std::int32_t foffset[kTile]; // from tex.at(-1, -1): the texel left of / above
+        alignas(16) std::int32_t foffset[kTile]; // from tex.at(0, 0): the texel left of / above
         alignas(16) float fax[kTile], fay[kTile], fhit[kTile];
         std::uint32_t covered = 0;
         const F4 lane = {0.5f, 1.5f, 2.5f, 3.5f};
@@ -322,14 +322,14 @@ VDBSLAB_HOT_CLONES std::uint64_t rasterize(const ScreenTriangle& t, const Border
                 footprint(tex.width(), tex.height(), (rowSz + fxSz * dx) * zz, (rowTz + fxTz * dx) * zz);
             const F4 nx = px * invSx - halfW;
             const F4 hit = cam.ortho ? zz : zz * sqrt4(1.0f + nx * nx + ny2);
-            const I4 offset = (fp.iy + 1) * tex.stride() + (fp.ix + 1); // as BorderedTexels::at
+            const I4 offset = fp.iy * tex.stride() + fp.ix;
             std::memcpy(foffset + g, &offset, sizeof(offset));
             std::memcpy(fax + g, &fp.ax, sizeof(fp.ax)), std::memcpy(fay + g, &fp.ay, sizeof(fp.ay));
             std::memcpy(fhit + g, &hit, sizeof(hit));
         }
         frags += std::uint64_t(__builtin_popcount(covered));
         // Locals, not the tile's and texture's members, which GCC reloads after every store.
-        const std::uint32_t* const texels = tex.at(-1, -1);
+        const std::uint32_t* const texels = tex.at(0, 0);
         const int stride = tex.stride();
         float* const tileRow = row + 4 * tile.px0;
         float* const tileDepth = drow + tile.px0;
