@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 using namespace vdbslab;
@@ -177,5 +178,34 @@ TEST(ReferenceRenderer, FirstHitInsideTubeWithinQuarterVoxel)
                 }
             EXPECT_LE(worst, 0.25 * r.voxelSizeMm()) << "spacing " << spacing << " exhaustive " << exhaustive;
         }
+    }
+}
+
+TEST(ReferenceRenderer, FirstHitDepthAgreesWithAFineLattice)
+{
+    // The first-hit refinement inside one 0.5-voxel step (a regula falsi step, then the secant)
+    // against the same renderer at 1/64 voxel, whose bracket is 32x narrower: on a noisy tube
+    // wall (partial volume and noise, so the density is not linear along the ray) the two agree
+    // to a few thousandths of a voxel on average. The lattice depth without refinement (the
+    // opaque sample's own t) is off by about half a step, 0.23-0.28 voxel here.
+    for (const Vec3d spacing : {Vec3d(1.0, 1.0, 1.0), Vec3d(0.8, 0.8, 1.25)}) {
+        const TubeScene s = makeTube(spacing, 30.0);
+        const ReferenceRenderer r(s.grid, TransferFunction::preset("ctc"));
+        const Camera cam = Camera::lookAt(Vec3d(0, 0, 0), Vec3d(1, 0.2, 0.4), Vec3d(0, 0, 1), 70.0, 48, 48);
+        ReferenceRenderOptions coarse, fine;
+        fine.stepVoxels = 1.0 / 64.0;
+        const Image a = r.render(cam, coarse), b = r.render(cam, fine);
+        double sum = 0.0;
+        int n = 0;
+        for (std::size_t i = 0; i < a.depth.size(); ++i) {
+            if (a.depth[i] == Image::kNoHit || b.depth[i] == Image::kNoHit) continue;
+            sum += std::abs(double(a.depth[i]) - double(b.depth[i]));
+            ++n;
+        }
+        ASSERT_GT(n, int(a.depth.size()) / 2);
+        const double meanVoxels = sum / n / r.voxelSizeMm();
+        EXPECT_LT(meanVoxels, 0.002) << "spacing " << spacing;
+        std::printf("[first hit] spacing %s: mean |depth - depth at 1/64 voxel| = %.5f voxel over %d rays\n",
+                    spacing.str().c_str(), meanVoxels, n);
     }
 }

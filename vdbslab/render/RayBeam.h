@@ -123,7 +123,7 @@ struct RayBeam
     static bool transparentCube(const ReferenceRenderer::SkipStructure& skip, const double* q, double* lo,
                                 double* hi)
     {
-        const int c[3] = {int(std::floor(q[0])), int(std::floor(q[1])), int(std::floor(q[2]))};
+        const int c[3] = {floorToInt(q[0]), floorToInt(q[1]), floorToInt(q[2])};
         const int b[3] = {c[0] >> 3, c[1] >> 3, c[2] >> 3};
         const long bi = skip.blockIndex(b[0], b[1], b[2]);
         if (bi < 0) return false;

@@ -22,6 +22,7 @@
 namespace vdbslab {
 
 using render_detail::BlockStore;
+using render_detail::floorToInt;
 using render_detail::TrilinearSampler;
 using render_detail::V4;
 
@@ -37,11 +38,28 @@ struct ReferenceRenderer::RayContext
     double tNear, step, tClip0;
     float stepRatio, termination;
     bool shading;
-    double a[3] = {}, s[3] = {}, invS[3] = {};
+    double a[3], s[3], invS[3]; ///< set by setLattice() before a march
+
+    // A constructor rather than aggregate initialisation: that zeroes the whole struct first
+    // (a rep stos per ray, 2 % of a frame), while these members are all set here or before use.
+    RayContext(const ReferenceRenderer& renderer, TrilinearSampler& trilinear,
+               const SkipStructure* skipStructure, const openvdb::Vec3d& origin,
+               const openvdb::Vec3d& direction, const openvdb::Vec3d& worldDirection, double latticeOrigin,
+               double stepMm, double clip0, float stepRatioK, float terminationAlpha, bool shade)
+        : r(renderer), sampler(trilinear), skip(skipStructure), o(origin), d(direction),
+          dirWorld(worldDirection), tNear(latticeOrigin), step(stepMm), tClip0(clip0), stepRatio(stepRatioK),
+          termination(terminationAlpha), shading(shade)
+    {
+    }
     long kBegin = 0, kEnd = 0;
     float rgb[3] = {0, 0, 0}, alpha = 0;
     float depth = Image::kNoHit;
     bool terminated = false;
+    /// The last transparent lattice sample evaluated and its density: the first hit's lower
+    /// bracket end when it is the sample just before the hit (both marches evaluate it at the
+    /// same position, so reusing it keeps skipping and exhaustive equal bit for bit).
+    long lastK = LONG_MIN;
+    float lastV = NAN;
     std::uint64_t samples = 0, shaded = 0, leaps = 0, cellTests = 0;
 
     void setLattice()
@@ -52,20 +70,13 @@ struct ReferenceRenderer::RayContext
         }
     }
 
-    /// floor for the finite, in-range positions of clipped rays (same value as std::floor).
-    static int ifloor(double x)
-    {
-        const int i = int(x);
-        return i - (x < double(i) ? 1 : 0);
-    }
-
     /// Interpolated {density, gx, gy, gz} from the tree (the definition the store reproduces):
     /// density by TrilinearSampler, gradient by interpolating the per-voxel central differences.
     V4 treeSample(double px, double py, double pz, bool gradient)
     {
         V4 out = {sampler.sample(px, py, pz), 0.0f, 0.0f, 0.0f};
         if (!gradient) return out;
-        const int i = ifloor(px), j = ifloor(py), l = ifloor(pz);
+        const int i = floorToInt(px), j = floorToInt(py), l = floorToInt(pz);
         V4 c[8];
         for (int n = 0; n < 8; ++n) {
             const int x = i + (n >> 2), y = j + ((n >> 1) & 1), z = l + (n & 1);
@@ -82,11 +93,13 @@ struct ReferenceRenderer::RayContext
     }
 
     /// The density at t (block store when the block is stored, else the tree: the same bits).
-    float densityAt(double t)
+    float densityAt(double t) { return densityAt(o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]); }
+
+    /// The density at index position (px, py, pz).
+    float densityAt(double px, double py, double pz)
     {
-        const double px = o[0] + t * d[0], py = o[1] + t * d[1], pz = o[2] + t * d[2];
         if (skip) {
-            const int i = ifloor(px), j = ifloor(py), l = ifloor(pz);
+            const int i = floorToInt(px), j = floorToInt(py), l = floorToInt(pz);
             const long b = skip->blockIndex(i >> 3, j >> 3, l >> 3);
             const int slot = b < 0 ? -1 : skip->slot(b);
             if (slot >= 0)
@@ -112,15 +125,26 @@ struct ReferenceRenderer::RayContext
         return result;
     }
 
-    /// First point of the ray with non-zero opacity in (tLo, tHi], where `vHi` (the density at
-    /// tHi) is opaque. Along a bracket of one step the interpolated density is close to linear,
-    /// so two regula falsi steps on it against the edge of the zero-opacity interval that holds
-    /// density(tLo) find the edge far more closely than the 0.25 voxel the tests require, with 3
-    /// density samples instead of bisection's 6; bisection (5 halvings: step / 32) remains for
-    /// the cases without such an edge (a NaN end, an end classified zero only by rounding).
-    double refineHit(double tLo, double tHi, float vHi)
+    /// First point of the ray with non-zero opacity before lattice sample k (depth tHi, density
+    /// `vHi`, opaque): in (t_{k-1}, tHi], or (tClip0, tHi] when sample k - 1 lies before the
+    /// clipped range. Along a bracket of one step the interpolated density is close to linear,
+    /// so one regula falsi step on it against the edge of the zero-opacity interval that holds
+    /// the lower end's density, then the secant on the narrowed bracket, finds the edge within
+    /// 0.002 mm on average (docs/reference-renderer.md); that costs 1-2 density samples (the
+    /// lower end is usually the march's previous sample) instead of bisection's 6. Bisection (5
+    /// halvings: step / 32) remains for the cases without such an edge (a NaN end, an end
+    /// classified zero only by rounding).
+    double refineHit(long k, double tHi, float vHi)
     {
-        float vLo = densityAt(tLo);
+        double tLo = tNear + double(k - 1) * step;
+        float vLo;
+        if (tLo < tClip0)
+            tLo = tClip0, vLo = densityAt(tLo);
+        else if (lastK == k - 1)
+            vLo = lastV;
+        else
+            vLo = densityAt(a[0] + double(k - 1) * s[0], a[1] + double(k - 1) * s[1],
+                            a[2] + double(k - 1) * s[2]);
         if (opaqueAt(vLo)) return tLo;
         float edge = NAN;
         if (std::isfinite(vLo) && std::isfinite(vHi))
@@ -133,14 +157,12 @@ struct ReferenceRenderer::RayContext
                 const double f = double(edge - vLo) / double(vHi - vLo);
                 return std::isfinite(f) ? std::clamp(f, lo, hi) : 0.5;
             };
-            for (int i = 0; i < 2; ++i) {
-                const double tm = tLo + (tHi - tLo) * secant(0.01, 0.99);
-                const float vm = densityAt(tm);
-                if (opaqueAt(vm))
-                    tHi = tm, vHi = vm;
-                else
-                    tLo = tm, vLo = vm;
-            }
+            const double tm = tLo + (tHi - tLo) * secant(0.01, 0.99);
+            const float vm = densityAt(tm);
+            if (opaqueAt(vm))
+                tHi = tm, vHi = vm;
+            else
+                tLo = tm, vLo = vm;
             return tLo + (tHi - tLo) * secant(0.0, 1.0);
         }
         for (int i = 0; i < 5; ++i) {
@@ -158,13 +180,19 @@ struct ReferenceRenderer::RayContext
     template <class GradientFn> bool composite(long k, float v, const GradientFn& gradient)
     {
         ++samples;
-        if (r.mTf.isTransparent(v)) return false;
+        if (r.mTf.isTransparent(v)) {
+            lastK = k, lastV = v;
+            return false;
+        }
         const openvdb::math::Vec4<float> c = r.mTf.evaluate(v);
-        if (!(c[3] > 0.0f)) return false;
+        if (!(c[3] > 0.0f)) {
+            lastK = k, lastV = v;
+            return false;
+        }
         ++shaded;
         const float alphaK = TransferFunction::correctOpacity(c[3], stepRatio);
         const double t = tNear + double(k) * step;
-        if (depth == Image::kNoHit) depth = float(refineHit(std::max(t - step, tClip0), t, v));
+        if (depth == Image::kNoHit) depth = float(refineHit(k, t, v));
         float lit[3] = {c[0], c[1], c[2]};
         if (shading) {
             const V4 g = gradient();
@@ -214,7 +242,8 @@ struct ReferenceRenderer::RayContext
                 kx = std::min(kx, (lo[i] + shrink - a[i]) * invS[i]);
         }
         if (!(kx < double(kEnd))) return kEnd;
-        return std::max(k + 1, long(std::ceil(kx)));
+        if (!(kx > double(k))) return k + 1;
+        return render_detail::ceilToLong(kx);
     }
 
     /// Past the cube of blocks within `dist - 1` of block b (all mask 0, transparent up to one
@@ -249,7 +278,7 @@ struct ReferenceRenderer::RayContext
         while (k < kEnd) {
             const double px = a[0] + double(k) * s[0], py = a[1] + double(k) * s[1],
                          pz = a[2] + double(k) * s[2];
-            const int i = ifloor(px), j = ifloor(py), l = ifloor(pz);
+            const int i = floorToInt(px), j = floorToInt(py), l = floorToInt(pz);
             const int b[3] = {i >> 3, j >> 3, l >> 3};
             if (b[0] != cur[0] || b[1] != cur[1] || b[2] != cur[2]) {
                 cur[0] = b[0], cur[1] = b[1], cur[2] = b[2];

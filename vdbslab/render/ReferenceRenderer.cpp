@@ -177,34 +177,25 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
                     r.inside = !mIndexBounds.empty() && clipToBox(r.o, r.d, mIndexBounds, r.t0, r.t1);
                     r.tNear = std::isnan(r.ray.tLattice) ? r.ray.tMin : r.ray.tLattice;
                     if (!r.inside) continue;
-                    r.kBegin = long(std::ceil((r.t0 - r.tNear) / step));
+                    r.kBegin = render_detail::ceilToLong((r.t0 - r.tNear) / step);
                     r.tFirst = r.tNear + double(r.kBegin) * step;
                 }
             if (beams) refine(refine, 0, 0, kPacket, x1 - px, y1 - py, -INFINITY);
             for (int y = py; y < y1; ++y)
                 for (int x = px; x < x1; ++x) {
                     const PacketRay& r = pr[(y - py) * kPacket + (x - px)];
-                    RayContext rc{*this,
-                                  sampler,
-                                  skip,
-                                  r.o,
-                                  r.d,
-                                  r.ray.direction,
-                                  r.tNear,
-                                  step,
-                                  r.ray.tMin,
-                                  stepRatio,
-                                  opt.terminationAlpha,
-                                  opt.shading};
+                    RayContext rc(*this, sampler, skip, r.o, r.d, r.ray.direction, r.tNear, step, r.ray.tMin,
+                                  stepRatio, opt.terminationAlpha, opt.shading);
                     ++stats.rays;
                     if (r.inside) {
                         rc.tClip0 = r.t0;
                         rc.setLattice();
                         rc.kBegin = r.kBegin;
-                        rc.kEnd = std::max(rc.kBegin, long(std::ceil((r.t1 - rc.tNear) / step)));
+                        rc.kEnd = std::max(rc.kBegin, render_detail::ceilToLong((r.t1 - rc.tNear) / step));
                         // One sample before the beam's end as well: its rounding never skips one.
                         if (r.tBeam > r.tFirst)
-                            rc.kBegin = std::max(rc.kBegin, long(std::ceil((r.tBeam - rc.tNear) / step)) - 1);
+                            rc.kBegin = std::max(rc.kBegin,
+                                                 render_detail::ceilToLong((r.tBeam - rc.tNear) / step) - 1);
                         if (skip)
                             rc.marchSkipping();
                         else

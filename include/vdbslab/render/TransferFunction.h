@@ -18,6 +18,12 @@
 #include <utility>
 #include <vector>
 
+#if defined(__GNUC__) || defined(__clang__)
+#define VDBSLAB_ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define VDBSLAB_ALWAYS_INLINE inline
+#endif
+
 namespace vdbslab {
 
 struct TransferPoint
@@ -44,7 +50,9 @@ public:
     double referenceStepVoxels() const { return mReferenceStep; }
 
     /// Colour (rgb, not premultiplied) and uncorrected opacity at `hu`. NaN -> all zero.
-    openvdb::math::Vec4<float> evaluate(float hu) const
+    /// (Always inlined where the compiler allows: the ray caster calls it for every shaded
+    /// sample, and GCC otherwise keeps it out of line in the large march loop, a call each time.)
+    VDBSLAB_ALWAYS_INLINE openvdb::math::Vec4<float> evaluate(float hu) const
     {
         if (!(hu == hu)) return openvdb::math::Vec4<float>(0.0f);
         const TransferPoint* p = mPoints.data();
