@@ -28,6 +28,7 @@ FrameRenderer::FrameRenderer(const RenderArgs& a, const Asset& asset, Interrupte
     o.meshPlanarToleranceVoxels = a.meshMerge;
     o.switchBlendDegrees = a.switchBlend;
     o.switchFadeFrames = a.switchFade;
+    o.deferredShading = a.deferredShading;
     o.stepVoxels = a.step;
     o.exactLayers = a.exactLayers;
     o.exactPixelPitch = a.pitch;
@@ -75,6 +76,7 @@ std::string FrameRenderer::describe() const
         else
             extra << ", regular mesh grid";
     }
+    if (o.deferredShading) extra << ", deferred shading";
     if (o.switchBlendDegrees > 0.0)
         extra << ", sets blended within " << o.switchBlendDegrees << " deg of a set boundary";
     else if (o.switchFadeFrames > 0)

@@ -38,6 +38,7 @@ struct RenderArgs
     double meshMerge = 1.0;       ///< mesh warp: planar tolerance of merged grid blocks, voxels
     double switchBlend = 0.0;     ///< slab renderer: blend two sets this near their boundary, degrees
     int switchFade = 0;           ///< slab renderer: cross-fade a set switch over this many frames
+    bool deferredShading = false; ///< slab renderer: light fragments with their own rays
     int thickness = 0;            ///< slab thickness; 0 = the asset's stored sets (or the default)
     int exactLayers = 0;          ///< slab layers nearest the eye cast exactly
     int pitch = 1;                ///< one ray per pitch x pitch pixels (reference; slab: exact layers)

@@ -71,6 +71,9 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a)
                     "--switch-blend)")
         ->check(CLI::Range(0, 1000))
         ->capture_default_str();
+    sub->add_flag("--deferred-shading", a.deferredShading,
+                  "Slab renderer: light each fragment with its own pixel's ray (as the reference) instead "
+                  "of baking the slab's projection direction into its image");
     sub->add_option("--disk-cache", a.diskCache,
                     "Slab renderer: folder of an on-disk slab image database (L3), read before casting "
                     "and filled by every cast; keyed by the asset and settings, so never stale");

@@ -177,6 +177,7 @@ TEST(Cli, SlabRenderFlythroughAndBench)
     };
     slabFly("", "fps");
     slabFly("--prefetch 3", "slab images cast ahead");
+    slabFly("--deferred-shading", ", deferred shading");
     // Smooth set switching and the paper's regular mesh grid, from the command line.
     slabFly("--prefetch 2 --switch-blend 10 --mesh-merge 0", "regular mesh grid, sets blended within 10 deg");
     slabFly("--switch-fade 3 --mesh-merge 2.5",

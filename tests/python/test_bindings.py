@@ -234,6 +234,11 @@ def test_slab_renderer_frame(asset):
     assert changed.any() and np.abs(refined[changed] - ref[changed]).max() < 1e-6
     # Unshaded slab images: pure emission-absorption, still a frame.
     assert np.isfinite(vdbslab.SlabRenderer(asset, shading=False, compositor="cpu").render(cam)).all()
+    # Deferred shading: the same coverage (alpha), lit per fragment, closer to the reference.
+    baked = vdbslab.SlabRenderer(asset, compositor="cpu").render(cam)
+    lit = vdbslab.SlabRenderer(asset, compositor="cpu", deferred_shading=True).render(cam)
+    assert np.isfinite(lit).all() and np.array_equal(lit[..., 3], baked[..., 3])
+    assert np.abs(lit - ref).mean() < np.abs(baked - ref).mean()
     with pytest.raises(vdbslab.Error):
         vdbslab.SlabRenderer(asset, warp="nope")
     with pytest.raises(vdbslab.Error):

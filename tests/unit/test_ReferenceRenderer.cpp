@@ -155,6 +155,52 @@ TEST(ReferenceRenderer, DeterministicForAnyThreadingAndTiles)
     }
 }
 
+TEST(ReferenceRenderer, NormalsAreTheWallsAndChangeNothingElse)
+{
+    // Per pixel the opacity-weighted sum of unit world normals (the slab renderer's deferred
+    // shading): on a noise-free tube along z, seen from its axis, the wall's normal is radial,
+    // so the sum must point along the hit point's radius (or against it) with a length near the
+    // pixel's alpha (away from the tube's far end, where the data stop); every other output is the same bits
+    // as without it. Anisotropic voxels, so the index -> world gradient transform is exercised.
+    const TubeScene s = makeTube(Vec3d(0.6, 1.0, 1.3), 0.0);
+    const ReferenceRenderer r(s.grid, TransferFunction::preset("ctc"));
+    const Camera cam = Camera::lookAt(Vec3d(0, 0, -15), Vec3d(0, 0, 10), Vec3d(0, 1, 0), 90, 48, 40);
+    for (const bool shading : {true, false}) {
+        ReferenceRenderOptions o;
+        o.shading = shading;
+        const Image plain = r.render(cam, o);
+        o.normals = true;
+        const Image img = r.render(cam, o);
+        ASSERT_EQ(img.normal.size(), 3 * img.depth.size());
+        EXPECT_EQ(plain.rgba, img.rgba);
+        EXPECT_EQ(plain.depth, img.depth);
+        EXPECT_TRUE(plain.normal.empty());
+        const RayGenerator gen(cam);
+        int checked = 0;
+        for (int y = 0; y < cam.height; ++y)
+            for (int x = 0; x < cam.width; ++x) {
+                const std::size_t i = img.index(x, y);
+                const float* n = img.normal.data() + 3 * i;
+                const float alpha = img.rgba[4 * i + 3];
+                const double len = std::sqrt(double(n[0]) * n[0] + double(n[1]) * n[1] + double(n[2]) * n[2]);
+                EXPECT_LE(len, alpha + 1e-5);
+                if (img.depth[i] == Image::kNoHit || alpha < 0.9f) continue;
+                const CameraRay ray = gen.generate(x + 0.5, y + 0.5);
+                const Vec3d hit = ray.origin + ray.direction * double(img.depth[i]);
+                if (std::abs(hit.z()) > 25.0) continue; // the tube's far end: the grid stops there
+                const Vec3d radial = Vec3d(hit.x(), hit.y(), 0.0).unitSafe();
+                const double cosine = std::abs(n[0] * radial.x() + n[1] * radial.y() + n[2] * 0.0) / len;
+                EXPECT_GT(len, 0.9 * alpha) << x << ", " << y;
+                EXPECT_GT(cosine, 0.99) << x << ", " << y;
+                ++checked;
+            }
+        EXPECT_GT(checked, cam.width * cam.height / 2);
+    }
+    ReferenceRenderOptions pitched;
+    pitched.normals = true, pitched.pixelPitch = 2;
+    EXPECT_THROW(r.render(cam, pitched), Error);
+}
+
 TEST(ReferenceRenderer, BeamsChangeNoPixelAndNoSample)
 {
     // Packets of rays leap through the air together (RayBeam.h): the same bits and the same

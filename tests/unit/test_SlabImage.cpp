@@ -117,3 +117,67 @@ TEST(CpuCompositor, FetchesAreClampedToTheEdgesAsGlLinear)
         EXPECT_LT(worst, 2e-4) << "threaded " << threaded;
     }
 }
+
+TEST(CpuCompositor, DeferredShadingLightsEachFragmentAlongItsOwnRay)
+{
+    // An opaque square of one unlit colour at z = 0, seen in perspective from z = -6: with
+    // deferred shading each pixel must be the reference's headlight for its own ray,
+    // min(1, c (ambient + diffuse ndl) + specular ndl^24), ndl = |N . ray|. The normal comes
+    // from the normal texels (oriented +z, stored as the biased bytes 128 + 127 n, alpha in A) or,
+    // where they hold none (flat samples), from the triangle: both give the same image.
+    const int w = 4, h = 4;
+    const float c[3] = {0.8f, 0.5f, 0.4f};
+    const std::uint32_t colour = std::uint32_t(std::lround(c[0] * 255.0f)) |
+                                 std::uint32_t(std::lround(c[1] * 255.0f)) << 8 |
+                                 std::uint32_t(std::lround(c[2] * 255.0f)) << 16 | 0xffu << 24;
+    const std::vector<std::uint32_t> rgba(std::size_t(w) * h, colour);
+    const std::vector<std::uint32_t> oriented(std::size_t(w) * h,
+                                              128u | 128u << 8 | 255u << 16 | 0xffu << 24);
+    const std::vector<std::uint32_t> flat(std::size_t(w) * h, 128u | 128u << 8 | 128u << 16 | 0xffu << 24);
+    WarpMesh m;
+    for (const double t : {-20.0, 24.0})
+        for (const double s : {-20.0, 24.0}) {
+            m.position.push_back(openvdb::Vec3f(float(s), float(t), 0.0f));
+            m.texel.push_back(openvdb::Vec2f(float(s), float(t)));
+        }
+    m.triangles = {0, 1, 3, 0, 3, 2};
+    const std::vector<std::uint32_t> order = {0, 1};
+    const int W = 40, H = 32;
+    const Camera cam = Camera::lookAt(openvdb::Vec3d(2.0, 2.0, -6.0), openvdb::Vec3d(2.5, 2.2, 0.0),
+                                      openvdb::Vec3d(0, 1, 0), 70.0, W, H);
+    const openvdb::math::Transform::Ptr xf = openvdb::math::Transform::createLinearTransform(1.0);
+    const CameraMap map = makeCameraMap(cam, *xf, 1.0);
+    const RayGenerator rays(cam);
+    const ShadingParameters sp;
+    for (const std::vector<std::uint32_t>* normals : {&oriented, &flat}) {
+        SlabImage img;
+        img.proj.width = w, img.proj.height = h;
+        img.rgba = BorderedTexels(w, h, rgba.data());
+        img.normal = BorderedTexels(w, h, normals->data());
+        DrawItem d;
+        d.image = &img, d.mesh = &m, d.order = order.data(), d.triangles = 2;
+        for (const bool threaded : {false, true}) {
+            Image out, baked;
+            CompositeStats stats;
+            CpuCompositor().composite(map, {d}, 0.99f, threaded, out, stats, nullptr, &sp);
+            CpuCompositor().composite(map, {d}, 0.99f, threaded, baked, stats);
+            double worst = 0.0, change = 0.0;
+            for (int py = 0; py < H; ++py)
+                for (int px = 0; px < W; ++px) {
+                    const double ndl =
+                        std::min(1.0, std::abs(rays.generate(px + 0.5, py + 0.5).direction[2]));
+                    const double spec = sp.specular * std::pow(ndl, double(sp.shininess));
+                    const std::size_t i = 4 * (std::size_t(py) * W + px);
+                    for (int k = 0; k < 3; ++k) {
+                        const double texel = std::lround(c[k] * 255.0f) / 255.0;
+                        const double want = std::min(1.0, texel * (sp.ambient + sp.diffuse * ndl) + spec);
+                        worst = std::max(worst, std::abs(double(out.rgba[i + k]) - want));
+                        change = std::max(change, double(std::abs(out.rgba[i + k] - baked.rgba[i + k])));
+                    }
+                    EXPECT_EQ(out.rgba[i + 3], baked.rgba[i + 3]);
+                }
+            EXPECT_LT(worst, 2e-4) << (normals == &flat ? "flat" : "oriented") << " threaded " << threaded;
+            EXPECT_GT(change, 0.05) << "the baked image is the unlit colour";
+        }
+    }
+}

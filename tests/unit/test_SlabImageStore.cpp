@@ -200,6 +200,30 @@ TEST(SlabImageStore, BudgetCoversTheFoldersOfOtherInputs)
     EXPECT_TRUE(fs::exists(fs::path(dir) / "keep" / "0123456789abcdef.slab"));
 }
 
+TEST(SlabImageStore, DeferredShadingImagesKeepTheirNormalTexels)
+{
+    SlabImage img = sampleImage();
+    std::vector<std::uint32_t> normal(15);
+    for (std::size_t i = 0; i < normal.size(); ++i) normal[i] = 0x80807f00u + std::uint32_t(i);
+    img.normal = BorderedTexels(5, 3, normal.data());
+    SlabImageStore store(freshFolder("l3-normals"), 0x5eed, ~std::uint64_t(0), true);
+    store.write(7, img);
+    const auto back = store.read(7, img.proj);
+    ASSERT_NE(back, nullptr);
+    EXPECT_EQ(back->normal, img.normal);
+    EXPECT_EQ(back->rgba, img.rgba);
+    EXPECT_EQ(back->depth, img.depth);
+    // One store holds one kind: an image without normals is not written to it, and a plain
+    // store neither writes nor reads (a file of the wrong size) images with them.
+    store.write(8, sampleImage());
+    EXPECT_EQ(store.read(8, img.proj), nullptr);
+    SlabImageStore plain(store.folder() + "/..", 0x5eed);
+    plain.write(9, img);
+    EXPECT_EQ(plain.writes, 0u);
+    EXPECT_EQ(plain.read(7, img.proj), nullptr);
+    EXPECT_EQ(plain.rejected, 1u);
+}
+
 TEST(SlabImageStore, DigestFollowsEveryInput)
 {
     openvdb::initialize();
@@ -231,6 +255,9 @@ TEST(SlabImageStore, DigestFollowsEveryInput)
     SlabOptions thin;
     thin.thickness = 8;
     EXPECT_NE(slabImageDigest(*asset.density, buildSlabSets(*asset.lumen, thin), tf, {}, o), d);
+    SlabRenderOptions deferred = o; // unlit images with normals are another kind of image
+    deferred.deferredShading = true;
+    EXPECT_NE(slabImageDigest(*asset.density, sets, tf, {}, deferred), d);
     SlabRenderOptions compositing = o; // options that do not shape slab images share images
     compositing.warp = WarpMode::Plane;
     compositing.exactLayers = 2;

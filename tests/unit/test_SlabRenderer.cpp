@@ -154,6 +154,74 @@ TEST(SlabRenderer, EveryWarpModeApproximatesTheReference)
     }
 }
 
+TEST(SlabRenderer, DeferredShadingLightsFragmentsWithTheirOwnRays)
+{
+    // The paper bakes the headlight of the slab's projection direction into each slab image; the
+    // reference lights each sample along its own perspective ray. Deferred shading lights the
+    // fragments with their own rays, which removes most of the error along the path (measured
+    // 2026-12-21 on these six 128^2 views: worst PSNR 13.49 -> 21.13 dB, mean 15.25 -> 23.05 dB).
+    const Scene& s = scene();
+    SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
+    auto baked = makeRenderer(o);
+    o.deferredShading = true;
+    auto deferred = makeRenderer(o);
+    double bakedSum = 0.0, deferredSum = 0.0;
+    for (std::size_t i = 0; i < s.cameras.size(); ++i) {
+        const Image a = baked->render(s.cameras[i]), b = deferred->render(s.cameras[i]);
+        EXPECT_FALSE(hasNaN(b));
+        // Lighting changes no coverage: the same depth and alpha, pixel for pixel.
+        EXPECT_EQ(a.depth, b.depth);
+        for (std::size_t p = 3; p < a.rgba.size(); p += 4) ASSERT_EQ(a.rgba[p], b.rgba[p]) << p;
+        bakedSum += compareImages(a, s.reference[i]).psnrDb;
+        deferredSum += compareImages(b, s.reference[i]).psnrDb;
+    }
+    const double n = double(s.cameras.size());
+    std::printf("[ measured ] mean PSNR baked %.2f dB, deferred %.2f dB\n", bakedSum / n, deferredSum / n);
+    EXPECT_GT(deferredSum / n, bakedSum / n + 5.0);
+    const ImageError worst = worstError(*deferred, "deferred");
+    EXPECT_GE(worst.psnrDb, 19.0);
+
+    // Deterministic across thread counts, and the same bits from a cache as freshly cast.
+    o.threaded = false;
+    o.cache = CacheMode::None;
+    auto serial = makeRenderer(o);
+    Image one;
+    {
+        tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+        one = serial->render(s.cameras[3]);
+    }
+    EXPECT_EQ(maxRgbaDifference(one, deferred->render(s.cameras[3])), 0.0f);
+
+    // The GL compositor lights the fragments in its shader: the same frames up to rasterization
+    // and single-precision differences, which the lighting amplifies at a few pixels (measured
+    // 2026-12-21, llvmpipe: worst PSNR 35.5 dB, mean |d| 0.7 / 255, 0.56 % of the pixels
+    // off by more than 4 / 255; the baked images agree within 51 dB).
+    o = cpuOptions(WarpMode::Mesh);
+    o.deferredShading = true;
+    o.compositor = CompositorKind::Gl;
+    std::unique_ptr<SlabRenderer> gl;
+    try {
+        gl = makeRenderer(o);
+    } catch (const Error& e) {
+        GTEST_SKIP() << "no OpenGL 3.3 context here: " << e.what();
+    }
+    double worstPsnr = INFINITY, worstMean = 0, worstOff = 0;
+    for (std::size_t i = 0; i < s.cameras.size(); ++i) {
+        const Image a = deferred->render(s.cameras[i]), b = gl->render(s.cameras[i]);
+        EXPECT_FALSE(hasNaN(b));
+        const ImageError e = compareImages(b, a);
+        worstPsnr = std::min(worstPsnr, e.psnrDb);
+        worstOff = std::max(worstOff, e.fractionOff4);
+        worstMean = std::max(worstMean, meanRgbaDifference(a, b));
+    }
+    std::printf(
+        "[ measured ] deferred GL vs CPU worst PSNR %.2f dB, worst mean |d| %.5f, off > 4/255 %.3f %%\n",
+        worstPsnr, worstMean, 100.0 * worstOff);
+    EXPECT_GE(worstPsnr, 32.0);
+    EXPECT_LE(worstMean, 2.0 / 255.0);
+    EXPECT_LE(worstOff, 0.01);
+}
+
 TEST(SlabRenderer, ReusedImagesEqualFreshlyRenderedOnes)
 {
     // Frame 2 with warm caches (frames 0 and 1 rendered before) must equal frame 2 rendered by a
@@ -404,9 +472,10 @@ TEST(SlabRenderer, PrefetchCastsTheNextFramesImagesAheadWithoutChangingThem)
                                            turn.begin() + std::ptrdiff_t(std::min(turn.size(), f + 4)));
             prefetched += ahead->prefetch(next, 1000);
         }
-        std::printf("[ measured ] %s: %zu frames (%zu with two sets): %zu casts without prefetch; with it %zu "
-                    "in frames + %zu ahead, %zu prefetch hits\n",
-                    mode, turn.size(), blended, plainCasts, aheadCasts, prefetched, prefetchHits);
+        std::printf(
+            "[ measured ] %s: %zu frames (%zu with two sets): %zu casts without prefetch; with it %zu "
+            "in frames + %zu ahead, %zu prefetch hits\n",
+            mode, turn.size(), blended, plainCasts, aheadCasts, prefetched, prefetchHits);
         EXPECT_GT(prefetched, 0u);
         EXPECT_EQ(blended > 0, mode != std::string("plain")) << mode;
         EXPECT_EQ(aheadCasts + prefetched, plainCasts) << mode << ": the same casts, earlier";

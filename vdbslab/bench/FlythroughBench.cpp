@@ -91,6 +91,10 @@ std::vector<BenchConfig> defaultBenchConfigs()
           std::pair{"slab mesh, host cache", CacheMode::Host},
           std::pair{"slab mesh, host + texture cache", CacheMode::HostAndTexture}})
         c.push_back(slabConfig(name, WarpMode::Mesh, cache, 0));
+    BenchConfig deferred =
+        slabConfig("slab mesh, deferred shading", WarpMode::Mesh, CacheMode::HostAndTexture, 0);
+    deferred.slab.deferredShading = true; // lit per fragment (CPU compositor), against the row above
+    c.push_back(deferred);
     for (const auto& [name, warp] :
          {std::pair{"slab plane", WarpMode::Plane}, std::pair{"slab portal", WarpMode::Portal},
           std::pair{"slab mipmesh", WarpMode::MipMesh}})
@@ -102,8 +106,8 @@ std::vector<BenchConfig> defaultBenchConfigs()
 
 std::vector<std::string> benchSweepFamilies()
 {
-    return {"default", "thickness", "tolerance", "step", "grid",
-            "switch",  "pitch",     "prefetch",  "disk", "warm"};
+    return {"default", "thickness", "tolerance", "step", "grid",   "switch",
+            "pitch",   "prefetch",  "disk",      "warm", "shading"};
 }
 
 namespace {
@@ -217,6 +221,18 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
         regular.name += ", regular grid";
         regular.slab.meshPlanarToleranceVoxels = 0.0;
         c.push_back(regular);
+        BenchConfig deferred = c.front(); // the lighting per fragment, against the baked row
+        deferred.name += ", deferred shading";
+        deferred.slab.deferredShading = true;
+        c.push_back(deferred);
+    } else if (family == "shading") { // the paper's lighting baked into slab images, or per fragment
+        BenchConfig baked = mesh("slab mesh, CPU compositor, shading baked into the slab images");
+        baked.slab.compositor = CompositorKind::Cpu;
+        c.push_back(baked);
+        BenchConfig deferred = mesh("slab mesh, CPU compositor, deferred shading");
+        deferred.slab.compositor = CompositorKind::Cpu;
+        deferred.slab.deferredShading = true;
+        c.push_back(deferred);
     } else {
         std::string known;
         for (const std::string& f : benchSweepFamilies()) known += (known.empty() ? "" : ", ") + f;

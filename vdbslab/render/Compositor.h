@@ -11,6 +11,7 @@
 
 #include <vdbslab/render/Camera.h>
 #include <vdbslab/render/Image.h>
+#include <vdbslab/render/ReferenceRenderer.h>
 
 #include <openvdb/openvdb.h>
 
@@ -28,7 +29,8 @@ struct CameraMap
     bool ortho = false;
     double halfW = 1, halfH = 1; ///< tan-space (perspective) or mm (ortho) half window
     int width = 1, height = 1;
-    double zNear = 1e-3; ///< triangles are clipped here (mm)
+    double zNear = 1e-3;        ///< triangles are clipped here (mm)
+    double basis[3][3] = {{0}}; ///< the camera's right, up and forward in world space (unit)
 
     openvdb::Vec3d toCamera(const openvdb::Vec3f& p) const
     {
@@ -67,8 +69,11 @@ public:
     /// Composites `items` into `out` (size = camera size), starting from `front` (what lies in
     /// front of every item, e.g. the exactly cast eye layer) or from transparent black.
     /// `termination`: pixels whose alpha reached it take no more fragments (1 = never stop).
+    /// `deferred`: light each fragment with these parameters and its pixel's ray (deferred
+    /// shading: every item's image has normal texels and unlit colour), else draw the texels.
     void composite(const CameraMap& cam, const std::vector<DrawItem>& items, float termination, bool threaded,
-                   Image& out, CompositeStats& stats, const Image* front = nullptr);
+                   Image& out, CompositeStats& stats, const Image* front = nullptr,
+                   const ShadingParameters* deferred = nullptr);
 
 private:
     struct Chunk;
@@ -98,11 +103,14 @@ public:
 
     /// Composites into its own framebuffer (starting from `front`, as CpuCompositor) and reads
     /// it back into `out`.
+    /// `deferred`: light the fragments, as CpuCompositor::composite.
     void composite(const CameraMap& cam, const std::vector<DrawItem>& items, Image& out,
-                   CompositeStats& stats, const Image* front = nullptr);
+                   CompositeStats& stats, const Image* front = nullptr,
+                   const ShadingParameters* deferred = nullptr);
     /// Composites into framebuffer `fbo` of the current context (y up), over its content.
     void compositeInto(unsigned int fbo, const CameraMap& cam, const std::vector<DrawItem>& items,
-                       CompositeStats& stats, const Image* front = nullptr);
+                       CompositeStats& stats, const Image* front = nullptr,
+                       const ShadingParameters* deferred = nullptr);
 
     struct Impl;
 

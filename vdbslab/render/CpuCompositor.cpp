@@ -52,6 +52,8 @@ CameraMap makeCameraMap(const Camera& camera, const openvdb::math::Transform& xf
         camera.orthographic ? 0.5 * camera.orthoHeightMm : std::tan(0.5 * camera.fovYDegrees * M_PI / 180.0);
     m.halfW = m.halfH * aspect;
     m.zNear = std::max(camera.nearMm, 1e-3 * voxelMm);
+    for (int i = 0; i < 3; ++i)
+        for (int c = 0; c < 3; ++c) m.basis[i][c] = rows[i][c];
     return m;
 }
 
@@ -74,6 +76,7 @@ struct ScreenTriangle
     int x0, x1, y0, y1;              ///< pixel bounds, inclusive, clamped to [-1, W] x [-1, H]
     std::uint32_t item;
     std::uint8_t topLeft; ///< bit k: edge k is a top or a left edge
+    float normal[3];      ///< unit world-space normal of the triangle (deferred shading), or 0
 };
 
 ClipVertex lerp(const ClipVertex& a, const ClipVertex& b, double t)
@@ -123,6 +126,18 @@ inline std::uint32_t laneBits(I4 m)
     return std::uint32_t(_mm_movemask_ps(_mm_castsi128_ps(__m128i(m))));
 #else
     return std::uint32_t((m[0] & 1) | (m[1] & 2) | (m[2] & 4) | (m[3] & 8));
+#endif
+}
+
+/// 1 / sqrt(v) to about 23 bits: the SSE estimate and one Newton step (+inf at 0). Four lanes of
+/// lighting need it twice; sqrtps and divps each took longer than the rest of the lighting.
+inline F4 rsqrt4(F4 v)
+{
+#if defined(__SSE2__)
+    const F4 y = F4(_mm_rsqrt_ps(__m128(v)));
+    return y * (1.5f - 0.5f * v * y * y);
+#else
+    return F4{1.0f / std::sqrt(v[0]), 1.0f / std::sqrt(v[1]), 1.0f / std::sqrt(v[2]), 1.0f / std::sqrt(v[3])};
 #endif
 }
 
@@ -242,13 +257,82 @@ struct TileState
     std::uint32_t done[32]; ///< bit x: pixel px0 + x of the row reached the termination alpha
 };
 
+/// Deferred shading (SlabRenderOptions::deferredShading): the item's normal texels and what the
+/// headlight of each pixel's ray needs, the camera's world basis (right, up, forward).
+struct Lighting
+{
+    const BorderedTexels* normal = nullptr;
+    float right[3], up[3], forward[3];
+    float ambient, diffuse, specular, shininess;
+    bool integralShininess;
+};
+
+/// The unit world-space normal of the camera-space triangle v (0 when degenerate).
+inline void triangleNormal(const CameraMap& cam, const ClipVertex* v, float* n)
+{
+    const openvdb::Vec3d a(v[1].x - v[0].x, v[1].y - v[0].y, v[1].z - v[0].z),
+        b(v[2].x - v[0].x, v[2].y - v[0].y, v[2].z - v[0].z);
+    openvdb::Vec3d c = a.cross(b);
+    const double len = c.length();
+    c = len > 0.0 && std::isfinite(len) ? c / len : openvdb::Vec3d(0.0);
+    for (int k = 0; k < 3; ++k)
+        n[k] = float(c[0] * cam.basis[0][k] + c[1] * cam.basis[1][k] + c[2] * cam.basis[2][k]);
+}
+
+/// x^n lane by lane as the reference computes the specular power (binary powering for integral
+/// n in [0, 256], powf otherwise).
+inline F4 specularPower4(F4 x, const Lighting& l)
+{
+    if (!l.integralShininess)
+        return F4{std::pow(x[0], l.shininess), std::pow(x[1], l.shininess), std::pow(x[2], l.shininess),
+                  std::pow(x[3], l.shininess)};
+    F4 result = splat(1.0f), base = x;
+    for (unsigned e = unsigned(l.shininess); e; e >>= 1, base *= base)
+        if (e & 1) result *= base;
+    return result;
+}
+
+/// The headlight of four fragments from their bilinearly fetched normal texels `n` (bytes / 255:
+/// the biased opacity-weighted normal sum in R, G, B and the alpha in A) seen along world
+/// directions (vx, vy, vz) (not unit, squared length vv): the factors D and S of the lit colour
+/// min(alpha, D c + S alpha) of unlit premultiplied colour c. That is the reference's two-sided
+/// headlight min(1, c (ambient + diffuse ndl) + specular ndl^shininess) summed over the texel's
+/// samples as if they shared the texel's mean normal (the clamp per sample becomes one at
+/// alpha). Opacity without an oriented normal (|n| < alpha: samples of flat density, chiefly
+/// where a slab's face cuts the tissue and the warp's surface stands for the wall the face
+/// hides) takes the triangle's unit normal `tri` for its share; with neither, the fragment is
+/// lit as facing the light, as the reference lights a vanishing gradient.
+inline void headlight4(const F4 (&n)[4], F4 vx, F4 vy, F4 vz, F4 vv, const float* tri, const Lighting& l,
+                       F4& D, F4& S)
+{
+    const float k = 255.0f / 127.0f, o = 128.0f / 127.0f; // n = b / 255 -> (b - 128) / 127
+    F4 nx = F4{n[0][0], n[1][0], n[2][0], n[3][0]} * k - o;
+    F4 ny = F4{n[0][1], n[1][1], n[2][1], n[3][1]} * k - o;
+    F4 nz = F4{n[0][2], n[1][2], n[2][2], n[3][2]} * k - o;
+    const F4 alpha = F4{n[0][3], n[1][3], n[2][3], n[3][3]};
+    const F4 n2 = nx * nx + ny * ny + nz * nz;
+    F4 deficit = alpha - n2 * rsqrt4(n2 > 1e-30f ? n2 : splat(1e-30f)); // |n|, 0 for no normal
+    deficit = deficit > 0.0f ? deficit : splat(0.0f);
+    const F4 side = nx * tri[0] + ny * tri[1] + nz * tri[2] < 0.0f ? -deficit : deficit;
+    nx += side * tri[0], ny += side * tri[1], nz += side * tri[2];
+    const F4 nn = nx * nx + ny * ny + nz * nz;
+    F4 dot = nx * vx + ny * vy + nz * vz;
+    dot = dot < 0.0f ? -dot : dot;
+    F4 ndl = dot * rsqrt4(nn * vv);
+    ndl = ndl < 1.0f ? ndl : splat(1.0f);
+    ndl = nn > 1e-12f ? ndl : splat(1.0f); // also where 0 * inf gave NaN
+    D = l.ambient + l.diffuse * ndl;
+    S = l.specular * specularPower4(ndl, l);
+}
+
 /// One triangle's fragments inside a tile, blended under what `out` holds; returns the fragments
 /// fetched. A row visits only the span the edges allow, widened by a pixel so that rounding of
 /// the span never drops a covered centre, and within it only the pixels not yet done (a done
 /// pixel takes no more fragments: half of the pixels a 512^3 path frame visited were done).
-VDBSLAB_HOT_CLONES std::uint64_t rasterize(const ScreenTriangle& t, const BorderedTexels& tex,
-                                           const CameraMap& cam, double sxScale, double syScale,
-                                           float termination, TileState& tile, Image& out)
+template <bool Lit>
+VDBSLAB_HOT_CLONES std::uint64_t
+rasterize(const ScreenTriangle& t, const BorderedTexels& tex, const CameraMap& cam, double sxScale,
+          double syScale, float termination, TileState& tile, Image& out, const Lighting& lighting)
 {
     const int x0 = std::max(tile.px0, t.x0), x1 = std::min(tile.px1 - 1, t.x1);
     const int y0 = std::max(tile.py0, t.y0), y1 = std::min(tile.py1 - 1, t.y1);
@@ -298,7 +382,14 @@ VDBSLAB_HOT_CLONES std::uint64_t rasterize(const ScreenTriangle& t, const Border
         // the loads of consecutive fragments overlap. The lanes compute exactly what one pixel at
         // a time did (same operations, same order).
         alignas(16) std::int32_t foffset[kTile]; // from tex.at(0, 0): the texel left of / above
-        alignas(16) float fax[kTile], fay[kTile], fhit[kTile];
+        alignas(16) float fax[kTile], fay[kTile], fhit[kTile], fdiffuse[kTile], fspecular[kTile];
+        // Deferred shading: the world direction of pixel (x, y)'s ray is forward + nx right +
+        // ny up (perspective; ortho: forward), nx and ny its image-plane position.
+        const std::uint32_t* const normals = Lit ? lighting.normal->at(0, 0) : nullptr;
+        float rowDir[3] = {0, 0, 0};
+        if (Lit)
+            for (int c = 0; c < 3; ++c)
+                rowDir[c] = lighting.forward[c] + (cam.ortho ? 0.0f : ny * lighting.up[c]);
         std::uint32_t covered = 0;
         const F4 lane = {0.5f, 1.5f, 2.5f, 3.5f};
         for (std::uint32_t rest = todo; rest != 0;) {
@@ -326,6 +417,17 @@ VDBSLAB_HOT_CLONES std::uint64_t rasterize(const ScreenTriangle& t, const Border
             std::memcpy(foffset + g, &offset, sizeof(offset));
             std::memcpy(fax + g, &fp.ax, sizeof(fp.ax)), std::memcpy(fay + g, &fp.ay, sizeof(fp.ay));
             std::memcpy(fhit + g, &hit, sizeof(hit));
+            if (Lit) {
+                F4 n[4];
+                for (int j = 0; j < 4; ++j)
+                    n[j] = fetch(normals + offset[j], tex.stride(), fp.ax[j], fp.ay[j]);
+                const F4 dnx = cam.ortho ? splat(0.0f) : nx;
+                F4 D, S;
+                headlight4(n, rowDir[0] + dnx * lighting.right[0], rowDir[1] + dnx * lighting.right[1],
+                           rowDir[2] + dnx * lighting.right[2],
+                           cam.ortho ? splat(1.0f) : 1.0f + dnx * dnx + ny2, t.normal, lighting, D, S);
+                std::memcpy(fdiffuse + g, &D, sizeof(D)), std::memcpy(fspecular + g, &S, sizeof(S));
+            }
         }
         frags += std::uint64_t(__builtin_popcount(covered));
         // Locals, not the tile's and texture's members, which GCC reloads after every store.
@@ -336,7 +438,13 @@ VDBSLAB_HOT_CLONES std::uint64_t rasterize(const ScreenTriangle& t, const Border
         std::uint32_t rowDone = done;
         for (; covered != 0; covered &= covered - 1) {
             const int bit = __builtin_ctz(covered);
-            const F4 src = fetch(texels + foffset[bit], stride, fax[bit], fay[bit]);
+            F4 src = fetch(texels + foffset[bit], stride, fax[bit], fay[bit]);
+            if (Lit) { // min(alpha, D c + S alpha) in R, G, B; alpha stays
+                const F4 a = splat(src[3]);
+                F4 lit = src * fdiffuse[bit] + fspecular[bit] * a;
+                lit = lit < a ? lit : a;
+                src = F4{lit[0], lit[1], lit[2], src[3]};
+            }
             // Distance along the pixel's ray from the eye (perspective), as the reference, at the
             // first fragment of non-zero opacity. A zero texel blends as a no-op (d + 0 = d).
             tileDepth[bit] = firstHit(tileDepth[bit], src[3], fhit[bit]);
@@ -382,8 +490,23 @@ CpuCompositor::CpuCompositor() : mState(std::make_unique<State>()) {}
 CpuCompositor::~CpuCompositor() = default;
 
 void CpuCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>& items, float termination,
-                              bool threaded, Image& out, CompositeStats& stats, const Image* front)
+                              bool threaded, Image& out, CompositeStats& stats, const Image* front,
+                              const ShadingParameters* deferred)
 {
+    Lighting lighting{};
+    if (deferred) {
+        for (int c = 0; c < 3; ++c)
+            lighting.right[c] = float(cam.basis[0][c]), lighting.up[c] = float(cam.basis[1][c]),
+            lighting.forward[c] = float(cam.basis[2][c]);
+        lighting.ambient = deferred->ambient, lighting.diffuse = deferred->diffuse;
+        lighting.specular = deferred->specular, lighting.shininess = deferred->shininess;
+        lighting.integralShininess = deferred->shininess >= 0.0f && deferred->shininess <= 256.0f &&
+                                     float(int(deferred->shininess)) == deferred->shininess;
+        for (const DrawItem& d : items)
+            if (d.image->normal.width() != d.image->rgba.width() ||
+                d.image->normal.height() != d.image->rgba.height())
+                throw Error("CPU compositor: deferred shading needs every slab image's normal texels");
+    }
     State& st = *mState;
     const int W = cam.width, H = cam.height;
     if (front && (front->width != W || front->height != H))
@@ -428,6 +551,7 @@ void CpuCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>&
             const float* const attr[3] = {iz, sz, tz};
             if (!setUp(x, y, attr, W, H, t)) return;
             t.item = c.item;
+            if (deferred) triangleNormal(cam, v, t.normal);
             const float xmax = std::max({x[0], x[1], x[2]}), ymax = std::max({y[0], y[1], y[2]});
             const int bx0 = std::max(0, t.x0) / kTile,
                       bx1 = std::min(ntx - 1, int(std::min(xmax, float(W))) / kTile);
@@ -522,6 +646,8 @@ void CpuCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>&
         for (std::size_t ci = 0; ci < nChunks && tile.fullRows < th; ++ci) {
             const Chunk& c = st.chunks[ci];
             const BorderedTexels& tex = items[c.item].image->rgba;
+            Lighting lit = lighting;
+            lit.normal = &items[c.item].image->normal;
             const std::uint32_t end = c.binStart[tileIndex + 1];
             for (std::uint32_t e = c.binStart[tileIndex]; e < end && tile.fullRows < th; ++e) {
                 // A tile's triangles lie scattered in the chunk: fetch the next one's set-up early.
@@ -529,7 +655,10 @@ void CpuCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>&
                     const char* next = reinterpret_cast<const char*>(&c.tris[c.binned[e + 1]]);
                     for (std::size_t b = 0; b < sizeof(ScreenTriangle); b += 64) __builtin_prefetch(next + b);
                 }
-                frags += rasterize(c.tris[c.binned[e]], tex, cam, sxScale, syScale, termination, tile, out);
+                frags += deferred ? rasterize<true>(c.tris[c.binned[e]], tex, cam, sxScale, syScale,
+                                                    termination, tile, out, lit)
+                                  : rasterize<false>(c.tris[c.binned[e]], tex, cam, sxScale, syScale,
+                                                     termination, tile, out, lit);
             }
         }
         st.tileFragments[tileIndex] = frags;

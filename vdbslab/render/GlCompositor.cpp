@@ -40,6 +40,49 @@ in vec2 vTex;
 out vec4 color;
 void main() { color = texture(uTex, vTex); })";
 
+// Deferred shading (SlabRenderOptions::deferredShading): the colour texture is unlit, a second
+// texture holds the opacity-weighted normal sums (bytes 128 + 127 n, alpha in A), and each fragment
+// is lit by the headlight of its own ray, the CPU compositor's headlight4 (CpuCompositor.cpp) in
+// camera space: the ray is the fragment's camera-space position (perspective) or +z (ortho), the
+// triangle's normal comes from the derivatives of that position.
+const char* kLitVertexShader = R"(#version 330 core
+uniform mat4 uIndexToClip;
+uniform mat4 uIndexToCamera;
+uniform vec2 uTexSize;
+layout(location = 0) in vec3 aPos;
+layout(location = 1) in vec2 aTexel;
+out vec2 vTex;
+out vec3 vCam;
+void main() {
+    vTex = aTexel / uTexSize;
+    vCam = (uIndexToCamera * vec4(aPos, 1.0)).xyz;
+    gl_Position = uIndexToClip * vec4(aPos, 1.0);
+})";
+
+const char* kLitFragmentShader = R"(#version 330 core
+uniform sampler2D uTex;
+uniform sampler2D uNormal;
+uniform mat3 uWorldToCamera;
+uniform vec4 uLight; // ambient, diffuse, specular, shininess
+uniform int uOrtho;
+in vec2 vTex;
+in vec3 vCam;
+out vec4 color;
+void main() {
+    vec4 c = texture(uTex, vTex);
+    vec3 n = uWorldToCamera * ((texture(uNormal, vTex).rgb * 255.0 - 128.0) / 127.0);
+    vec3 tri = cross(dFdx(vCam), dFdy(vCam));
+    float tl = length(tri);
+    tri = tl > 0.0 ? tri / tl : vec3(0.0);
+    float deficit = max(c.a - length(n), 0.0);
+    n += (dot(n, tri) < 0.0 ? -deficit : deficit) * tri;
+    vec3 v = uOrtho != 0 ? vec3(0.0, 0.0, 1.0) : vCam;
+    float nn = dot(n, n);
+    float ndl = nn > 1e-12 ? min(1.0, abs(dot(n, v)) * inversesqrt(nn * dot(v, v))) : 1.0;
+    float spec = ndl > 0.0 ? pow(ndl, uLight.w) : (uLight.w == 0.0 ? 1.0 : 0.0);
+    color = vec4(min(c.rgb * (uLight.x + uLight.y * ndl) + uLight.z * spec * c.a, vec3(c.a)), c.a);
+})";
+
 // Embedding: the finished frame goes over the caller's framebuffer with premultiplied "over".
 const char* kBlitVertexShader = R"(#version 330 core
 void main() {
@@ -75,11 +118,30 @@ GLuint compile(GLenum type, const char* src)
 struct GlTexture
 {
     GLuint id = 0;
+    GLuint normal = 0; ///< deferred shading's normal texels, or 0
     ~GlTexture()
     {
         if (id) glDeleteTextures(1, &id);
+        if (normal) glDeleteTextures(1, &normal);
     }
 };
+
+/// A linear, edge-clamped RGBA8 texture of the slab image's texels (their border left out).
+GLuint uploadTexels(const BorderedTexels& texels)
+{
+    GLuint id = 0;
+    glGenTextures(1, &id);
+    glBindTexture(GL_TEXTURE_2D, id);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+    glPixelStorei(GL_UNPACK_ROW_LENGTH, texels.stride()); // the texels, not the border
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, texels.width(), texels.height(), 0, GL_RGBA, GL_UNSIGNED_BYTE,
+                 texels.at(0, 0));
+    glPixelStorei(GL_UNPACK_ROW_LENGTH, 0);
+    return id;
+}
 
 struct GlMeshBuffer
 {
@@ -100,8 +162,10 @@ struct GlCompositor::Impl
     EGLContext context = EGL_NO_CONTEXT;
     bool owned = false;
     std::string renderer;
-    GLuint program = 0, blitProgram = 0, vao = 0, ibo = 0, fbo = 0, colour = 0;
+    GLuint program = 0, litProgram = 0, blitProgram = 0, vao = 0, ibo = 0, fbo = 0, colour = 0;
     GLint uMatrix = -1, uTexSize = -1, uTex = -1;
+    GLint uLitMatrix = -1, uLitCamera = -1, uLitTexSize = -1, uLitTex = -1, uLitNormal = -1, uLitWorld = -1,
+          uLitLight = -1, uLitOrtho = -1;
     int fbW = 0, fbH = 0;
     LruCache<GlTexture> textures{std::size_t(256) << 20};
     LruCache<GlMeshBuffer> buffers{std::size_t(256) << 20};
@@ -146,6 +210,15 @@ struct GlCompositor::Impl
         uMatrix = glGetUniformLocation(program, "uIndexToClip");
         uTexSize = glGetUniformLocation(program, "uTexSize");
         uTex = glGetUniformLocation(program, "uTex");
+        litProgram = link(kLitVertexShader, kLitFragmentShader);
+        uLitMatrix = glGetUniformLocation(litProgram, "uIndexToClip");
+        uLitCamera = glGetUniformLocation(litProgram, "uIndexToCamera");
+        uLitTexSize = glGetUniformLocation(litProgram, "uTexSize");
+        uLitTex = glGetUniformLocation(litProgram, "uTex");
+        uLitNormal = glGetUniformLocation(litProgram, "uNormal");
+        uLitWorld = glGetUniformLocation(litProgram, "uWorldToCamera");
+        uLitLight = glGetUniformLocation(litProgram, "uLight");
+        uLitOrtho = glGetUniformLocation(litProgram, "uOrtho");
         glGenVertexArrays(1, &vao);
         glGenBuffers(1, &ibo);
     }
@@ -168,10 +241,11 @@ struct GlCompositor::Impl
         fbW = w, fbH = h;
     }
 
-    void draw(const CameraMap& cam, const std::vector<DrawItem>& items, CompositeStats& stats);
+    void draw(const CameraMap& cam, const std::vector<DrawItem>& items, CompositeStats& stats,
+              const ShadingParameters* deferred);
     /// Clears the own framebuffer, writes `front` into it (when given) and composites the items.
     void drawOwn(const CameraMap& cam, const std::vector<DrawItem>& items, CompositeStats& stats,
-                 const Image* front)
+                 const Image* front, const ShadingParameters* deferred)
     {
         ensureFramebuffer(cam.width, cam.height);
         glBindFramebuffer(GL_FRAMEBUFFER, fbo);
@@ -190,7 +264,7 @@ struct GlCompositor::Impl
                             readback.data());
             stats.bytesUploaded += row * cam.height * sizeof(float);
         }
-        draw(cam, items, stats);
+        draw(cam, items, stats, deferred);
     }
 
     ~Impl()
@@ -200,6 +274,7 @@ struct GlCompositor::Impl
         textures.clear();
         buffers.clear();
         if (program) glDeleteProgram(program);
+        if (litProgram) glDeleteProgram(litProgram);
         if (blitProgram) glDeleteProgram(blitProgram);
         if (vao) glDeleteVertexArrays(1, &vao);
         if (ibo) glDeleteBuffers(1, &ibo);
@@ -269,18 +344,42 @@ EGLDisplay tryDisplay(EGLDisplay d, EGLContext& ctx)
 
 } // namespace
 
-void GlCompositor::Impl::draw(const CameraMap& cam, const std::vector<DrawItem>& items, CompositeStats& stats)
+void GlCompositor::Impl::draw(const CameraMap& cam, const std::vector<DrawItem>& items, CompositeStats& stats,
+                              const ShadingParameters* deferred)
 {
     float matrix[16];
     clipMatrix(cam, matrix);
+    if (deferred)
+        for (const DrawItem& d : items)
+            if (d.image->normal.width() != d.image->rgba.width() ||
+                d.image->normal.height() != d.image->rgba.height())
+                fail("deferred shading needs every slab image's normal texels");
     glViewport(0, 0, cam.width, cam.height);
     glDisable(GL_DEPTH_TEST);
     glDisable(GL_CULL_FACE);
     glEnable(GL_BLEND);
     glBlendFuncSeparate(GL_ONE_MINUS_DST_ALPHA, GL_ONE, GL_ONE_MINUS_DST_ALPHA, GL_ONE);
-    glUseProgram(program);
-    glUniformMatrix4fv(uMatrix, 1, GL_FALSE, matrix);
-    glUniform1i(uTex, 0);
+    if (deferred) {
+        float camera[16] = {0}, world[9];
+        for (int r = 0; r < 3; ++r) {
+            for (int c = 0; c < 3; ++c)
+                camera[c * 4 + r] = float(cam.A[r][c]), world[c * 3 + r] = float(cam.basis[r][c]);
+            camera[12 + r] = float(cam.b[r]);
+        }
+        camera[15] = 1.0f;
+        glUseProgram(litProgram);
+        glUniformMatrix4fv(uLitMatrix, 1, GL_FALSE, matrix);
+        glUniformMatrix4fv(uLitCamera, 1, GL_FALSE, camera);
+        glUniformMatrix3fv(uLitWorld, 1, GL_FALSE, world);
+        glUniform4f(uLitLight, deferred->ambient, deferred->diffuse, deferred->specular, deferred->shininess);
+        glUniform1i(uLitOrtho, cam.ortho ? 1 : 0);
+        glUniform1i(uLitTex, 0);
+        glUniform1i(uLitNormal, 1);
+    } else {
+        glUseProgram(program);
+        glUniformMatrix4fv(uMatrix, 1, GL_FALSE, matrix);
+        glUniform1i(uTex, 0);
+    }
     glActiveTexture(GL_TEXTURE0);
     glBindVertexArray(vao);
     glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, ibo);
@@ -302,22 +401,15 @@ void GlCompositor::Impl::draw(const CameraMap& cam, const std::vector<DrawItem>&
     for (const DrawItem& d : items) {
         std::shared_ptr<const GlTexture> tex = textures.find(d.textureKey);
         const int tw = d.image->proj.width, th = d.image->proj.height;
+        if (tex && (tex->normal != 0) != (deferred != nullptr)) tex = nullptr; // the other kind: replaced
         if (tex) {
             ++stats.textureHits;
         } else {
             ++stats.textureMisses;
             auto t = std::make_shared<GlTexture>();
-            glGenTextures(1, &t->id);
-            glBindTexture(GL_TEXTURE_2D, t->id);
-            glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
-            glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
-            glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
-            glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
-            glPixelStorei(GL_UNPACK_ROW_LENGTH, d.image->rgba.stride()); // the texels, not the border
-            glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, tw, th, 0, GL_RGBA, GL_UNSIGNED_BYTE,
-                         d.image->rgba.at(0, 0));
-            glPixelStorei(GL_UNPACK_ROW_LENGTH, 0);
-            const std::size_t bytes = std::size_t(tw) * th * 4;
+            t->id = uploadTexels(d.image->rgba);
+            if (deferred) t->normal = uploadTexels(d.image->normal);
+            const std::size_t bytes = std::size_t(tw) * th * (deferred ? 8 : 4);
             stats.bytesUploaded += bytes;
             const std::uint64_t ev = textures.evictions;
             textures.insert(d.textureKey, t, bytes);
@@ -345,13 +437,18 @@ void GlCompositor::Impl::draw(const CameraMap& cam, const std::vector<DrawItem>&
             buf = b;
         }
         holdB.push_back(buf);
+        if (deferred) {
+            glActiveTexture(GL_TEXTURE1);
+            glBindTexture(GL_TEXTURE_2D, tex->normal);
+            glActiveTexture(GL_TEXTURE0);
+        }
         glBindTexture(GL_TEXTURE_2D, tex->id);
         glBindBuffer(GL_ARRAY_BUFFER, buf->vbo);
         glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 20, nullptr);
         glVertexAttribPointer(1, 2, GL_FLOAT, GL_FALSE, 20, reinterpret_cast<const void*>(12));
         glEnableVertexAttribArray(0);
         glEnableVertexAttribArray(1);
-        glUniform2f(uTexSize, float(tw), float(th));
+        glUniform2f(deferred ? uLitTexSize : uTexSize, float(tw), float(th));
         glDrawElements(GL_TRIANGLES, GLsizei(d.triangles) * 3, GL_UNSIGNED_INT,
                        reinterpret_cast<const void*>(at * 4));
         at += std::size_t(d.triangles) * 3;
@@ -425,11 +522,11 @@ void GlCompositor::clearCache()
 }
 
 void GlCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>& items, Image& out,
-                             CompositeStats& stats, const Image* front)
+                             CompositeStats& stats, const Image* front, const ShadingParameters* deferred)
 {
     Impl& im = *mImpl;
     im.makeCurrent();
-    im.drawOwn(cam, items, stats, front);
+    im.drawOwn(cam, items, stats, front, deferred);
     const std::size_t pixels = std::size_t(cam.width) * cam.height;
     if (out.width == cam.width && out.height == cam.height && out.rgba.size() == 4 * pixels &&
         out.depth.size() == pixels)
@@ -446,13 +543,13 @@ void GlCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>& 
 }
 
 void GlCompositor::compositeInto(unsigned int fbo, const CameraMap& cam, const std::vector<DrawItem>& items,
-                                 CompositeStats& stats, const Image* front)
+                                 CompositeStats& stats, const Image* front, const ShadingParameters* deferred)
 {
     Impl& im = *mImpl;
     im.makeCurrent();
     GLint previous = 0;
     glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &previous);
-    im.drawOwn(cam, items, stats, front);
+    im.drawOwn(cam, items, stats, front, deferred);
     glBindFramebuffer(GL_FRAMEBUFFER, fbo);
     glViewport(0, 0, cam.width, cam.height);
     glEnable(GL_BLEND);

@@ -55,6 +55,8 @@ struct ReferenceRenderer::RayContext
     float rgb[3] = {0, 0, 0}, alpha = 0;
     float depth = Image::kNoHit;
     bool terminated = false;
+    bool normals = false;      ///< accumulate nsum (ReferenceRenderOptions::normals)
+    float nsum[3] = {0, 0, 0}; ///< sum of w_k N_k / |N_k| (world space)
     /// The last transparent lattice sample evaluated and its density: the first hit's lower
     /// bracket end when it is the sample just before the hit (both marches evaluate it at the
     /// same position, so reusing it keeps skipping and exhaustive equal bit for bit).
@@ -193,26 +195,34 @@ struct ReferenceRenderer::RayContext
         const float alphaK = TransferFunction::correctOpacity(c[3], stepRatio);
         const double t = tNear + double(k) * step;
         if (depth == Image::kNoHit) depth = float(refineHit(k, t, v));
+        const float w = (1.0f - alpha) * alphaK;
         float lit[3] = {c[0], c[1], c[2]};
-        if (shading) {
+        if (shading || normals) {
             const V4 g = gradient();
             const openvdb::math::Mat3d& m = r.mGradientToWorld;
             const double nx = m(0, 0) * g[1] + m(0, 1) * g[2] + m(0, 2) * g[3];
             const double ny = m(1, 0) * g[1] + m(1, 1) * g[2] + m(1, 2) * g[3];
             const double nz = m(2, 0) * g[1] + m(2, 1) * g[2] + m(2, 2) * g[3];
             const double len = std::sqrt(nx * nx + ny * ny + nz * nz);
-            // Headlight: light and view both along -ray; two-sided (|N.L|) since the camera
-            // sits inside the lumen. A vanishing or non-finite gradient (flat or non-finite
-            // data) is lit as if facing the light: never a NaN.
-            double ndl = 1.0;
-            if (len > 1e-20 && std::isfinite(len))
-                ndl = std::min(1.0, std::abs(nx * dirWorld[0] + ny * dirWorld[1] + nz * dirWorld[2]) / len);
-            const ShadingParameters& sp = r.mShading;
-            const float diffuse = sp.ambient + sp.diffuse * float(ndl);
-            const float spec = sp.specular * specularPower(float(ndl), sp.shininess);
-            for (float& l : lit) l = std::min(1.0f, l * diffuse + spec);
+            const bool oriented = len > 1e-20 && std::isfinite(len);
+            if (shading) {
+                // Headlight: light and view both along -ray; two-sided (|N.L|) since the camera
+                // sits inside the lumen. A vanishing or non-finite gradient (flat or non-finite
+                // data) is lit as if facing the light: never a NaN.
+                double ndl = 1.0;
+                if (oriented)
+                    ndl =
+                        std::min(1.0, std::abs(nx * dirWorld[0] + ny * dirWorld[1] + nz * dirWorld[2]) / len);
+                const ShadingParameters& sp = r.mShading;
+                const float diffuse = sp.ambient + sp.diffuse * float(ndl);
+                const float spec = sp.specular * specularPower(float(ndl), sp.shininess);
+                for (float& l : lit) l = std::min(1.0f, l * diffuse + spec);
+            }
+            if (normals && oriented) {
+                const double k = double(w) / len;
+                nsum[0] += float(k * nx), nsum[1] += float(k * ny), nsum[2] += float(k * nz);
+            }
         }
-        const float w = (1.0f - alpha) * alphaK;
         rgb[0] += w * lit[0], rgb[1] += w * lit[1], rgb[2] += w * lit[2];
         alpha += w;
         if (alpha >= termination) terminated = true;

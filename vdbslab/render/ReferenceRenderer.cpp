@@ -186,6 +186,7 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
                     const PacketRay& r = pr[(y - py) * kPacket + (x - px)];
                     RayContext rc(*this, sampler, skip, r.o, r.d, r.ray.direction, r.tNear, step, r.ray.tMin,
                                   stepRatio, opt.terminationAlpha, opt.shading);
+                    rc.normals = opt.normals;
                     ++stats.rays;
                     if (r.inside) {
                         rc.tClip0 = r.t0;
@@ -204,6 +205,8 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
                     float* out = image.pixel(x, y);
                     out[0] = rc.rgb[0], out[1] = rc.rgb[1], out[2] = rc.rgb[2], out[3] = rc.alpha;
                     image.depth[image.index(x, y)] = rc.depth;
+                    if (opt.normals)
+                        std::copy(rc.nsum, rc.nsum + 3, image.normal.data() + 3 * image.index(x, y));
                     stats.samples += rc.samples;
                     stats.shadedSamples += rc.shaded;
                     stats.terminatedRays += rc.terminated ? 1 : 0;
@@ -221,6 +224,8 @@ Image ReferenceRenderer::render(const Camera& camera, const ReferenceRenderOptio
         throw Error("reference renderer: pixel pitch must be in 1..16");
     if (!(opt.refineThreshold >= 0.0f && opt.refineThreshold <= 1.0f))
         throw Error("reference renderer: refine threshold must be in [0, 1]");
+    if (opt.normals && opt.pixelPitch != 1)
+        throw Error("reference renderer: normals are written at pixel pitch 1 only");
     if (opt.pixelPitch == 1) return renderRays(camera.width, camera.height, CameraRays(camera), opt, stats);
     const RayGenerator gen(camera);
     return render_detail::renderPitched(
@@ -242,6 +247,7 @@ Image ReferenceRenderer::renderRays(int width, int height, const RaySource& rays
     checkInterrupt(opt.interrupter);
 
     Image image(width, height);
+    if (opt.normals) image.normal.assign(std::size_t(width) * std::size_t(height) * 3, 0.0f);
     const int ts = opt.tileSize;
     const int ntx = (width + ts - 1) / ts, nty = (height + ts - 1) / ts;
     const int ntiles = ntx * nty;

@@ -235,6 +235,17 @@ SlabImage renderSlabImage(const ReferenceRenderer& caster, const SlabProjection&
         out.depth[i] = t == Image::kNoHit ? Image::kNoHit : float(double(t) * invMm);
     }
     out.rgba = BorderedTexels(proj.width, proj.height, rgba.data());
+    if (options.normals) {
+        const float* nsum = img.normal.data();
+        // 128 + 127 c: a zero sum (no oriented sample) stays exactly zero through the bilinear fetch.
+        auto biased = [](float c) {
+            return std::uint32_t(128 + std::lround(127.0f * std::clamp(c, -1.0f, 1.0f)));
+        };
+        for (std::size_t i = 0; i < n; ++i, nsum += 3)
+            rgba[i] =
+                biased(nsum[0]) | biased(nsum[1]) << 8 | biased(nsum[2]) << 16 | (rgba[i] & 0xff000000u);
+        out.normal = BorderedTexels(proj.width, proj.height, rgba.data());
+    }
     return out;
 }
 

@@ -118,13 +118,19 @@ private:
 struct SlabImage
 {
     SlabProjection proj;
-    BorderedTexels rgba;      ///< premultiplied, proj.width x proj.height
+    BorderedTexels rgba; ///< premultiplied, proj.width x proj.height
+    /// Deferred shading only (else empty): the texels' opacity-weighted sums of unit world
+    /// normals n (|n| <= alpha), each component as the byte 128 + round(127 n) in R, G, B, and
+    /// rgba's alpha byte in A (the compositor's lighting pass reads both in one fetch). `rgba`
+    /// then holds the unlit colour (the cast without shading).
+    BorderedTexels normal;
     std::vector<float> depth; ///< lambda of the first non-transparent sample, or Image::kNoHit
     std::uint64_t samples = 0;
-    std::size_t bytes() const { return rgba.bytes() + depth.size() * 4 + sizeof(*this); }
+    std::size_t bytes() const { return rgba.bytes() + normal.bytes() + depth.size() * 4 + sizeof(*this); }
 };
 
-/// Ray casts one slab image with the reference caster (its march, skipping and shading).
+/// Ray casts one slab image with the reference caster (its march, skipping and shading); with
+/// `options.normals` also its normal texels (SlabImage::normal).
 SlabImage renderSlabImage(const ReferenceRenderer& caster, const SlabProjection& proj,
                           const ReferenceRenderOptions& options);
 

@@ -198,11 +198,13 @@ std::uint64_t slabImageDigest(const openvdb::FloatGrid& density, const SlabSets&
     h.value(shading.ambient), h.value(shading.diffuse), h.value(shading.specular), h.value(shading.shininess);
     h.value(o.stepVoxels), h.value(o.pixelSpacingVoxels), h.value(o.marginVoxels), h.value(o.toleranceDeg);
     h.value(o.perSlabDirection), h.value(o.terminationAlpha), h.value(o.shading);
+    h.value(o.shading && o.deferredShading);
     return h.digest();
 }
 
-SlabImageStore::SlabImageStore(const std::string& root, std::uint64_t digest, std::uint64_t budgetBytes)
-    : mFolder((fs::path(root) / hex16(digest)).string()), mBudget(budgetBytes)
+SlabImageStore::SlabImageStore(const std::string& root, std::uint64_t digest, std::uint64_t budgetBytes,
+                               bool normals)
+    : mFolder((fs::path(root) / hex16(digest)).string()), mBudget(budgetBytes), mNormals(normals)
 {
     if (root.empty()) throw OutputError("(empty path)", "no slab image database folder given");
     std::error_code ec;
@@ -301,7 +303,7 @@ std::shared_ptr<const SlabImage> SlabImageStore::read(std::uint64_t key, const S
     putProjection(head, expected);
     const std::size_t n =
         std::size_t(std::max(0, expected.width)) * std::size_t(std::max(0, expected.height));
-    const std::size_t size = head.size() + 8 + n * 8 + 8;
+    const std::size_t size = head.size() + 8 + n * (mNormals ? 12 : 8) + 8;
     // The header must be exactly the one this image would get: same key, the same projection bit
     // for bit (anything else is another image), and the file exactly its size (checked before
     // the pixels are allocated).
@@ -317,11 +319,12 @@ std::shared_ptr<const SlabImage> SlabImageStore::read(std::uint64_t key, const S
     // whole-file buffer cost two more passes over it) and hashed there.
     auto img = std::make_shared<SlabImage>();
     img->proj = expected;
-    std::vector<std::uint32_t> rgba(n);
+    std::vector<std::uint32_t> rgba(n), normal(mNormals ? n : 0);
     img->depth.resize(n);
     std::uint64_t sum = 0;
     in.read(reinterpret_cast<char*>(&img->samples), 8);
     in.read(reinterpret_cast<char*>(rgba.data()), std::streamsize(n * 4));
+    in.read(reinterpret_cast<char*>(normal.data()), std::streamsize(normal.size() * 4));
     in.read(reinterpret_cast<char*>(img->depth.data()), std::streamsize(n * 4));
     in.read(reinterpret_cast<char*>(&sum), 8);
     Hasher h;
@@ -329,6 +332,7 @@ std::shared_ptr<const SlabImage> SlabImageStore::read(std::uint64_t key, const S
     run.feed(head.data(), head.size());
     run.feed(&img->samples, 8);
     run.feed(rgba.data(), n * 4);
+    run.feed(normal.data(), normal.size() * 4);
     run.feed(img->depth.data(), n * 4);
     run.finish();
     if (!in || sum != h.digest()) {
@@ -336,6 +340,7 @@ std::shared_ptr<const SlabImage> SlabImageStore::read(std::uint64_t key, const S
         return nullptr;
     }
     img->rgba = BorderedTexels(expected.width, expected.height, rgba.data());
+    if (mNormals) img->normal = BorderedTexels(expected.width, expected.height, normal.data());
     ++hits;
     touch(key, size);
     // A later run orders the files by modification time: a read makes the file recent there too,
@@ -348,6 +353,7 @@ std::shared_ptr<const SlabImage> SlabImageStore::read(std::uint64_t key, const S
 
 void SlabImageStore::write(std::uint64_t key, const SlabImage& image)
 {
+    if (mNormals != (image.normal.width() > 0)) return; // not this database's kind of image
     std::string data(kMagic, sizeof(kMagic));
     auto put = [&data](const auto& v) { data.append(reinterpret_cast<const char*>(&v), sizeof(v)); };
     put(kVersion), put(kByteOrder), put(key);
@@ -355,6 +361,9 @@ void SlabImageStore::write(std::uint64_t key, const SlabImage& image)
     put(image.samples);
     for (int y = 0; y < image.rgba.height(); ++y) // the texels without their border
         data.append(reinterpret_cast<const char*>(image.rgba.at(0, y)), std::size_t(image.rgba.width()) * 4);
+    for (int y = 0; y < image.normal.height(); ++y)
+        data.append(reinterpret_cast<const char*>(image.normal.at(0, y)),
+                    std::size_t(image.normal.width()) * 4);
     data.append(reinterpret_cast<const char*>(image.depth.data()), image.depth.size() * 4);
     put(checksum(data.data(), data.size()));
     if (data.size() > mBudget) return; // would not stay

@@ -39,8 +39,10 @@ public:
     /// Creates <root>/<digest>/ when missing (throws OutputError naming it when it cannot) and
     /// takes stock of the images already there and in the root's other digest folders;
     /// `budgetBytes` bounds their total size (the oldest go at once when they exceed it).
+    /// `normals`: its images carry normal texels (deferred shading; the digest tells the kinds
+    /// apart, so one folder holds one kind).
     SlabImageStore(const std::string& root, std::uint64_t digest,
-                   std::uint64_t budgetBytes = ~std::uint64_t(0));
+                   std::uint64_t budgetBytes = ~std::uint64_t(0), bool normals = false);
 
     /// The stored image of `key` when it exists and passes every check against `expected` (its
     /// projection), else null (counted in `misses`, or in `rejected` for an unusable file).
@@ -78,6 +80,7 @@ private:
 
     std::string mFolder;
     std::uint64_t mBudget, mBytes = 0, mOtherBytes = 0;
+    bool mNormals = false;
     std::list<std::uint64_t> mOrder; ///< least recently used first
     std::unordered_map<std::uint64_t, Entry> mFiles;
     std::deque<OtherFile> mOthers; ///< oldest first

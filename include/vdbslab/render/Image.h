@@ -19,6 +19,9 @@ struct Image
     int height = 0;
     std::vector<float> rgba;  ///< premultiplied, 4 floats per pixel, row 0 = top, x fastest
     std::vector<float> depth; ///< mm along the ray from the eye (or ortho plane); kNoHit if none
+    /// Empty, or (ReferenceRenderOptions::normals) 3 floats per pixel: the opacity-weighted sum
+    /// of the unit world-space normals of its samples.
+    std::vector<float> normal;
 
     Image() = default;
     Image(int w, int h)

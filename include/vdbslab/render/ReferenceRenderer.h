@@ -46,6 +46,11 @@ struct ReferenceRenderOptions
     /// samples, fewer leaps. Off only to measure or test it.
     bool beamSkipping = true;
     bool shading = true; ///< Phong headlight; off = pure emission-absorption
+    /// Also fill Image::normal: per pixel the opacity-weighted sum of the unit world-space normals
+    /// of its non-transparent samples, sum of w_k N_k / |N_k| (samples with a vanishing gradient
+    /// add nothing). With shading off it is what a compositor needs to shade the pixel later for
+    /// another view direction (the slab renderer's deferred shading). Changes no other output.
+    bool normals = false;
     bool threaded = true;
     int tileSize = 32;              ///< square tiles of pixels, one TBB task each
     float terminationAlpha = 0.99f; ///< early ray termination threshold (1 = never)

@@ -124,6 +124,14 @@ struct SlabRenderOptions
     double switchBlendDegrees = 0.0;
     float terminationAlpha = 0.99f; ///< slab ray casts and the CPU compositor stop here
     bool shading = true;
+    /// Deferred shading (with `shading`): slab images hold the unlit colour and an opacity-
+    /// weighted normal per texel, and the compositor lights each fragment with the headlight
+    /// of its own pixel's ray, as the reference does, instead of the slab's projection
+    /// direction baked into the image (the paper's method, whose view-dependent shading is
+    /// most of its error: docs/slab-renderer.md, "Deferred shading"). Costs a second texture
+    /// (the images take twice the memory) and the lighting per fragment, on either compositor
+    /// (the GL one in its fragment shader).
+    bool deferredShading = false;
     bool threaded = true;
     /// Culling options; wallMarginVoxels is replaced by marginVoxels (the wall slabs are those
     /// whose grown boxes hold the wall beyond a plane).
