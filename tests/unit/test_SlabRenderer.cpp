@@ -78,6 +78,19 @@ std::unique_ptr<SlabRenderer> makeRenderer(const SlabRenderOptions& o)
                                           TransferFunction::preset("ctc"), o);
 }
 
+/// The renderer of `o` on the GL compositor, or null where no OpenGL 3.3 context opens (`why`
+/// then says so, for the test's skip message).
+std::unique_ptr<SlabRenderer> makeGlRenderer(SlabRenderOptions o, std::string& why)
+{
+    o.compositor = CompositorKind::Gl;
+    try {
+        return makeRenderer(o);
+    } catch (const Error& e) {
+        why = std::string("no OpenGL 3.3 context here: ") + e.what();
+        return nullptr;
+    }
+}
+
 /// Worst PSNR and SSIM over the scene's cameras.
 ImageError worstError(SlabRenderer& r, const char* name)
 {
@@ -198,13 +211,9 @@ TEST(SlabRenderer, DeferredShadingLightsFragmentsWithTheirOwnRays)
     // off by more than 4 / 255; the baked images agree within 51 dB).
     o = cpuOptions(WarpMode::Mesh);
     o.deferredShading = true;
-    o.compositor = CompositorKind::Gl;
-    std::unique_ptr<SlabRenderer> gl;
-    try {
-        gl = makeRenderer(o);
-    } catch (const Error& e) {
-        GTEST_SKIP() << "no OpenGL 3.3 context here: " << e.what();
-    }
+    std::string why;
+    const std::unique_ptr<SlabRenderer> gl = makeGlRenderer(o, why);
+    if (!gl) GTEST_SKIP() << why;
     double worstPsnr = INFINITY, worstMean = 0, worstOff = 0;
     for (std::size_t i = 0; i < s.cameras.size(); ++i) {
         const Image a = deferred->render(s.cameras[i]), b = gl->render(s.cameras[i]);
@@ -309,15 +318,11 @@ TEST(SlabRenderer, GlAndCpuCompositorsAgree)
 {
     const Scene& s = scene();
     for (WarpMode mode : {WarpMode::Plane, WarpMode::Portal, WarpMode::Mesh, WarpMode::MipMesh}) {
-        SlabRenderOptions o = cpuOptions(mode);
+        const SlabRenderOptions o = cpuOptions(mode);
         auto cpu = makeRenderer(o);
-        o.compositor = CompositorKind::Gl;
-        std::unique_ptr<SlabRenderer> gl;
-        try {
-            gl = makeRenderer(o);
-        } catch (const Error& e) {
-            GTEST_SKIP() << "no OpenGL 3.3 context here: " << e.what();
-        }
+        std::string why;
+        const std::unique_ptr<SlabRenderer> gl = makeGlRenderer(o, why);
+        if (!gl) GTEST_SKIP() << why;
         ASSERT_NE(gl->compositorName().find("gl"), std::string::npos);
         double worstPsnr = INFINITY, worstMean = 0;
         for (std::size_t i = 0; i < s.cameras.size(); ++i) {
@@ -342,15 +347,11 @@ TEST(SlabRenderer, TextureCacheKeepsGlUploadsDown)
 {
     const Scene& s = scene();
     SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
-    o.compositor = CompositorKind::Gl;
-    std::unique_ptr<SlabRenderer> withL1, hostOnly;
-    try {
-        withL1 = makeRenderer(o);
-        o.cache = CacheMode::Host;
-        hostOnly = makeRenderer(o);
-    } catch (const Error& e) {
-        GTEST_SKIP() << "no OpenGL 3.3 context here: " << e.what();
-    }
+    std::string why;
+    const std::unique_ptr<SlabRenderer> withL1 = makeGlRenderer(o, why);
+    if (!withL1) GTEST_SKIP() << why;
+    o.cache = CacheMode::Host;
+    const std::unique_ptr<SlabRenderer> hostOnly = makeGlRenderer(o, why);
     SlabFrameStats a, b;
     for (int i = 0; i < 2; ++i) withL1->render(s.cameras[1], &a), hostOnly->render(s.cameras[1], &b);
     EXPECT_EQ(a.textureMisses, 0u);

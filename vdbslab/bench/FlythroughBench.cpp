@@ -233,6 +233,9 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
         deferred.slab.compositor = CompositorKind::Cpu;
         deferred.slab.deferredShading = true;
         c.push_back(deferred);
+        deferred.name += ", sets blended within 10 deg of a set boundary"; // the least popping
+        deferred.slab.switchBlendDegrees = 10.0;
+        c.push_back(deferred);
     } else {
         std::string known;
         for (const std::string& f : benchSweepFamilies()) known += (known.empty() ? "" : ", ") + f;
