@@ -363,6 +363,9 @@ TEST(SlabRenderer, HardCamerasGiveFiniteImages)
 {
     const Scene& s = scene();
     auto r = makeRenderer(cpuOptions(WarpMode::MipMesh));
+    SlabRenderOptions lit = cpuOptions(WarpMode::Mesh);
+    lit.deferredShading = true; // the per-fragment lighting on the same cameras (ortho included)
+    auto deferred = makeRenderer(lit);
     const openvdb::Vec3d c = s.cameras[2].eye;
     std::vector<Camera> hard;
     hard.push_back(Camera::lookAt(c, c + openvdb::Vec3d(1, 1, 0), {0, 0, 1}, 60, 64, 48));  // 45 degrees
@@ -376,6 +379,7 @@ TEST(SlabRenderer, HardCamerasGiveFiniteImages)
     for (const Camera& cam : hard) {
         SlabFrameStats st;
         EXPECT_TRUE(isValidFrame(r->render(cam, &st)));
+        EXPECT_TRUE(isValidFrame(deferred->render(cam)));
     }
 }
 

@@ -1,7 +1,8 @@
 // Numerical stability of the slab renderer (issue 6): hard geometry and hard values on small
 // synthetic tubes. Every case must give a valid frame (isValidFrame: finite, in [0, 1], alpha >=
-// colour, depth >= 0), the same frame for 1 and many threads in every warp mode, and the reference
-// frame exactly when every layer is cast exactly. Never loosen a check to make a change pass.
+// colour, depth >= 0), the same frame for 1 and many threads in every warp mode (and the mesh
+// with deferred shading), and the reference frame exactly when every layer is cast exactly.
+// Never loosen a check to make a change pass.
 #include "SyntheticVolumes.h"
 #include "TestSupport.h"
 
@@ -16,6 +17,8 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <string>
+#include <utility>
 
 using namespace vdbslab;
 using openvdb::Vec3d;
@@ -65,9 +68,16 @@ void checkStable(const Asset& asset, int thickness, const Camera& cam, const cha
         if (c.first) r.render(*c.first);
         return r.render(cam, st);
     };
-    for (WarpMode mode : {WarpMode::Plane, WarpMode::Portal, WarpMode::Mesh, WarpMode::MipMesh}) {
+    // Every warp with the lighting baked into the slab images, and the mesh with deferred shading.
+    const std::pair<WarpMode, bool> modes[] = {{WarpMode::Plane, false},
+                                               {WarpMode::Portal, false},
+                                               {WarpMode::Mesh, false},
+                                               {WarpMode::MipMesh, false},
+                                               {WarpMode::Mesh, true}};
+    for (const auto& [mode, deferred] : modes) {
         SlabRenderOptions o = cpuOptions(mode);
         o.visibility = c.visibility;
+        o.deferredShading = deferred;
         SlabRenderer threaded(asset.density, asset.lumen, sets, tf, o);
         o.threaded = false;
         SlabRenderer serial(asset.density, asset.lumen, sets, tf, o);
@@ -78,10 +88,11 @@ void checkStable(const Asset& asset, int thickness, const Camera& cam, const cha
             tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
             b = frame(serial);
         }
-        EXPECT_TRUE(isValidFrame(a)) << what << " " << toString(mode);
-        EXPECT_EQ(maxRgbaDifference(a, b), 0.0f) << what << " " << toString(mode);
+        const std::string name = std::string(what) + " " + toString(mode) + (deferred ? " deferred" : "");
+        EXPECT_TRUE(isValidFrame(a)) << name;
+        EXPECT_EQ(maxRgbaDifference(a, b), 0.0f) << name;
         if (c.expectAxis >= 0) {
-            EXPECT_EQ(st.axis, c.expectAxis) << what << " " << toString(mode);
+            EXPECT_EQ(st.axis, c.expectAxis) << name;
         }
     }
     SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
