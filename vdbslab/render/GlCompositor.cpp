@@ -23,29 +23,13 @@ namespace vdbslab::render_detail {
 
 namespace {
 
-const char* kVertexShader = R"(#version 330 core
-uniform mat4 uIndexToClip;
-uniform vec2 uTexSize;
-layout(location = 0) in vec3 aPos;
-layout(location = 1) in vec2 aTexel;
-out vec2 vTex;
-void main() {
-    vTex = aTexel / uTexSize;
-    gl_Position = uIndexToClip * vec4(aPos, 1.0);
-})";
-
-const char* kFragmentShader = R"(#version 330 core
-uniform sampler2D uTex;
-in vec2 vTex;
-out vec4 color;
-void main() { color = texture(uTex, vTex); })";
-
 // Deferred shading (SlabRenderOptions::deferredShading): the colour texture is unlit, a second
 // texture holds the opacity-weighted normal sums (bytes 128 + 127 n, alpha in A), and each fragment
 // is lit by the headlight of its own ray, the CPU compositor's headlight4 (CpuCompositor.cpp) in
 // camera space: the ray is the fragment's camera-space position (perspective) or +z (ortho), the
-// triangle's normal comes from the derivatives of that position.
-const char* kLitVertexShader = R"(#version 330 core
+// triangle's normal comes from the derivatives of that position. Both programs share the vertex
+// shader (the plain one leaves vCam unused).
+const char* kVertexShader = R"(#version 330 core
 uniform mat4 uIndexToClip;
 uniform mat4 uIndexToCamera;
 uniform vec2 uTexSize;
@@ -58,6 +42,12 @@ void main() {
     vCam = (uIndexToCamera * vec4(aPos, 1.0)).xyz;
     gl_Position = uIndexToClip * vec4(aPos, 1.0);
 })";
+
+const char* kFragmentShader = R"(#version 330 core
+uniform sampler2D uTex;
+in vec2 vTex;
+out vec4 color;
+void main() { color = texture(uTex, vTex); })";
 
 const char* kLitFragmentShader = R"(#version 330 core
 uniform sampler2D uTex;
@@ -210,7 +200,7 @@ struct GlCompositor::Impl
         uMatrix = glGetUniformLocation(program, "uIndexToClip");
         uTexSize = glGetUniformLocation(program, "uTexSize");
         uTex = glGetUniformLocation(program, "uTex");
-        litProgram = link(kLitVertexShader, kLitFragmentShader);
+        litProgram = link(kVertexShader, kLitFragmentShader);
         uLitMatrix = glGetUniformLocation(litProgram, "uIndexToClip");
         uLitCamera = glGetUniformLocation(litProgram, "uIndexToCamera");
         uLitTexSize = glGetUniformLocation(litProgram, "uTexSize");
