@@ -76,7 +76,7 @@ struct ScreenTriangle
     int x0, x1, y0, y1;              ///< pixel bounds, inclusive, clamped to [-1, W] x [-1, H]
     std::uint32_t item;
     std::uint8_t topLeft; ///< bit k: edge k is a top or a left edge
-    float normal[3];      ///< unit world-space normal of the triangle (deferred shading), or 0
+    float normal[3];      ///< deferred shading only: the unit world-space normal, 0 if degenerate
 };
 
 ClipVertex lerp(const ClipVertex& a, const ClipVertex& b, double t)
@@ -129,8 +129,9 @@ inline std::uint32_t laneBits(I4 m)
 #endif
 }
 
-/// 1 / sqrt(v) to about 23 bits: the SSE estimate and one Newton step (+inf at 0). Four lanes of
-/// lighting need it twice; sqrtps and divps each took longer than the rest of the lighting.
+/// 1 / sqrt(v) to about 23 bits: the SSE estimate and one Newton step (NaN at 0: the callers
+/// keep v away from 0 or discard that lane). Four lanes of lighting need it twice; sqrtps and
+/// divps each took longer than the rest of the lighting.
 inline F4 rsqrt4(F4 v)
 {
 #if defined(__SSE2__)
