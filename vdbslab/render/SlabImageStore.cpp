@@ -63,6 +63,7 @@ public:
         }
         void feed(const void* data, std::size_t n)
         {
+            if (n == 0) return; // data may then be null, which memcpy must not get
             const auto* p = static_cast<const unsigned char*>(data);
             if (mPending > 0) { // complete the stripe begun by the last piece
                 const std::size_t k = std::min(n, std::size_t(32) - mPending);
@@ -324,7 +325,7 @@ std::shared_ptr<const SlabImage> SlabImageStore::read(std::uint64_t key, const S
     std::uint64_t sum = 0;
     in.read(reinterpret_cast<char*>(&img->samples), 8);
     in.read(reinterpret_cast<char*>(rgba.data()), std::streamsize(n * 4));
-    in.read(reinterpret_cast<char*>(normal.data()), std::streamsize(normal.size() * 4));
+    if (mNormals) in.read(reinterpret_cast<char*>(normal.data()), std::streamsize(n * 4));
     in.read(reinterpret_cast<char*>(img->depth.data()), std::streamsize(n * 4));
     in.read(reinterpret_cast<char*>(&sum), 8);
     Hasher h;
@@ -332,7 +333,7 @@ std::shared_ptr<const SlabImage> SlabImageStore::read(std::uint64_t key, const S
     run.feed(head.data(), head.size());
     run.feed(&img->samples, 8);
     run.feed(rgba.data(), n * 4);
-    run.feed(normal.data(), normal.size() * 4);
+    if (mNormals) run.feed(normal.data(), n * 4);
     run.feed(img->depth.data(), n * 4);
     run.finish();
     if (!in || sum != h.digest()) {
