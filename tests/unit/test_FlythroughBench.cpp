@@ -207,19 +207,23 @@ TEST(FlythroughBench, WarmRowsTimeASecondFlightFromTheCaches)
     const BenchScene sc(48);
     BenchOptions o = plainMeshRun(6);
     for (const BenchConfig& w : benchSweep("warm")) o.configs.push_back(w);
-    ASSERT_EQ(o.configs.size(), 5u);
+    ASSERT_EQ(o.configs.size(), 6u);
     EXPECT_EQ(o.configs[1].slab.compositor, CompositorKind::Cpu);
     EXPECT_EQ(o.configs[2].slab.compositor, CompositorKind::Gl);
     EXPECT_EQ(o.configs[3].slab.compositor, CompositorKind::Cpu);
     EXPECT_EQ(o.configs[3].slab.meshPlanarToleranceVoxels, 0.0);
     EXPECT_TRUE(o.configs[4].slab.deferredShading);
+    EXPECT_TRUE(o.configs[5].slab.deferredShading);
+    EXPECT_EQ(o.configs[5].slab.compositor, CompositorKind::Gl);
     const BenchReport rep = runFlythroughBench(sc.asset, sc.sets, sc.cl.paths.at(0), o);
-    ASSERT_EQ(rep.results.size(), 5u);
+    ASSERT_EQ(rep.results.size(), 6u);
     const BenchResult &cold = rep.results[0], &warm = rep.results[1], &gl = rep.results[2],
-                      &regular = rep.results[3], &deferred = rep.results[4];
+                      &regular = rep.results[3], &deferred = rep.results[4], &glDeferred = rep.results[5];
     EXPECT_EQ(deferred.slabsRendered, 0.0);
     EXPECT_EQ(deferred.compositor, "cpu");
     EXPECT_GT(deferred.psnrMedian, warm.psnrMedian) << "lit per fragment: closer to the reference";
+    EXPECT_EQ(glDeferred.slabsRendered, 0.0);
+    EXPECT_GT(glDeferred.psnrMedian, gl.psnrMedian);
     EXPECT_GT(cold.slabsRendered, 0.0);
     EXPECT_EQ(warm.slabsRendered, 0.0) << "the first flight cast every image the second needs";
     EXPECT_EQ(warm.hostHitRate, 1.0);

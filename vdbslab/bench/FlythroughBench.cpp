@@ -221,10 +221,12 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
         regular.name += ", regular grid";
         regular.slab.meshPlanarToleranceVoxels = 0.0;
         c.push_back(regular);
-        BenchConfig deferred = c.front(); // the lighting per fragment, against the baked row
-        deferred.name += ", deferred shading";
-        deferred.slab.deferredShading = true;
-        c.push_back(deferred);
+        for (std::size_t k = 0; k < 2; ++k) { // the lighting per fragment, against each baked row
+            BenchConfig deferred = c[k];
+            deferred.name += ", deferred shading";
+            deferred.slab.deferredShading = true;
+            c.push_back(deferred);
+        }
     } else if (family == "shading") { // the paper's lighting baked into slab images, or per fragment
         BenchConfig baked = mesh("slab mesh, CPU compositor, shading baked into the slab images");
         baked.slab.compositor = CompositorKind::Cpu;

@@ -7,6 +7,7 @@
 // the top-left fill rule (Pineda 1988) so shared mesh edges are blended exactly once,
 // perspective-correct attributes.
 #include "render/Compositor.h"
+#include "render/SpecularPower.h"
 #include "util/ParallelFor.h"
 
 #include <algorithm>
@@ -280,17 +281,13 @@ inline void triangleNormal(const CameraMap& cam, const ClipVertex* v, float* n)
         n[k] = float(c[0] * cam.basis[0][k] + c[1] * cam.basis[1][k] + c[2] * cam.basis[2][k]);
 }
 
-/// x^n lane by lane as the reference computes the specular power (binary powering for integral
-/// n in [0, 256], powf otherwise).
+/// x^n lane by lane as the reference computes the specular power (SpecularPower.h).
 inline F4 specularPower4(F4 x, const Lighting& l)
 {
     if (!l.integralShininess)
         return F4{std::pow(x[0], l.shininess), std::pow(x[1], l.shininess), std::pow(x[2], l.shininess),
                   std::pow(x[3], l.shininess)};
-    F4 result = splat(1.0f), base = x;
-    for (unsigned e = unsigned(l.shininess); e; e >>= 1, base *= base)
-        if (e & 1) result *= base;
-    return result;
+    return binaryPower(x, unsigned(l.shininess), splat(1.0f));
 }
 
 /// The headlight of four fragments from their bilinearly fetched normal texels `n` (bytes / 255:
@@ -501,8 +498,7 @@ void CpuCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>&
             lighting.forward[c] = float(cam.basis[2][c]);
         lighting.ambient = deferred->ambient, lighting.diffuse = deferred->diffuse;
         lighting.specular = deferred->specular, lighting.shininess = deferred->shininess;
-        lighting.integralShininess = deferred->shininess >= 0.0f && deferred->shininess <= 256.0f &&
-                                     float(int(deferred->shininess)) == deferred->shininess;
+        lighting.integralShininess = integralShininess(deferred->shininess);
         for (const DrawItem& d : items)
             if (d.image->normal.width() != d.image->rgba.width() ||
                 d.image->normal.height() != d.image->rgba.height())

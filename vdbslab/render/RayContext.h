@@ -13,6 +13,7 @@
 
 #include "BlockStore.h"
 #include "SkipStructure.h"
+#include "SpecularPower.h"
 #include "TrilinearSampler.h"
 
 #include <algorithm>
@@ -120,11 +121,8 @@ struct ReferenceRenderer::RayContext
     /// x^n: binary powering for the integral shininess of the presets, powf otherwise.
     static float specularPower(float x, float n)
     {
-        if (!(n >= 0.0f && n <= 256.0f) || float(int(n)) != n) return std::pow(x, n);
-        float result = 1.0f, base = x;
-        for (unsigned e = unsigned(n); e; e >>= 1, base *= base)
-            if (e & 1) result *= base;
-        return result;
+        return render_detail::integralShininess(n) ? render_detail::binaryPower(x, unsigned(n), 1.0f)
+                                                   : std::pow(x, n);
     }
 
     /// First point of the ray with non-zero opacity before lattice sample k (depth tHi, density

@@ -136,7 +136,9 @@ struct Entry
 struct SlabRenderer::Impl
 {
     std::unique_ptr<ReferenceRenderer> caster;
-    ShadingParameters shading; ///< the caster's, for deferred shading in the compositor
+    /// Deferred shading (SlabRenderOptions::deferredShading with shading): the caster's lighting,
+    /// which the compositor applies per fragment; null when the slab images are lit.
+    const ShadingParameters* lit = nullptr;
     openvdb::BoolGrid::ConstPtr lumen;
     std::unique_ptr<SlabVisibility> visibility;
     LruCache<SlabImage> hostCache;
@@ -193,9 +195,8 @@ SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGr
     for (int a = 0; a < 3; ++a)
         if ((*mSets)[a].slabs.size() >= (std::size_t(1) << 26))
             throw ResourceError("slab renderer: more than 2^26 slabs in one set (cache keys hold 26 bits)");
-    const bool deferred = o.shading && o.deferredShading;
     mImpl->caster = std::make_unique<ReferenceRenderer>(std::move(density), std::move(tf), shading);
-    mImpl->shading = shading;
+    if (o.shading && o.deferredShading) mImpl->lit = &mImpl->caster->shading();
     mImpl->lumen = std::move(lumen);
     // The wall beyond a layer plane is drawn by the next layer's slabs whose sub-volume (box grown
     // by the margin in-plane) holds it: exactly the wall slabs the culling lists with this margin.
@@ -207,7 +208,7 @@ SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGr
         mImpl->disk = std::make_unique<SlabImageStore>(
             o.diskCachePath,
             slabImageDigest(mImpl->caster->grid(), *mSets, mImpl->caster->transferFunction(), shading, o),
-            o.diskCacheBytes, deferred);
+            o.diskCacheBytes, mImpl->lit != nullptr);
     mImpl->meshCache = LruCache<WarpSet>(o.cache == CacheMode::HostAndTexture ? o.textureCacheBytes : 0);
 
     const std::size_t glBudget = o.cache == CacheMode::HostAndTexture ? o.textureCacheBytes : 0;
@@ -217,7 +218,6 @@ SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGr
         mImpl->compositorReason = "the caller's GL context (" + mImpl->gl->renderer() + ")";
     } else if (o.compositor == CompositorKind::Cpu) {
         mImpl->compositorReason = "cpu compositor requested";
-
     } else {
         try {
             auto gl = GlCompositor::createHeadless();
@@ -428,7 +428,7 @@ std::size_t obtainImages(SlabRenderer::Impl& im, const SlabSet& set, const SlabR
             ++st->diskHits;
     }
     ReferenceRenderOptions ro = castOptions(o);
-    if (ro.shading && o.deferredShading) ro.shading = false, ro.normals = true; // lit per fragment
+    if (im.lit) ro.shading = false, ro.normals = true; // lit per fragment by the compositor
     auto renderOne = [&](std::size_t c) {
         const std::size_t k = cast[c];
         images[which[k]] = std::make_shared<const SlabImage>(renderSlabImage(*im.caster, proj[k], ro));
@@ -671,18 +671,16 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
     CompositeStats cs;
     if (im.gl) {
         const Image* f = front.width > 0 ? &front : nullptr;
-        const ShadingParameters* lit = o.shading && o.deferredShading ? &im.shading : nullptr;
         if (out)
-            im.gl->composite(cam, plan.items, *out, cs, f, lit);
+            im.gl->composite(cam, plan.items, *out, cs, f, im.lit);
         else
-            im.gl->compositeInto(fbo, cam, plan.items, cs, f, lit);
+            im.gl->compositeInto(fbo, cam, plan.items, cs, f, im.lit);
         st.textureHits = cs.textureHits, st.textureMisses = cs.textureMisses;
         st.textureEvictions = cs.textureEvictions;
     } else {
         if (!out) throw Error("slab renderer: rendering into a GL framebuffer needs the GL compositor");
         im.cpu.composite(cam, plan.items, o.terminationAlpha, o.threaded, *out, cs,
-                         front.width > 0 ? &front : nullptr,
-                         o.shading && o.deferredShading ? &im.shading : nullptr);
+                         front.width > 0 ? &front : nullptr, im.lit);
     }
     st.triangles = cs.triangles;
     st.fragments = cs.fragments;

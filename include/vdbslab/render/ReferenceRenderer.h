@@ -125,6 +125,7 @@ public:
 
     const openvdb::FloatGrid& grid() const { return *mGrid; }
     const TransferFunction& transferFunction() const { return mTf; }
+    const ShadingParameters& shading() const { return mShading; }
     /// Smallest voxel spacing (mm): the unit of `stepVoxels`.
     double voxelSizeMm() const { return mVoxelMm; }
     /// Index-space box (continuous coordinates) the rays are clipped to.
