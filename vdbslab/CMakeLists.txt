@@ -7,6 +7,9 @@ target_include_directories(vdbslab PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_options(vdbslab PRIVATE -Wall -Wextra -Wpedantic)
+# Calls inside the library bind locally: nothing interposes its symbols, and GCC otherwise calls
+# header-inline helpers of the ray caster's per-sample loop through the PLT instead of inlining.
+target_compile_options(vdbslab PRIVATE $<$<CXX_COMPILER_ID:GNU>:-fno-semantic-interposition>)
 target_compile_definitions(vdbslab PRIVATE VDBSLAB_VERSION_STRING="${PROJECT_VERSION}")
 target_link_libraries(vdbslab PUBLIC OpenVDB::openvdb TBB::tbb
   PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB)
@@ -15,7 +18,7 @@ foreach(stage util io segment asset phantom slab render bench)
   add_subdirectory(${stage})
 endforeach()
 
-set_target_properties(vdbslab PROPERTIES VERSION ${PROJECT_VERSION}
+set_target_properties(vdbslab PROPERTIES VERSION ${PROJECT_VERSION} VISIBILITY_INLINES_HIDDEN ON
   SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 
 install(TARGETS vdbslab EXPORT vdbslabTargets
