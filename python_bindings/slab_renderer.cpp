@@ -180,7 +180,7 @@ reference and by each configuration of the sweep families in `sweep` (comma-sepa
 thickness, tolerance, step, grid, switch, pitch, prefetch, disk, or all; as `vdbslab bench --sweep`). Returns the bench.json dictionary:
 {'reference_median_ms', 'frames', 'configs': [{'config', 'median_ms', 'fps', 'psnr_median_db'
 (None when identical to the reference), 'ssim_median', ..., 'per_frame': [{'ms', 'psnr_db',
-'ssim'}]}]}.
+'ssim', 'change', 'event', 'slabs_cast'}]}]}.
 The GIL is released while it runs; Ctrl-C raises KeyboardInterrupt.)");
 }
 

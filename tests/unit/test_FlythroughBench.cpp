@@ -104,7 +104,14 @@ TEST(FlythroughBench, MeasuresEveryConfigurationAgainstTheReference)
     for (const BenchResult& r : rep.results) {
         EXPECT_EQ(r.ms.size(), 4u);
         EXPECT_GT(r.medianMs, 0.0);
+        // The per-frame events add up to the counts, and only slab rows cast slab images.
+        ASSERT_EQ(r.events.size(), 4u);
+        ASSERT_EQ(r.slabsCast.size(), 4u);
+        EXPECT_EQ(std::count(r.events.begin(), r.events.end(), 1), r.planeCrossings) << r.name;
+        EXPECT_EQ(std::count(r.events.begin(), r.events.end(), 2), r.setSwitches) << r.name;
     }
+    EXPECT_EQ(rep.results[0].slabsCast, std::vector<std::uint32_t>(4, 0u));
+    EXPECT_GT(rep.results[2].slabsCast[0], 0u) << "the first frame casts every slab it sees";
     const std::string csv = benchCsv(rep), json = benchJson(rep), md = benchMarkdown(rep);
     EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 4);
     for (const BenchResult& r : rep.results) {

@@ -373,7 +373,6 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     std::vector<Image> spare(o.configs.size());
     std::vector<int> previousAxis(o.configs.size(), -1);
     std::vector<std::int64_t> previousLayer(o.configs.size(), 0);
-    std::vector<std::vector<std::uint8_t>> events(o.configs.size()); // 1 plane crossed, 2 set switched
     // Memory per configuration; the run's peak is the most of every window.
     std::uint64_t runPeak = peakRss();
     bool rssWindows = resetPeakRss();
@@ -449,7 +448,8 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
                     event = st.axis != previousAxis[c] ? 2 : (layer != previousLayer[c] ? 1 : 0);
                 previousAxis[c] = st.axis, previousLayer[c] = layer;
             }
-            events[c].push_back(event);
+            r.events.push_back(event);
+            r.slabsCast.push_back(std::uint32_t(st.slabsRendered));
             spare[c] = std::move(previous[c]);
             previous[c] = std::move(img);
             stats[c].push_back(st);
@@ -538,8 +538,8 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
         for (std::size_t f = 1; f < r.change.size(); ++f) {
             const double e = 255.0 * (r.change[f] - report.referenceChange[f]);
             excess.push_back(e);
-            if (events[c][f] == 1) atCrossing.push_back(e);
-            if (events[c][f] == 2) atSwitch.push_back(e);
+            if (r.events[f] == 1) atCrossing.push_back(e);
+            if (r.events[f] == 2) atSwitch.push_back(e);
         }
         r.popMedian = quantile(excess, 0.5), r.popWorst = quantile(excess, 1.0);
         r.popWorstAtCrossing = quantile(atCrossing, 1.0), r.popWorstAtSwitch = quantile(atSwitch, 1.0);
@@ -630,7 +630,9 @@ std::string benchJson(const BenchReport& rep)
             frames.push_back({{"ms", r.ms[f]},
                               {"psnr_db", num(r.errors[f].psnrDb)},
                               {"ssim", r.errors[f].ssim},
-                              {"change", r.change[f]}});
+                              {"change", r.change[f]},
+                              {"event", int(r.events[f])},
+                              {"slabs_cast", r.slabsCast[f]}});
         c["per_frame"] = std::move(frames);
         j["configs"].push_back(std::move(c));
     }

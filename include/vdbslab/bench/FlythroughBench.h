@@ -99,6 +99,11 @@ struct BenchResult
     // G, B) beyond the reference's own change over the same camera step, in 1/255 units, overall
     // and at the frames where the eye crossed a slab plane or the renderer switched slab sets.
     std::vector<double> change; ///< per frame, mean |frame - previous frame| (frame 0: 0)
+    /// Per frame: 1 when the eye crossed a slab plane since the frame before, 2 when the renderer
+    /// switched slab sets, else 0; and the slab images it cast (so a jump can be told apart as
+    /// an event of the eye or a re-cast of a slab seen from a new direction).
+    std::vector<std::uint8_t> events;
+    std::vector<std::uint32_t> slabsCast;
     double popMedian = 0, popWorst = 0, popWorstAtCrossing = 0, popWorstAtSwitch = 0;
     int planeCrossings = 0, setSwitches = 0;
     // Memory: what the configuration's renderer holds (its slab image, mesh and GL caches and the
