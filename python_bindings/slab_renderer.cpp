@@ -33,6 +33,8 @@ py::dict statsDict(const PySlabRenderer& r)
     d["ms_composite"] = s.msComposite;
     d["slabs_visible"] = s.slabsVisible;
     d["slabs_exact"] = s.slabsExact;
+    d["hole_pixels"] = s.holePixels;
+    d["ms_holes"] = s.msHoles;
     d["slabs_rendered"] = s.slabsRendered;
     d["slabs_reused"] = s.slabsReused;
     d["prefetch_hits"] = s.prefetchHits;
@@ -62,7 +64,8 @@ void bindSlabRenderer(py::module_& m)
 SlabRenderer(asset, warp='mesh', cache='host+texture', compositor='auto', tolerance=3.0,
 exact_layers=0, step=0.5, preset='ctc', per_slab_direction=False, threaded=True,
 exact_pixel_pitch=1, shading=True, exact_refine_threshold=0, disk_cache='', disk_cache_bytes=4 GiB,
-mesh_merge=1.0, switch_blend_degrees=0, switch_fade_frames=0, deferred_shading=False). warp: 'plane',
+mesh_merge=1.0, switch_blend_degrees=0, switch_fade_frames=0, deferred_shading=False,
+hole_fill=0). warp: 'plane',
 'portal', 'mesh', 'mipmesh'; cache: 'none', 'host', 'host+texture'; compositor: 'auto' (GL on a
 hardware driver, else cpu), 'cpu', 'gl'; tolerance: slab image reuse, degrees; exact_layers: layers
 nearest the eye ray cast exactly in perspective, with one ray per exact_pixel_pitch^2 pixels
@@ -75,14 +78,15 @@ this many voxels as two triangles (0: the paper's regular grid); switch_blend_de
 two nearest slab sets within this many degrees of their boundary; switch_fade_frames: cross-fade
 each set switch over this many frames (both 0: switch at once; docs/slab-renderer.md);
 deferred_shading: light each fragment with its own pixel's ray instead of the slab's projection
-direction (docs/slab-renderer.md, "Deferred shading"). Uses the asset's stored slab sets (or builds
+direction (docs/slab-renderer.md, "Deferred shading"); hole_fill: ray cast exactly the pixels the
+slabs left below this opacity (0: off; docs/slab-renderer.md, "Holes"). Uses the asset's stored slab sets (or builds
 them). Keeps caches between frames: one renderer per thread.)")
         .def(py::init([](std::shared_ptr<PyAsset> asset, const std::string& warp, const std::string& cache,
                          const std::string& compositor, double tolerance, int exactLayers, double step,
                          const std::string& preset, bool perSlabDirection, bool threaded, int exactPixelPitch,
                          bool shading, float exactRefineThreshold, const std::string& diskCache,
                          std::uint64_t diskCacheBytes, double meshMerge, double switchBlendDegrees,
-                         int switchFadeFrames, bool deferredShading) {
+                         int switchFadeFrames, bool deferredShading, float holeFill) {
                  if (!asset) throw py::type_error("SlabRenderer: asset must be a vdbslab.Asset");
                  SlabRenderOptions o;
                  o.warp = parseWarpMode(warp);
@@ -102,6 +106,7 @@ them). Keeps caches between frames: one renderer per thread.)")
                  o.switchBlendDegrees = switchBlendDegrees;
                  o.switchFadeFrames = switchFadeFrames;
                  o.deferredShading = deferredShading;
+                 o.holeFillAlpha = holeFill;
                  auto r = std::make_unique<PySlabRenderer>();
                  r->asset = asset;
                  const TransferFunction tf = TransferFunction::preset(preset);
@@ -116,7 +121,7 @@ them). Keeps caches between frames: one renderer per thread.)")
              py::arg("exact_refine_threshold") = 0.0f, py::arg("disk_cache") = "",
              py::arg("disk_cache_bytes") = std::uint64_t(4) << 30, py::arg("mesh_merge") = 1.0,
              py::arg("switch_blend_degrees") = 0.0, py::arg("switch_fade_frames") = 0,
-             py::arg("deferred_shading") = false)
+             py::arg("deferred_shading") = false, py::arg("hole_fill") = 0.0f)
         .def(
             "render",
             [](PySlabRenderer& self, const Camera& camera, bool withDepth) -> py::object {

@@ -29,6 +29,7 @@ FrameRenderer::FrameRenderer(const RenderArgs& a, const Asset& asset, Interrupte
     o.switchBlendDegrees = a.switchBlend;
     o.switchFadeFrames = a.switchFade;
     o.deferredShading = a.deferredShading;
+    o.holeFillAlpha = a.holeFill;
     o.stepVoxels = a.step;
     o.exactLayers = a.exactLayers;
     o.exactPixelPitch = a.pitch;
@@ -77,6 +78,7 @@ std::string FrameRenderer::describe() const
             extra << ", regular mesh grid";
     }
     if (o.deferredShading) extra << ", deferred shading";
+    if (o.holeFillAlpha > 0.0f) extra << ", holes below opacity " << o.holeFillAlpha << " cast exactly";
     if (o.switchBlendDegrees > 0.0)
         extra << ", sets blended within " << o.switchBlendDegrees << " deg of a set boundary";
     else if (o.switchFadeFrames > 0)

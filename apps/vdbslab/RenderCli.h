@@ -6,6 +6,7 @@
 #include <vdbslab/asset/Asset.h>
 #include <vdbslab/render/Camera.h>
 #include <vdbslab/render/ReferenceRenderer.h>
+#include <vdbslab/render/SlabRenderer.h>
 
 #include <memory>
 #include <string>
@@ -39,6 +40,7 @@ struct RenderArgs
     double switchBlend = 0.0;     ///< slab renderer: blend two sets this near their boundary, degrees
     int switchFade = 0;           ///< slab renderer: cross-fade a set switch over this many frames
     bool deferredShading = false; ///< slab renderer: light fragments with their own rays
+    float holeFill = SlabRenderOptions{}.holeFillAlpha; ///< slab renderer: cast pixels below this opacity
     int thickness = 0;            ///< slab thickness; 0 = the asset's stored sets (or the default)
     int exactLayers = 0;          ///< slab layers nearest the eye cast exactly
     int pitch = 1;                ///< one ray per pitch x pitch pixels (reference; slab: exact layers)

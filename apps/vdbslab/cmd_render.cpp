@@ -74,6 +74,12 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a)
     sub->add_flag("--deferred-shading", a.deferredShading,
                   "Slab renderer: light each fragment with its own pixel's ray (as the reference) instead "
                   "of baking the slab's projection direction into its image");
+    sub->add_option(
+           "--hole-fill", a.holeFill,
+           "Slab renderer: ray cast exactly the pixels the slabs left below this opacity (holes near "
+           "the eye; 0 = off)")
+        ->check(CLI::Range(0.0f, 1.0f))
+        ->capture_default_str();
     sub->add_option("--disk-cache", a.diskCache,
                     "Slab renderer: folder of an on-disk slab image database (L3), read before casting "
                     "and filled by every cast; keyed by the asset and settings, so never stale");

@@ -239,6 +239,13 @@ def test_slab_renderer_frame(asset):
     lit = vdbslab.SlabRenderer(asset, compositor="cpu", deferred_shading=True).render(cam)
     assert np.isfinite(lit).all() and np.array_equal(lit[..., 3], baked[..., 3])
     assert np.abs(lit - ref).mean() < np.abs(baked - ref).mean()
+    # Holes cast exactly: pixels at or above the opacity keep their values, and the count is told.
+    holed = vdbslab.SlabRenderer(asset, compositor="cpu", deferred_shading=True, hole_fill=0.5)
+    filled = holed.render(cam)
+    kept = lit[..., 3] >= 0.5
+    assert np.array_equal(filled[kept], lit[kept]) and holed.stats["hole_pixels"] == int((~kept).sum())
+    with pytest.raises(vdbslab.Error):
+        vdbslab.SlabRenderer(asset, hole_fill=2)
     with pytest.raises(vdbslab.Error):
         vdbslab.SlabRenderer(asset, warp="nope")
     with pytest.raises(vdbslab.Error):

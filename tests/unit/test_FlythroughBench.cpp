@@ -214,7 +214,7 @@ TEST(FlythroughBench, WarmRowsTimeASecondFlightFromTheCaches)
     const BenchScene sc(48);
     BenchOptions o = plainMeshRun(6);
     for (const BenchConfig& w : benchSweep("warm")) o.configs.push_back(w);
-    ASSERT_EQ(o.configs.size(), 6u);
+    ASSERT_EQ(o.configs.size(), 7u);
     EXPECT_EQ(o.configs[1].slab.compositor, CompositorKind::Cpu);
     EXPECT_EQ(o.configs[2].slab.compositor, CompositorKind::Gl);
     EXPECT_EQ(o.configs[3].slab.compositor, CompositorKind::Cpu);
@@ -222,10 +222,16 @@ TEST(FlythroughBench, WarmRowsTimeASecondFlightFromTheCaches)
     EXPECT_TRUE(o.configs[4].slab.deferredShading);
     EXPECT_TRUE(o.configs[5].slab.deferredShading);
     EXPECT_EQ(o.configs[5].slab.compositor, CompositorKind::Gl);
+    EXPECT_TRUE(o.configs[6].slab.deferredShading);
+    EXPECT_EQ(o.configs[6].slab.compositor, CompositorKind::Cpu);
+    EXPECT_EQ(o.configs[6].slab.holeFillAlpha, 0.5f);
     const BenchReport rep = runFlythroughBench(sc.asset, sc.sets, sc.cl.paths.at(0), o);
-    ASSERT_EQ(rep.results.size(), 6u);
+    ASSERT_EQ(rep.results.size(), 7u);
     const BenchResult &cold = rep.results[0], &warm = rep.results[1], &gl = rep.results[2],
-                      &regular = rep.results[3], &deferred = rep.results[4], &glDeferred = rep.results[5];
+                      &regular = rep.results[3], &deferred = rep.results[4], &glDeferred = rep.results[5],
+                      &holes = rep.results[6];
+    EXPECT_EQ(holes.slabsRendered, 0.0);
+    EXPECT_GE(holes.psnrWorst, deferred.psnrWorst) << "a hole cast exactly is no farther off";
     EXPECT_EQ(deferred.slabsRendered, 0.0);
     EXPECT_EQ(deferred.compositor, "cpu");
     EXPECT_GT(deferred.psnrMedian, warm.psnrMedian) << "lit per fragment: closer to the reference";

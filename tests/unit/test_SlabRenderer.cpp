@@ -577,8 +577,44 @@ TEST(SlabRenderer, RejectsBadOptions)
         o.exactPixelPitch = pitch;
         EXPECT_THROW(makeRenderer(o), Error) << pitch;
     }
+    for (float alpha : {-0.1f, 1.5f, float(NAN)}) {
+        o = cpuOptions(WarpMode::Mesh);
+        o.holeFillAlpha = alpha;
+        EXPECT_THROW(makeRenderer(o), Error) << alpha;
+    }
     EXPECT_THROW(parseWarpMode("warp"), Error);
     EXPECT_THROW(parseCacheMode("l3"), Error);
+}
+
+TEST(SlabRenderer, HolesAreCastExactlyAndNothingElseChanges)
+{
+    const Scene& s = scene();
+    SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
+    o.deferredShading = true;
+    const auto plain = makeRenderer(o);
+    o.holeFillAlpha = 0.5f;
+    const auto filled = makeRenderer(o);
+    std::uint64_t holes = 0;
+    for (std::size_t i = 0; i < s.cameras.size(); ++i) {
+        const Image a = plain->render(s.cameras[i]);
+        SlabFrameStats st;
+        const Image b = filled->render(s.cameras[i], &st);
+        std::uint64_t below = 0;
+        for (std::size_t p = 0; p < a.depth.size(); ++p) {
+            if (a.rgba[4 * p + 3] < 0.5f) {
+                ++below;
+                EXPECT_GE(b.rgba[4 * p + 3], s.reference[i].rgba[4 * p + 3] - 1e-6f) << i << " " << p;
+            } else {
+                EXPECT_EQ(std::memcmp(a.rgba.data() + 4 * p, b.rgba.data() + 4 * p, 16), 0) << i << " " << p;
+                EXPECT_EQ(a.depth[p], b.depth[p]);
+            }
+        }
+        EXPECT_EQ(st.holePixels, below) << i;
+        EXPECT_GE(compareImages(b, s.reference[i]).psnrDb, compareImages(a, s.reference[i]).psnrDb) << i;
+        holes += below;
+    }
+    std::printf("[ measured ] %llu hole pixels over %zu frames of 128^2\n", (unsigned long long)holes,
+                s.cameras.size());
 }
 
 TEST(SlabRenderer, CoarseExactLayersStayCloseToTheExactImage)

@@ -227,6 +227,10 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
             deferred.slab.deferredShading = true;
             c.push_back(deferred);
         }
+        BenchConfig holes = c[c.size() - 2]; // the CPU deferred row, its holes cast exactly
+        holes.name += ", holes below opacity 0.5 cast exactly";
+        holes.slab.holeFillAlpha = 0.5f;
+        c.push_back(holes);
     } else if (family == "shading") { // the paper's lighting baked into slab images, or per fragment
         BenchConfig baked = mesh("slab mesh, CPU compositor, shading baked into the slab images");
         baked.slab.compositor = CompositorKind::Cpu;
@@ -235,9 +239,16 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
         deferred.slab.compositor = CompositorKind::Cpu;
         deferred.slab.deferredShading = true;
         c.push_back(deferred);
+        BenchConfig holes = deferred; // the pixels no slab covered, cast exactly
+        holes.name += ", holes below opacity 0.5 cast exactly";
+        holes.slab.holeFillAlpha = 0.5f;
         deferred.name += ", sets blended within 10 deg of a set boundary"; // the least popping
         deferred.slab.switchBlendDegrees = 10.0;
         c.push_back(deferred);
+        c.push_back(holes);
+        holes.name = deferred.name + ", holes below opacity 0.5 cast exactly";
+        holes.slab.switchBlendDegrees = 10.0;
+        c.push_back(holes);
     } else {
         std::string known;
         for (const std::string& f : benchSweepFamilies()) known += (known.empty() ? "" : ", ") + f;

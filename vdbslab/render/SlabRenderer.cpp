@@ -10,6 +10,7 @@
 
 #include "render/Compositor.h"
 #include "render/FrameCheck.h"
+#include "render/HoleFill.h"
 #include "render/LruCache.h"
 #include "render/SlabImage.h"
 #include "render/SlabImageStore.h"
@@ -192,6 +193,8 @@ SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGr
         throw Error("slab renderer: switch fade must be in [0, 1000] frames");
     if (!(o.switchBlendDegrees >= 0.0 && o.switchBlendDegrees <= 45.0))
         throw Error("slab renderer: switch blend band must be in [0, 45] degrees");
+    if (!(o.holeFillAlpha >= 0.0f && o.holeFillAlpha <= 1.0f))
+        throw Error("slab renderer: hole fill opacity must be in [0, 1]");
     for (int a = 0; a < 3; ++a)
         if ((*mSets)[a].slabs.size() >= (std::size_t(1) << 26))
             throw ResourceError("slab renderer: more than 2^26 slabs in one set (cache keys hold 26 bits)");
@@ -688,6 +691,13 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
     st.hostCacheBytes = im.hostCache.bytes(), st.meshCacheBytes = im.meshCache.bytes();
     st.gpuCacheBytes = cs.gpuCacheBytes;
     st.msComposite = msSince(t3);
+
+    // 5. Holes: pixels that no slab covered, cast exactly (HoleFill.h).
+    if (out && o.holeFillAlpha > 0.0f) {
+        const auto t4 = Clock::now();
+        st.holePixels = fillHoles(*im.caster, camera, castOptions(o), o.holeFillAlpha, *out);
+        st.msHoles = msSince(t4);
+    }
     st.msTotal = msSince(t0);
     if (statsOut) *statsOut = st;
 }

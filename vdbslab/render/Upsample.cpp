@@ -41,21 +41,20 @@ private:
     double mPitchX, mPitchY;
 };
 
-/// A refinement pass: listed point k of a grid (index y * gridWidth + x, pitches pitchX, pitchY)
-/// is ray (k % kListWidth, k / kListWidth); positions past the list's end get empty rays.
-constexpr int kListWidth = 1024;
-
+/// Listed point k of a grid (index y * gridWidth + x, pitches pitchX, pitchY) is ray
+/// (k % listWidth, k / listWidth); positions past the list's end get empty rays.
 class ListedPointRays final : public ReferenceRenderer::RaySource
 {
 public:
     ListedPointRays(const ImageRayFn& fn, const std::vector<std::int64_t>& points, int gridWidth,
-                    double pitchX, double pitchY)
-        : mFn(fn), mPoints(points), mGridWidth(gridWidth), mPitchX(pitchX), mPitchY(pitchY)
+                    double pitchX, double pitchY, int listWidth)
+        : mFn(fn), mPoints(points), mGridWidth(gridWidth), mListWidth(listWidth), mPitchX(pitchX),
+          mPitchY(pitchY)
     {
     }
     CameraRay ray(int x, int y) const override
     {
-        const std::size_t k = std::size_t(y) * kListWidth + x;
+        const std::size_t k = std::size_t(y) * std::size_t(mListWidth) + std::size_t(x);
         if (k >= mPoints.size()) {
             CameraRay none = mFn(0.5, 0.5);
             none.tMax = none.tMin;
@@ -68,7 +67,7 @@ public:
 private:
     const ImageRayFn& mFn;
     const std::vector<std::int64_t>& mPoints; ///< y * gridWidth + x (65536^2 exceeds int)
-    int mGridWidth;
+    int mGridWidth, mListWidth;
     double mPitchX, mPitchY;
 };
 
@@ -135,6 +134,25 @@ Image upsample(const Image& low, int width, int height, bool threaded)
     return out;
 }
 
+Image castListedPoints(const ReferenceRenderer& caster, const ImageRayFn& rayAt,
+                       const std::vector<std::int64_t>& points, int gridWidth, double pitchX, double pitchY,
+                       const ReferenceRenderOptions& options, ReferenceRenderStats* stats)
+{
+    if (points.empty()) return Image();
+    // Eight points a row while the list fits (renderRays takes up to 65536 rows): each 8 x 8
+    // packet then holds 64 consecutive points, mostly neighbours along image rows, whose beam
+    // shares the leaps through the air; wider rows beyond that.
+    const std::size_t n = points.size();
+    const int listW = n <= std::size_t(8) * 65536 ? 8 : 1024;
+    const int listH = int((n + std::size_t(listW) - 1) / std::size_t(listW));
+    ReferenceRenderStats passStats;
+    Image cast = caster.renderRays(
+        listW, listH, ListedPointRays(rayAt, points, gridWidth, pitchX, pitchY, listW), options, &passStats);
+    passStats.rays -= std::uint64_t(listW) * std::uint64_t(listH) - n; // the empty padding rays
+    if (stats) *stats += passStats;
+    return cast;
+}
+
 Image renderPitched(const ReferenceRenderer& caster, int width, int height, int pitch,
                     const ImageRayFn& rayAt, const ReferenceRenderOptions& options,
                     ReferenceRenderStats* stats)
@@ -168,18 +186,15 @@ Image renderPitched(const ReferenceRenderer& caster, int width, int height, int 
                 if (row[colCell[std::size_t(x)]]) points.push_back(std::int64_t(y) * wn + x);
         }
         if (!points.empty()) {
-            const int listW = std::min(int(points.size()), kListWidth);
-            const int listH = int((points.size() + kListWidth - 1) / kListWidth);
-            const Image cast = caster.renderRays(
-                listW, listH, ListedPointRays(rayAt, points, wn, double(width) / wn, double(height) / hn),
-                options, &passStats);
+            ReferenceRenderStats listStats;
+            const Image cast = castListedPoints(caster, rayAt, points, wn, double(width) / wn,
+                                                double(height) / hn, options, &listStats);
             for (std::size_t k = 0; k < points.size(); ++k) {
                 const std::size_t p = std::size_t(points[k]);
                 std::copy_n(cast.rgba.data() + 4 * k, 4, finer.rgba.data() + 4 * p);
                 finer.depth[p] = cast.depth[k];
             }
-            passStats.rays -= std::uint64_t(listW) * listH - points.size(); // the empty padding rays
-            if (stats) *stats += passStats;
+            if (stats) *stats += listStats;
         }
         grid = std::move(finer);
         w = wn, h = hn;

@@ -6,7 +6,9 @@
 
 #include <vdbslab/render/ReferenceRenderer.h>
 
+#include <cstdint>
 #include <functional>
+#include <vector>
 
 namespace vdbslab::render_detail {
 
@@ -24,6 +26,14 @@ inline int coarseSize(int size, int pitch)
 /// The ray through image point (px, py) in pixel units (pixel (x, y) has its centre at
 /// (x + 0.5, y + 0.5)); called from several threads at once.
 using ImageRayFn = std::function<CameraRay(double px, double py)>;
+
+/// The rays of the listed points of a grid gridWidth points wide (index y * gridWidth + x; point
+/// (x, y) at image position ((x + 0.5) pitchX, (y + 0.5) pitchY)) cast as one batch: listed point k
+/// is pixel k of the result's rgba and depth (row by row; the padding past the list's end is empty
+/// and not counted in `stats`, to which the batch's counts are added). Empty list: an empty image.
+Image castListedPoints(const ReferenceRenderer& caster, const ImageRayFn& rayAt,
+                       const std::vector<std::int64_t>& points, int gridWidth, double pitchX, double pitchY,
+                       const ReferenceRenderOptions& options, ReferenceRenderStats* stats = nullptr);
 
 /// A width x height frame of `caster` from the rays of `rayAt`: one ray per pitch x pitch pixels
 /// (coarseSize of each side, on the same image rectangle), upsampled. With

@@ -132,6 +132,13 @@ struct SlabRenderOptions
     /// (the images take twice the memory) and the lighting per fragment, on either compositor
     /// (the GL one in its fragment shader).
     bool deferredShading = false;
+    /// Holes: after compositing, every pixel whose opacity is below this value (no slab image
+    /// covered its ray: near the eye, where a slab's parallel projection misses walls that the
+    /// perspective ray meets, or where a warp mesh was clipped) is ray cast exactly with the
+    /// reference caster and blended under what the slabs drew. From inside a closed lumen every
+    /// reference ray ends on a wall, so such pixels are errors of the method, not of the scene.
+    /// 0: off. Frames drawn into a GL framebuffer (renderToFramebuffer) are not filled.
+    float holeFillAlpha = 0.0f;
     bool threaded = true;
     /// Culling options; wallMarginVoxels is replaced by marginVoxels (the wall slabs are those
     /// whose grown boxes hold the wall beyond a plane).
@@ -145,6 +152,8 @@ struct SlabFrameStats
     double msVisibility = 0, msEyeLayer = 0, msSlabRender = 0, msWarp = 0, msComposite = 0, msTotal = 0;
     std::uint32_t slabsVisible = 0, slabsRendered = 0, slabsReused = 0;
     std::uint32_t slabsExact = 0;   ///< slabs of the eye's layer cast in perspective (exactEyeLayer)
+    std::uint64_t holePixels = 0;   ///< pixels cast exactly as holes (holeFillAlpha)
+    double msHoles = 0;             ///< their ray casting and blending
     std::uint32_t prefetchHits = 0; ///< L2 hits on images that prefetch() cast and no frame had used
     std::uint64_t hostHits = 0, hostMisses = 0, hostEvictions = 0;
     std::uint64_t textureHits = 0, textureMisses = 0, textureEvictions = 0;

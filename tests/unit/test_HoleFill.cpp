@@ -1,0 +1,75 @@
+// Tests for vdbslab/render/HoleFill.h (internal): pixels the slabs left (nearly) transparent are
+// cast exactly and blended under; every other pixel keeps its bits.
+#include "../../vdbslab/render/HoleFill.h" // internal
+
+#include "ReferenceScenes.h"
+
+#include <vdbslab/render/TransferFunction.h>
+#include <vdbslab/util/Error.h>
+
+#include <gtest/gtest.h>
+
+#include <cstring>
+
+using namespace vdbslab;
+
+TEST(HoleFill, EmptyPixelsBecomeTheReferenceAndCoveredOnesKeepTheirBits)
+{
+    openvdb::initialize();
+    const test_scenes::TubeScene tube = test_scenes::makeTube(openvdb::Vec3d(1.0), 0.0);
+    const ReferenceRenderer ref(tube.grid, TransferFunction::preset("ctc"));
+    // Inside the tube, looking along it and a little aside: every ray meets the wall.
+    const Camera cam = Camera::lookAt(tube.axisPoint, tube.axisPoint + openvdb::Vec3d(0.3, 0.1, 1.0),
+                                      {0, 1, 0}, 70.0, 37, 29);
+    const ReferenceRenderOptions ro;
+    const Image exact = ref.render(cam, ro);
+
+    // Four kinds of pixel by index mod 4: empty (a hole), opaque, partly covered below the
+    // threshold (blended under), partly covered above it (kept).
+    Image frame(cam.width, cam.height);
+    const std::size_t n = std::size_t(cam.width) * cam.height;
+    const float alphaOf[4] = {0.0f, 1.0f, 0.3f, 0.6f};
+    for (std::size_t i = 0; i < n; ++i) {
+        const float a = alphaOf[i % 4];
+        for (int c = 0; c < 3; ++c) frame.rgba[4 * i + c] = 0.5f * a;
+        frame.rgba[4 * i + 3] = a;
+        if (a > 0.0f) frame.depth[i] = 7.0f;
+    }
+    const Image before = frame;
+    EXPECT_EQ(render_detail::fillHoles(ref, cam, ro, 0.0f, frame), 0u) << "0 turns it off";
+    const std::size_t cast = render_detail::fillHoles(ref, cam, ro, 0.5f, frame);
+    std::size_t expected = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+        const float* got = frame.rgba.data() + 4 * i;
+        const float* was = before.rgba.data() + 4 * i;
+        const float* ex = exact.rgba.data() + 4 * i;
+        ASSERT_GT(ex[3], 0.99f) << "the wall closes every ray";
+        switch (i % 4) {
+        case 0: // a hole: exactly the reference
+            ++expected;
+            EXPECT_EQ(std::memcmp(got, ex, 4 * sizeof(float)), 0) << i;
+            EXPECT_EQ(frame.depth[i], exact.depth[i]) << i;
+            break;
+        case 2: // under the 0.3 drawn: c + 0.7 c_exact; its own depth stays
+            ++expected;
+            for (int c = 0; c < 4; ++c) EXPECT_FLOAT_EQ(got[c], was[c] + 0.7f * ex[c]) << i;
+            EXPECT_EQ(frame.depth[i], 7.0f) << i;
+            break;
+        default:
+            EXPECT_EQ(std::memcmp(got, was, 4 * sizeof(float)), 0) << i;
+            EXPECT_EQ(frame.depth[i], 7.0f) << i;
+        }
+    }
+    EXPECT_EQ(cast, expected);
+
+    // Single-threaded: the same bits (the listed rays are independent of the schedule).
+    Image serial = before;
+    ReferenceRenderOptions one = ro;
+    one.threaded = false;
+    EXPECT_EQ(render_detail::fillHoles(ref, cam, one, 0.5f, serial), cast);
+    EXPECT_EQ(serial.rgba, frame.rgba);
+    EXPECT_EQ(serial.depth, frame.depth);
+
+    Image wrong(cam.width + 1, cam.height);
+    EXPECT_THROW(render_detail::fillHoles(ref, cam, ro, 0.5f, wrong), Error);
+}
