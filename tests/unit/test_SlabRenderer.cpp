@@ -366,6 +366,8 @@ TEST(SlabRenderer, HardCamerasGiveFiniteImages)
     SlabRenderOptions lit = cpuOptions(WarpMode::Mesh);
     lit.deferredShading = true; // the per-fragment lighting on the same cameras (ortho included)
     auto deferred = makeRenderer(lit);
+    lit.holeFillAlpha = 0.5f; // and the holes cast exactly (far outside: every pixel)
+    auto filled = makeRenderer(lit);
     const openvdb::Vec3d c = s.cameras[2].eye;
     std::vector<Camera> hard;
     hard.push_back(Camera::lookAt(c, c + openvdb::Vec3d(1, 1, 0), {0, 0, 1}, 60, 64, 48));  // 45 degrees
@@ -380,6 +382,7 @@ TEST(SlabRenderer, HardCamerasGiveFiniteImages)
         SlabFrameStats st;
         EXPECT_TRUE(isValidFrame(r->render(cam, &st)));
         EXPECT_TRUE(isValidFrame(deferred->render(cam)));
+        EXPECT_TRUE(isValidFrame(filled->render(cam)));
     }
 }
 

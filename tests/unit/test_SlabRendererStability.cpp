@@ -68,16 +68,22 @@ void checkStable(const Asset& asset, int thickness, const Camera& cam, const cha
         if (c.first) r.render(*c.first);
         return r.render(cam, st);
     };
-    // Every warp with the lighting baked into the slab images, and the mesh with deferred shading.
-    const std::pair<WarpMode, bool> modes[] = {{WarpMode::Plane, false},
-                                               {WarpMode::Portal, false},
-                                               {WarpMode::Mesh, false},
-                                               {WarpMode::MipMesh, false},
-                                               {WarpMode::Mesh, true}};
-    for (const auto& [mode, deferred] : modes) {
+    // Every warp with the lighting baked into the slab images, and the mesh with deferred shading,
+    // also with its holes cast exactly (hard cameras leave many: outside the lumen, all of them).
+    struct Mode
+    {
+        WarpMode warp;
+        bool deferred;
+        float holes;
+    };
+    const Mode modes[] = {{WarpMode::Plane, false, 0.0f}, {WarpMode::Portal, false, 0.0f},
+                          {WarpMode::Mesh, false, 0.0f},  {WarpMode::MipMesh, false, 0.0f},
+                          {WarpMode::Mesh, true, 0.0f},   {WarpMode::Mesh, true, 0.5f}};
+    for (const auto& [mode, deferred, holes] : modes) {
         SlabRenderOptions o = cpuOptions(mode);
         o.visibility = c.visibility;
         o.deferredShading = deferred;
+        o.holeFillAlpha = holes;
         SlabRenderer threaded(asset.density, asset.lumen, sets, tf, o);
         o.threaded = false;
         SlabRenderer serial(asset.density, asset.lumen, sets, tf, o);
@@ -88,7 +94,8 @@ void checkStable(const Asset& asset, int thickness, const Camera& cam, const cha
             tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
             b = frame(serial);
         }
-        const std::string name = std::string(what) + " " + toString(mode) + (deferred ? " deferred" : "");
+        const std::string name = std::string(what) + " " + toString(mode) + (deferred ? " deferred" : "") +
+                                 (holes > 0.0f ? " holes cast" : "");
         EXPECT_TRUE(isValidFrame(a)) << name;
         EXPECT_EQ(maxRgbaDifference(a, b), 0.0f) << name;
         if (c.expectAxis >= 0) {
