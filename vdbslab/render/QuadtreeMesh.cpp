@@ -10,11 +10,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 namespace vdbslab::render_detail {
 
 WarpMesh quadtreeDepthMesh(const SlabImage& image, int gridPixels, const PortalFrame* frame,
-                           double toleranceVoxels, int maxLevels)
+                           double toleranceVoxels, int maxLevels, const NonZeroTexels* texels)
 {
     if (!(toleranceVoxels > 0.0) || maxLevels < 1) return depthMesh(image, gridPixels, frame);
     const SlabProjection& p = image.proj;
@@ -47,11 +48,12 @@ WarpMesh quadtreeDepthMesh(const SlabImage& image, int gridPixels, const PortalF
 
     // A block merges only where its cells are all blank or all not (markBlankTriangles), so the
     // merged mesh draws no fragment that the regular grid leaves out.
-    const NonZeroTexels texels(image);
+    const std::optional<NonZeroTexels> own = texels ? std::nullopt : std::optional<NonZeroTexels>(image);
+    const NonZeroTexels& nonZero = texels ? *texels : *own;
     std::vector<std::uint8_t> drawn(std::size_t(std::max(cx, 0)) * std::max(cy, 0), 1);
     for (int j = 0; j < cy; ++j)
         for (int i = 0; i < cx; ++i)
-            drawn[std::size_t(j) * cx + i] = texels.anyRead(xs[i], xs[i + 1], ys[j], ys[j + 1]);
+            drawn[std::size_t(j) * cx + i] = nonZero.anyRead(xs[i], xs[i + 1], ys[j], ys[j + 1]);
     auto sameDrawn = [&](int i0, int j0, int s) {
         for (int j = j0; j < j0 + s; ++j)
             for (int i = i0; i < i0 + s; ++i)

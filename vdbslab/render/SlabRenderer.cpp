@@ -615,6 +615,7 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
         const std::size_t i = toBuild[k];
         auto ws = std::make_shared<WarpSet>();
         const SlabImage& img = *plan.images[i];
+        const NonZeroTexels texels(img); // one table for the merged blocks and the blank marks
         switch (o.warp) {
         case WarpMode::Plane:
             ws->levels.push_back(planeMesh(img));
@@ -625,7 +626,7 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
         case WarpMode::Mesh: {
             const PortalFrame frame = portalFrame(img, set, entries[i].slab);
             ws->levels.push_back(quadtreeDepthMesh(img, o.meshGridPixels, &frame, o.meshPlanarToleranceVoxels,
-                                                   o.meshMergeLevels));
+                                                   o.meshMergeLevels, &texels));
             break;
         }
         case WarpMode::MipMesh: {
@@ -636,7 +637,7 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
             break;
         }
         }
-        for (WarpMesh& level : ws->levels) markBlankTriangles(level, img);
+        for (WarpMesh& level : ws->levels) markBlankTriangles(level, texels);
         plan.meshes[i] = std::move(ws);
     };
     util_detail::forEachIndex(o.threaded, toBuild.size(), buildOne);

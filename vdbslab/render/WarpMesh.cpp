@@ -206,9 +206,13 @@ bool NonZeroTexels::anyRead(double s0, double s1, double t0, double t1) const
 
 void markBlankTriangles(WarpMesh& m, const SlabImage& image)
 {
+    markBlankTriangles(m, NonZeroTexels(image));
+}
+
+void markBlankTriangles(WarpMesh& m, const NonZeroTexels& texels)
+{
     const std::size_t n = m.triangleCount();
     m.blank.assign(n, 0);
-    const NonZeroTexels texels(image);
     if (texels.empty()) return;
     for (std::size_t t = 0; t < n; ++t) {
         float s0 = INFINITY, s1 = -INFINITY, t0 = INFINITY, t1 = -INFINITY;

@@ -17,6 +17,8 @@
 
 namespace vdbslab::render_detail {
 
+class NonZeroTexels;
+
 struct WarpMesh
 {
     std::vector<openvdb::Vec3f> position; ///< index space
@@ -68,8 +70,9 @@ WarpMesh depthMesh(const SlabImage& image, int gridPixels, const PortalFrame* fr
 /// its centre), so no T-junction opens a crack.
 /// Every grid vertex the mesh leaves out lies within about 2 x `toleranceVoxels` of it.
 /// `toleranceVoxels` <= 0 or `maxLevels` 0: the regular depth mesh.
+/// `texels`: the image's NonZeroTexels when the caller has them (else built here).
 WarpMesh quadtreeDepthMesh(const SlabImage& image, int gridPixels, const PortalFrame* frame,
-                           double toleranceVoxels, int maxLevels = 2);
+                           double toleranceVoxels, int maxLevels = 2, const NonZeroTexels* texels = nullptr);
 /// Mipmesh: level 0 the depth mesh at `gridPixels`, then OpenMesh Decimater (quadric error,
 /// no image-plane flips, border locked) with the error bounds 0.25, 0.5, 1, 2, 4 voxels, as far
 /// as the levels' bounds (2 e) stay within `maxErrorVoxels` (decimation is the costly part: no
@@ -110,6 +113,8 @@ private:
 /// frame. A zero texel blends as a no-op (d + (1 - d.a) 0 = d) and sets no depth, so leaving
 /// these triangles out of the draw order changes no bit of a frame.
 void markBlankTriangles(WarpMesh& m, const SlabImage& image);
+/// The same from the image's NonZeroTexels (one table for every mesh of an image).
+void markBlankTriangles(WarpMesh& m, const NonZeroTexels& texels);
 
 /// The epipole: where the parallel projection through the eye (index space) meets the image,
 /// in texels.
