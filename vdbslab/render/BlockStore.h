@@ -18,6 +18,7 @@
 
 #include <vdbslab/render/TransferFunction.h>
 
+#include "FastRounding.h"
 #include "RegionGather.h"
 
 #include <algorithm>
@@ -29,20 +30,6 @@
 namespace vdbslab::render_detail {
 
 typedef float V4 __attribute__((vector_size(16)));
-
-/// std::floor and std::ceil for finite values well inside the integer range (positions and
-/// lattice indices of clipped rays): the same values, without the libm calls that x86-64's
-/// baseline (no SSE4.1 rounding) makes of them in the per-sample loops.
-inline int floorToInt(double x)
-{
-    const int i = int(x);
-    return i - (x < double(i) ? 1 : 0);
-}
-inline long ceilToLong(double x)
-{
-    const long i = long(x);
-    return i + (x > double(i) ? 1 : 0);
-}
 
 /// The central difference of the gradient definition (tree path and store use this one).
 inline float centralDifference(float plus, float minus)

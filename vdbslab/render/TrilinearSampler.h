@@ -8,9 +8,9 @@
 // One sampler per thread (per tile).
 #pragma once
 
-#include <openvdb/openvdb.h>
+#include "FastRounding.h"
 
-#include <cmath>
+#include <openvdb/openvdb.h>
 
 namespace vdbslab::render_detail {
 
@@ -26,12 +26,12 @@ public:
     }
 
     /// Value of the trilinear interpolant at continuous index position (x, y, z); voxel
-    /// centres are at integer coordinates (OpenVDB's convention).
+    /// centres are at integer coordinates (OpenVDB's convention). Finite positions well inside
+    /// the int range (the caster's clipped rays), as floorToInt needs.
     float sample(double x, double y, double z)
     {
-        const double fx = std::floor(x), fy = std::floor(y), fz = std::floor(z);
-        const int i = int(fx), j = int(fy), k = int(fz);
-        const float wx = float(x - fx), wy = float(y - fy), wz = float(z - fz);
+        const int i = floorToInt(x), j = floorToInt(y), k = floorToInt(z);
+        const float wx = float(x - double(i)), wy = float(y - double(j)), wz = float(z - double(k));
         float v[8]; // v[(dx << 2) | (dy << 1) | dz]
         if ((i & 7) != 7 && (j & 7) != 7 && (k & 7) != 7) {
             const Slot& s = slot(i, j, k);
