@@ -475,6 +475,7 @@ void SlabRenderer::render(const Camera& camera, Image& out, SlabFrameStats* stat
         st.msTotal += fs.msTotal;
         st.slabsRendered += fs.slabsRendered;
         st.triangles += fs.triangles, st.fragments += fs.fragments;
+        st.holePixels += fs.holePixels, st.msHoles += fs.msHoles;
     };
     camera.validate();
     const FrameSets sets = nextFrameSets(*im.visibility, mOptions, toViewFrustum(camera), im.schedule);
