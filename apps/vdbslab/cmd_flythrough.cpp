@@ -81,10 +81,8 @@ int runFly(const FlyArgs& a, const Context& ctx)
         const auto t0 = std::chrono::steady_clock::now();
         renderer.render(cameraAt(f), img);
         if (a.prefetch > 0) { // part of the frame's time: the casts move earlier, they are not free
-            std::vector<Camera> next;
-            for (std::size_t g = f + 1; g < poses.size() && g <= f + std::size_t(a.prefetch); ++g)
-                next.push_back(cameraAt(g));
-            prefetched += renderer.prefetch(next, std::size_t(a.prefetchBudget));
+            prefetched += renderer.prefetch(camerasAhead(f, std::size_t(a.prefetch), poses.size(), cameraAt),
+                                            std::size_t(a.prefetchBudget));
         }
         ms.push_back(1e3 * secondsSince(t0));
         if (!a.noWrite) {

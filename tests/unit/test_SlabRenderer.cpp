@@ -476,8 +476,14 @@ TEST(SlabRenderer, PrefetchCastsTheNextFramesImagesAheadWithoutChangingThem)
             plainCasts += a.slabsRendered;
             aheadCasts += b.slabsRendered;
             prefetchHits += b.prefetchHits;
-            const std::vector<Camera> next(turn.begin() + std::ptrdiff_t(std::min(turn.size(), f + 1)),
-                                           turn.begin() + std::ptrdiff_t(std::min(turn.size(), f + 4)));
+            const std::vector<Camera> next =
+                camerasAhead(f, 3, turn.size(), [&](std::size_t g) { return turn.at(g); });
+            ASSERT_EQ(next.size(), std::min<std::size_t>(3, turn.size() - 1 - f))
+                << "fewer at the path's end";
+            if (!next.empty()) {
+                EXPECT_EQ(next.front().eye, turn[f + 1].eye);
+                EXPECT_EQ(next.back().eye, turn[f + next.size()].eye);
+            }
             prefetched += ahead->prefetch(next, 1000);
         }
         std::printf(

@@ -436,10 +436,8 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
             } else {
                 slab[c]->render(cam, img, &st);
                 if (bc.prefetchFrames > 0) {
-                    std::vector<Camera> next;
-                    for (std::size_t g = f + 1; g < poses.size() && g <= f + std::size_t(bc.prefetchFrames);
-                         ++g)
-                        next.push_back(cameraAt(g));
+                    const std::vector<Camera> next =
+                        camerasAhead(f, std::size_t(bc.prefetchFrames), poses.size(), cameraAt);
                     prefetched[c] +=
                         double(slab[c]->prefetch(next, std::size_t(std::max(0, bc.prefetchBudget)), &st));
                 }

@@ -15,6 +15,7 @@
 #include <GL/gl.h>
 #include <GL/glext.h>
 
+#include <algorithm>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -279,6 +280,15 @@ struct GlCompositor::Impl
 
 namespace {
 
+/// Index space -> camera space, the camera map x -> A x + b as a column-major 4x4 matrix.
+void cameraMatrix(const CameraMap& cam, double out[16])
+{
+    for (int r = 0; r < 4; ++r) {
+        for (int c = 0; c < 3; ++c) out[c * 4 + r] = r < 3 ? cam.A[r][c] : 0.0;
+        out[12 + r] = r < 3 ? cam.b[r] : 1.0;
+    }
+}
+
 /// Index space -> clip space: the camera map followed by the projection (GL: y up, z into [-1, 1]).
 void clipMatrix(const CameraMap& cam, float out[16])
 {
@@ -291,14 +301,12 @@ void clipMatrix(const CameraMap& cam, float out[16])
     } else {
         P[2][2] = (f + n) / (f - n), P[2][3] = -2.0 * f * n / (f - n), P[3][2] = 1.0;
     }
-    const double M[4][4] = {{cam.A[0][0], cam.A[0][1], cam.A[0][2], cam.b[0]},
-                            {cam.A[1][0], cam.A[1][1], cam.A[1][2], cam.b[1]},
-                            {cam.A[2][0], cam.A[2][1], cam.A[2][2], cam.b[2]},
-                            {0, 0, 0, 1}};
+    double M[16];
+    cameraMatrix(cam, M);
     for (int c = 0; c < 4; ++c)
         for (int r = 0; r < 4; ++r) {
             double s = 0;
-            for (int k = 0; k < 4; ++k) s += P[r][k] * M[k][c];
+            for (int k = 0; k < 4; ++k) s += P[r][k] * M[c * 4 + k];
             out[c * 4 + r] = float(s); // column-major
         }
 }
@@ -350,13 +358,12 @@ void GlCompositor::Impl::draw(const CameraMap& cam, const std::vector<DrawItem>&
     glEnable(GL_BLEND);
     glBlendFuncSeparate(GL_ONE_MINUS_DST_ALPHA, GL_ONE, GL_ONE_MINUS_DST_ALPHA, GL_ONE);
     if (deferred) {
-        float camera[16] = {0}, world[9];
-        for (int r = 0; r < 3; ++r) {
-            for (int c = 0; c < 3; ++c)
-                camera[c * 4 + r] = float(cam.A[r][c]), world[c * 3 + r] = float(cam.basis[r][c]);
-            camera[12 + r] = float(cam.b[r]);
-        }
-        camera[15] = 1.0f;
+        double cameraD[16];
+        cameraMatrix(cam, cameraD);
+        float camera[16], world[9];
+        std::copy(cameraD, cameraD + 16, camera);
+        for (int r = 0; r < 3; ++r)
+            for (int c = 0; c < 3; ++c) world[c * 3 + r] = float(cam.basis[r][c]);
         glUseProgram(litProgram);
         glUniformMatrix4fv(uLitMatrix, 1, GL_FALSE, matrix);
         glUniformMatrix4fv(uLitCamera, 1, GL_FALSE, camera);

@@ -180,12 +180,8 @@ struct ReferenceRenderer::RayContext
     template <class GradientFn> bool composite(long k, float v, const GradientFn& gradient)
     {
         ++samples;
-        if (r.mTf.isTransparent(v)) {
-            lastK = k, lastV = v;
-            return false;
-        }
-        const openvdb::math::Vec4<float> c = r.mTf.evaluate(v);
-        if (!(c[3] > 0.0f)) {
+        openvdb::math::Vec4<float> c;
+        if (r.mTf.isTransparent(v) || !((c = r.mTf.evaluate(v))[3] > 0.0f)) {
             lastK = k, lastV = v;
             return false;
         }

@@ -186,15 +186,13 @@ Image renderPitched(const ReferenceRenderer& caster, int width, int height, int 
                 if (row[colCell[std::size_t(x)]]) points.push_back(std::int64_t(y) * wn + x);
         }
         if (!points.empty()) {
-            ReferenceRenderStats listStats;
             const Image cast = castListedPoints(caster, rayAt, points, wn, double(width) / wn,
-                                                double(height) / hn, options, &listStats);
+                                                double(height) / hn, options, stats);
             for (std::size_t k = 0; k < points.size(); ++k) {
                 const std::size_t p = std::size_t(points[k]);
                 std::copy_n(cast.rgba.data() + 4 * k, 4, finer.rgba.data() + 4 * p);
                 finer.depth[p] = cast.depth[k];
             }
-            if (stats) *stats += listStats;
         }
         grid = std::move(finer);
         w = wn, h = hn;

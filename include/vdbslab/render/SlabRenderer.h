@@ -242,4 +242,15 @@ private:
     SlabRenderOptions mOptions;
 };
 
+/// The cameras of the up to `ahead` frames after frame `f` of a path of `frames` frames
+/// (`cameraAt(g)`: frame g's camera): what SlabRenderer::prefetch() takes once frame f is drawn.
+template <class CameraAt>
+std::vector<Camera> camerasAhead(std::size_t f, std::size_t ahead, std::size_t frames,
+                                 const CameraAt& cameraAt)
+{
+    std::vector<Camera> next;
+    for (std::size_t g = f + 1; g < frames && g - f <= ahead; ++g) next.push_back(cameraAt(g));
+    return next;
+}
+
 } // namespace vdbslab
