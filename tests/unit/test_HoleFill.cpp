@@ -70,6 +70,36 @@ TEST(HoleFill, EmptyPixelsBecomeTheReferenceAndCoveredOnesKeepTheirBits)
     EXPECT_EQ(serial.rgba, frame.rgba);
     EXPECT_EQ(serial.depth, frame.depth);
 
+    // Two frames at once (a blended frame's sets): each gets the bits of its own fill, and the
+    // pixels they share are cast once. The second frame's holes are shifted by one pixel kind, so
+    // some are shared (kind 0 in one, kind 1 in the other: only one frame's) and some not.
+    Image second(cam.width, cam.height);
+    for (std::size_t i = 0; i < n; ++i) {
+        const float a = alphaOf[(i + (i % 8 < 4 ? 0 : 1)) % 4];
+        for (int c = 0; c < 3; ++c) second.rgba[4 * i + c] = 0.25f * a;
+        second.rgba[4 * i + 3] = a;
+        if (a > 0.0f) second.depth[i] = 9.0f;
+    }
+    Image alone = second;
+    const std::size_t castSecond = render_detail::fillHoles(ref, cam, ro, 0.5f, alone);
+    Image first = before, paired = second;
+    std::size_t either = 0, both = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+        const bool a = before.rgba[4 * i + 3] < 0.5f, b = second.rgba[4 * i + 3] < 0.5f;
+        either += a || b ? 1 : 0, both += a && b ? 1 : 0;
+    }
+    ASSERT_GT(both, 0u);
+    ASSERT_LT(both, either);
+    EXPECT_EQ(render_detail::fillHoles(ref, cam, ro, 0.5f, first, &paired), either)
+        << "shared holes cast once";
+    EXPECT_EQ(either, cast + castSecond - both);
+    EXPECT_EQ(first.rgba, frame.rgba);
+    EXPECT_EQ(first.depth, frame.depth);
+    EXPECT_EQ(paired.rgba, alone.rgba);
+    EXPECT_EQ(paired.depth, alone.depth);
+
     Image wrong(cam.width + 1, cam.height);
     EXPECT_THROW(render_detail::fillHoles(ref, cam, ro, 0.5f, wrong), Error);
+    Image fine = before;
+    EXPECT_THROW(render_detail::fillHoles(ref, cam, ro, 0.5f, fine, &wrong), Error);
 }

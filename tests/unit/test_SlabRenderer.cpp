@@ -626,6 +626,52 @@ TEST(SlabRenderer, HolesAreCastExactlyAndNothingElseChanges)
                 s.cameras.size());
 }
 
+TEST(SlabRenderer, BlendedFramesFillBothSetsHolesInOneCast)
+{
+    // In the blend band a frame draws two sets. Each set's holes are filled before the blend (in
+    // one cast), so no pixel ends below the smaller of the threshold and the exact opacity, every
+    // pixel the unfilled blend left below the threshold is cast, and threads change nothing.
+    // The turn leaves few holes proper; a threshold near 1 also casts the walls' translucent rims.
+    constexpr float kAlpha = 0.99f;
+    const Scene& s = scene();
+    const ReferenceRenderer ref(s.asset.density, TransferFunction::preset("ctc"));
+    SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
+    o.deferredShading = true;
+    o.switchBlendDegrees = 18.0;
+    const auto plain = makeRenderer(o);
+    o.holeFillAlpha = kAlpha;
+    const auto filled = makeRenderer(o);
+    o.threaded = false;
+    const auto serial = makeRenderer(o);
+    std::size_t blended = 0, frames = 0;
+    std::uint64_t cast = 0;
+    for (const Camera& at : s.cameras) { // a turn in place at each scene camera
+        const std::vector<Camera> turn = turnInPlace(at.eye);
+        for (std::size_t f = 0; f < turn.size(); ++f, ++frames) {
+            SlabFrameStats sa, sb;
+            const Image a = plain->render(turn[f], &sa), b = filled->render(turn[f], &sb);
+            EXPECT_EQ(sa.fadeAxis, sb.fadeAxis) << f;
+            EXPECT_EQ(maxRgbaDifference(serial->render(turn[f]), b), 0.0f) << f;
+            if (sb.fadeAxis < 0) continue;
+            ++blended;
+            const Image exact = ref.render(turn[f]);
+            std::uint64_t below = 0;
+            for (std::size_t p = 0; p < b.depth.size(); ++p) {
+                EXPECT_GE(b.rgba[4 * p + 3], std::min(kAlpha, exact.rgba[4 * p + 3]) - 1e-6f)
+                    << f << " " << p;
+                below += a.rgba[4 * p + 3] < kAlpha ? 1 : 0;
+            }
+            EXPECT_GE(sb.holePixels, below) << f;
+            EXPECT_LE(sb.holePixels, b.depth.size()) << f << ": a pixel is cast once";
+            cast += sb.holePixels;
+        }
+    }
+    std::printf("[ measured ] %zu blended frames of %zu, %llu pixels cast\n", blended, frames,
+                (unsigned long long)cast);
+    EXPECT_GT(blended, 0u);
+    EXPECT_GT(cast, 0u);
+}
+
 TEST(SlabRenderer, CoarseExactLayersStayCloseToTheExactImage)
 {
     // Every layer exact at one ray per pitch^2 pixels: the reference's own rays on a coarser grid

@@ -20,7 +20,11 @@ namespace vdbslab::render_detail {
 /// is below `alpha` with `caster` along the camera's ray and blends it under the pixel
 /// (c += (1 - a) c_exact; depth: the exact one where the pixel had none). Returns the pixels
 /// cast. A pixel that was empty gets exactly the reference's value. Deterministic.
+/// With `second` (another frame of the same camera, e.g. the other slab set of a blended frame)
+/// the holes of both are cast once and each frame's own holes are filled: the same bits as two
+/// calls, without casting the pixels they share twice.
 std::size_t fillHoles(const ReferenceRenderer& caster, const Camera& camera,
-                      const ReferenceRenderOptions& options, float alpha, Image& frame);
+                      const ReferenceRenderOptions& options, float alpha, Image& frame,
+                      Image* second = nullptr);
 
 } // namespace vdbslab::render_detail

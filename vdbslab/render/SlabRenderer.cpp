@@ -463,11 +463,18 @@ void SlabRenderer::render(const Camera& camera, Image& out, SlabFrameStats* stat
     Impl& im = *mImpl;
     SlabFrameStats st;
     // Blends set `axis`'s frame of this camera into `out` at weight w (linear in premultiplied
-    // colour; the nearer depth).
+    // colour; the nearer depth). Both frames' holes are filled before, in one cast.
     auto blendIn = [&](int axis, float w) {
         SlabFrameStats fs;
         Image& other = im.blendScratch; // reused: no new 5 MB image per blended frame
-        frame(camera, &other, 0, &fs, axis);
+        frame(camera, &other, 0, &fs, axis, false);
+        if (mOptions.holeFillAlpha > 0.0f) {
+            const auto t = Clock::now();
+            fs.holePixels =
+                fillHoles(*im.caster, camera, castOptions(mOptions), mOptions.holeFillAlpha, out, &other);
+            fs.msHoles = msSince(t);
+            fs.msTotal += fs.msHoles;
+        }
         for (std::size_t i = 0; i < out.rgba.size(); ++i) out.rgba[i] += w * (other.rgba[i] - out.rgba[i]);
         for (std::size_t i = 0; i < out.depth.size(); ++i)
             out.depth[i] = std::min(out.depth[i], other.depth[i]);
@@ -479,7 +486,7 @@ void SlabRenderer::render(const Camera& camera, Image& out, SlabFrameStats* stat
     };
     camera.validate();
     const FrameSets sets = nextFrameSets(*im.visibility, mOptions, toViewFrustum(camera), im.schedule);
-    frame(camera, &out, 0, &st, sets.first);
+    frame(camera, &out, 0, &st, sets.first, sets.second < 0);
     if (sets.second >= 0) blendIn(sets.second, sets.weight);
     if (stats) *stats = st;
     render_detail::checkFrame(out, "slab renderer");
@@ -540,7 +547,7 @@ std::size_t SlabRenderer::prefetch(const std::vector<Camera>& upcoming, std::siz
 }
 
 void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, SlabFrameStats* statsOut,
-                         int forcedAxis)
+                         int forcedAxis, bool holes)
 {
     const auto t0 = Clock::now();
     camera.validate();
@@ -695,7 +702,7 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
     st.msComposite = msSince(t3);
 
     // 5. Holes: pixels that no slab covered, cast exactly (HoleFill.h).
-    if (out && o.holeFillAlpha > 0.0f) {
+    if (out && holes && o.holeFillAlpha > 0.0f) {
         const auto t4 = Clock::now();
         st.holePixels = fillHoles(*im.caster, camera, castOptions(o), o.holeFillAlpha, *out);
         st.msHoles = msSince(t4);

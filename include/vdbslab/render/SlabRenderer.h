@@ -152,7 +152,7 @@ struct SlabFrameStats
     double msVisibility = 0, msEyeLayer = 0, msSlabRender = 0, msWarp = 0, msComposite = 0, msTotal = 0;
     std::uint32_t slabsVisible = 0, slabsRendered = 0, slabsReused = 0;
     std::uint32_t slabsExact = 0;   ///< slabs of the eye's layer cast in perspective (exactEyeLayer)
-    std::uint64_t holePixels = 0;   ///< pixels cast exactly as holes (holeFillAlpha)
+    std::uint64_t holePixels = 0;   ///< pixels cast exactly as holes (holeFillAlpha; blended: either set's)
     double msHoles = 0;             ///< their ray casting and blending
     std::uint32_t prefetchHits = 0; ///< L2 hits on images that prefetch() cast and no frame had used
     std::uint64_t hostHits = 0, hostMisses = 0, hostEvictions = 0;
@@ -234,8 +234,8 @@ public:
 private:
     /// One frame with the set chosen with hysteresis, or of set `forcedAxis` (>= 0: the choice
     /// and its history are left alone).
-    void frame(const Camera& camera, Image* out, unsigned int fbo, SlabFrameStats* stats,
-               int forcedAxis = -1);
+    void frame(const Camera& camera, Image* out, unsigned int fbo, SlabFrameStats* stats, int forcedAxis = -1,
+               bool fillHoles = true);
 
     std::unique_ptr<Impl> mImpl;
     std::shared_ptr<const SlabSets> mSets;
