@@ -53,6 +53,10 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a);
 /// Parses WxH; throws CLI::ValidationError-like InputError on bad text.
 void parseResolution(const std::string& text, int& w, int& h);
 openvdb::Vec3d parseVec(const std::string& text, const char* what);
+/// parseVec for a direction (--up): the zero vector names none and is refused.
+openvdb::Vec3d parseDirection(const std::string& text, const char* what);
+/// `to - from` for a view direction; refused (naming both flags) when the points coincide.
+openvdb::Vec3d directionBetween(const openvdb::Vec3d& from, const openvdb::Vec3d& to, const char* flags);
 /// Camera from the common options and a position/direction.
 Camera makeCamera(const RenderArgs& a, const openvdb::Vec3d& eye, const openvdb::Vec3d& dir,
                   const openvdb::Vec3d& up);

@@ -42,9 +42,7 @@ int runBench(const BenchArgs& a, const Context& ctx)
     } catch (const Error& e) {
         throw CLI::ValidationError("--sweep", e.what());
     }
-    std::error_code ec;
-    std::filesystem::create_directories(a.outDir, ec);
-    if (!std::filesystem::is_directory(a.outDir)) throw OutputError(a.outDir, "cannot create the folder");
+    checkFolderWritable(a.outDir); // made once the input is read: a bad input leaves no folder
     Asset asset;
     std::string source = a.asset;
     if (a.phantom > 0) {
@@ -56,6 +54,7 @@ int runBench(const BenchArgs& a, const Context& ctx)
     } else {
         asset = readAsset(a.asset);
     }
+    makeOutputFolder(a.outDir);
 
     BenchOptions o;
     o.configs = std::move(configs);

@@ -6,6 +6,7 @@
 #include <vdbslab/render/Image.h>
 #include <vdbslab/render/TransferFunction.h>
 #include <vdbslab/segment/Centerline.h>
+#include <vdbslab/util/AtomicFile.h>
 
 #include <algorithm>
 #include <chrono>
@@ -40,16 +41,14 @@ int runFly(const FlyArgs& a, const Context& ctx)
 {
     const auto threads = limitThreads(a.cpus);
     const Asset asset = readAsset(a.asset);
-    std::error_code ec;
-    std::filesystem::create_directories(a.outDir, ec);
-    if (!std::filesystem::is_directory(a.outDir)) throw OutputError(a.outDir, "cannot create the folder");
+    if (!a.noWrite) checkFolderWritable(a.outDir); // made once the path and renderer stand
 
     std::vector<Pose> poses;
     if (!a.from.empty() || !a.to.empty()) {
         if (a.from.empty() || a.to.empty()) throw CLI::ValidationError("--from/--to", "give both");
         const openvdb::Vec3d p0 = parseVec(a.from, "--from"), p1 = parseVec(a.to, "--to");
-        const openvdb::Vec3d dir = (p1 - p0).unitSafe();
-        const openvdb::Vec3d up = !a.up.empty()             ? parseVec(a.up, "--up")
+        const openvdb::Vec3d dir = directionBetween(p0, p1, "--from and --to").unitSafe();
+        const openvdb::Vec3d up = !a.up.empty()             ? parseDirection(a.up, "--up")
                                   : std::abs(dir.z()) < 0.9 ? openvdb::Vec3d(0, 0, 1)
                                                             : openvdb::Vec3d(0, 1, 0);
         for (int f = 0; f < a.frames; ++f) {
@@ -64,8 +63,11 @@ int runFly(const FlyArgs& a, const Context& ctx)
         if (a.path < 0 || std::size_t(a.path) >= cl->paths.size() ||
             cl->paths[std::size_t(a.path)].size() < 2)
             throw InputError(a.asset, "centerline path " + std::to_string(a.path) + " does not exist");
+        // --up replaces the path's own frame (e.g. superior throughout, as a reading room may want).
+        const std::optional<openvdb::Vec3d> up =
+            a.up.empty() ? std::nullopt : std::optional<openvdb::Vec3d>(parseDirection(a.up, "--up"));
         for (const CameraPathPoint& p : resamplePath(cl->paths[std::size_t(a.path)], a.frames))
-            poses.push_back({p.position, p.direction, p.up});
+            poses.push_back({p.position, p.direction, up ? *up : p.up});
     }
 
     if (a.prefetch > 0 && a.renderer != "slab")
@@ -73,6 +75,7 @@ int runFly(const FlyArgs& a, const Context& ctx)
     Progress progress(ctx);
     FrameRenderer renderer(a, asset, &progress);
     if (renderer.isSlab()) note(ctx, "compositor: " + renderer.compositorReason());
+    if (!a.noWrite) makeOutputFolder(a.outDir);
     std::vector<double> ms;
     std::size_t prefetched = 0;
     auto cameraAt = [&](std::size_t f) { return makeCamera(a, poses[f].eye, poses[f].dir, poses[f].up); };

@@ -120,6 +120,24 @@ openvdb::Vec3d parseVec(const std::string& text, const char* what)
     return openvdb::Vec3d(v[0], v[1], v[2]);
 }
 
+openvdb::Vec3d parseDirection(const std::string& text, const char* what)
+{
+    const openvdb::Vec3d v = parseVec(text, what);
+    if (!(v.length() > 1e-12))
+        throw CLI::ValidationError(what, "is the zero vector, which names no direction");
+    return v;
+}
+
+openvdb::Vec3d directionBetween(const openvdb::Vec3d& from, const openvdb::Vec3d& to, const char* flags)
+{
+    const openvdb::Vec3d d = to - from;
+    // Relative to the points' size: at 1e5 mm a difference below 1e-7 mm is rounding, not a view.
+    const double scale = std::max({1.0, from.length(), to.length()});
+    if (!(d.length() > 1e-12 * scale))
+        throw CLI::ValidationError(flags, "are the same point, which gives no view direction");
+    return d;
+}
+
 Camera makeCamera(const RenderArgs& a, const openvdb::Vec3d& eye, const openvdb::Vec3d& dir,
                   const openvdb::Vec3d& up)
 {
@@ -189,14 +207,15 @@ int runRender(const RenderCommandArgs& a, const Context& ctx)
             throw EmptyResultError(std::string(e.what()) + ": give --eye and --lookat");
         }
         eye = view.eye, dir = view.direction, up = view.up;
-        if (!a.lookat.empty()) dir = parseVec(a.lookat, "--lookat") - eye;
+        if (!a.lookat.empty())
+            dir = directionBetween(eye, parseVec(a.lookat, "--lookat"), "--lookat and the eye");
     } else {
         eye = parseVec(a.eye, "--eye");
         if (a.lookat.empty()) throw CLI::ValidationError("--lookat", "required with --eye");
-        dir = parseVec(a.lookat, "--lookat") - eye;
+        dir = directionBetween(eye, parseVec(a.lookat, "--lookat"), "--eye and --lookat");
         up = openvdb::Vec3d(0, 0, 1); // superior
     }
-    if (!a.up.empty()) up = parseVec(a.up, "--up");
+    if (!a.up.empty()) up = parseDirection(a.up, "--up");
     const Camera cam = makeCamera(a, eye, dir, up);
 
     Progress progress(ctx);

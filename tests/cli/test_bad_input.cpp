@@ -283,3 +283,66 @@ TEST(BadInput, PhantomInvalidDims)
     EXPECT_EQ(countLines(r.output), 1) << r.output;
     EXPECT_FALSE(fs::exists(out));
 }
+
+TEST(BadInput, CameraFlagsThatGiveNoDirection)
+{
+    // Coinciding points or a zero up vector name no view: a usage error, not a silent default
+    // (nor an internal error from the camera).
+    const std::string nii = outputPath("dir-phantom.nii.gz"), vdb = outputPath("dir-phantom.vdb");
+    ASSERT_EQ(runCli("-q phantom " + quote(nii) + " --size 48").exitCode, 0);
+    ASSERT_EQ(runCli("-q convert " + quote(nii) + " " + quote(vdb)).exitCode, 0);
+    const std::string png = outputPath("dir.png"), dir = outputPath("dir-frames");
+    struct Bad
+    {
+        std::string args, mention;
+    };
+    for (const Bad& b :
+         {Bad{"render " + quote(vdb) + " -o " + quote(png) + " --eye 1,2,3 --lookat 1,2,3",
+              "--eye and --lookat"},
+          Bad{"render " + quote(vdb) + " -o " + quote(png) + " --eye 1,2,3 --lookat 9,2,3 --up 0,0,0",
+              "--up"},
+          Bad{"flythrough " + quote(vdb) + " -o " + quote(dir) + " --from 1,2,3 --to 1,2,3",
+              "--from and --to"},
+          Bad{"flythrough " + quote(vdb) + " -o " + quote(dir) + " --from 1,2,3 --to 9,2,3 --up 0,0,0",
+              "--up"}}) {
+        const CommandResult r = runCli("-q " + b.args + " --res 16x16");
+        EXPECT_EQ(r.exitCode, 2) << b.args << ": " << r.output;
+        // A usage error: the message, then CLI11's "Run with --help" line, as for every flag.
+        EXPECT_EQ(countLines(r.output), 2) << r.output;
+        EXPECT_EQ(r.output.rfind(b.mention, 0), 0u) << "the first line names the flags: " << r.output;
+        EXPECT_FALSE(fs::exists(png));
+        EXPECT_FALSE(fs::exists(dir)) << "no output folder for a refused command";
+    }
+    // A valid --up along the stored path replaces the path's own frame.
+    ASSERT_EQ(runCli("-q centerline " + quote(vdb) + " --store").exitCode, 0);
+    const CommandResult ok =
+        runCli("-q flythrough " + quote(vdb) + " -o " + quote(dir) + " --frames 2 --res 16x16 --up 0,0,1");
+    EXPECT_EQ(ok.exitCode, 0) << ok.output;
+    EXPECT_TRUE(fs::exists(dir + "/frame_0001.png"));
+}
+
+TEST(BadInput, FailedBenchAndFlythroughLeaveNoFolder)
+{
+    const std::string notVdb = outputPath("folderless.vdb");
+    writeBytes(notVdb, std::string(1000, 'z'));
+    for (const std::string cmd : {"bench", "flythrough"}) {
+        const std::string dir = outputPath(cmd + "-out/nested");
+        const CommandResult r =
+            runCli("-q " + cmd + " " + quote(notVdb) + " -o " + quote(dir) + " --frames 2");
+        EXPECT_EQ(r.exitCode, 3) << r.output;
+        EXPECT_EQ(countLines(r.output), 1) << r.output;
+        EXPECT_NE(r.output.find("folderless.vdb"), std::string::npos) << r.output;
+        EXPECT_FALSE(fs::exists(outputPath(cmd + "-out")))
+            << cmd << " made its folder before reading the input";
+    }
+    // An output folder that cannot be made fails before any work (no phantom is built first).
+    const CommandResult r = runCli("-q bench --phantom 512 --frames 2 -o /proc/vdbslab-bench-out");
+    EXPECT_EQ(r.exitCode, 4) << r.output;
+    EXPECT_EQ(countLines(r.output), 1) << r.output;
+    EXPECT_NE(r.output.find("/proc/vdbslab-bench-out"), std::string::npos) << r.output;
+    const std::string file = outputPath("a-file");
+    writeBytes(file, "x");
+    const CommandResult f = runCli("-q bench " + quote(notVdb) + " -o " + quote(file));
+    EXPECT_EQ(f.exitCode, 4) << f.output;
+    EXPECT_NE(f.output.find("not a folder"), std::string::npos) << f.output;
+}

@@ -60,6 +60,28 @@ void checkWritable(const std::string& path)
     if (fs::exists(p, ec) && ::access(p.c_str(), W_OK) != 0) throw OutputError(path, "file is not writable");
 }
 
+void checkFolderWritable(const std::string& path)
+{
+    if (path.empty()) throw OutputError("(empty path)", "no output folder given");
+    std::error_code ec;
+    fs::path p = fs::absolute(fs::path(path), ec);
+    if (ec) throw OutputError(path, ec.message());
+    if (fs::exists(p, ec) && !fs::is_directory(p, ec)) throw OutputError(path, "is a file, not a folder");
+    // The nearest existing ancestor must be a folder we may write into.
+    while (!fs::exists(p, ec) && p.has_parent_path() && p.parent_path() != p) p = p.parent_path();
+    if (!fs::is_directory(p, ec)) throw OutputError(path, p.string() + " is not a folder");
+    if (::access(p.c_str(), W_OK) != 0)
+        throw OutputError(path, "cannot create the folder (" + p.string() + " is not writable)");
+}
+
+void makeOutputFolder(const std::string& path)
+{
+    checkFolderWritable(path);
+    std::error_code ec;
+    fs::create_directories(path, ec);
+    if (!fs::is_directory(path, ec)) throw OutputError(path, "cannot create the folder");
+}
+
 void writeAtomically(const std::string& path, const std::function<void(const std::string&)>& write)
 {
     checkWritable(path);

@@ -13,6 +13,14 @@ namespace vdbslab {
 /// throwing OutputError otherwise. Called before expensive work so failures come early.
 void checkWritable(const std::string& path);
 
+/// Checks that folder `path` is a writable folder, or can be made: its nearest existing ancestor
+/// is a writable folder. Creates nothing (commands check before their work and make the folder
+/// only once their input has been read, so a failure leaves no empty folder behind).
+void checkFolderWritable(const std::string& path);
+
+/// Creates folder `path` and its missing parents (nothing if it exists); OutputError if it cannot.
+void makeOutputFolder(const std::string& path);
+
 /// Calls `write(tempPath)` and then renames the temporary file to `path`; on any exception the
 /// temporary file is removed and the exception is rethrown (I/O failures as OutputError).
 /// The temporary name keeps the final extension (some writers choose the format by it).
