@@ -4,6 +4,7 @@
 
 #include <ext/stdio_filebuf.h>
 
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
@@ -105,6 +106,26 @@ bool parseTriple(const std::string& text, double out[3])
     if (!(s >> out[0] >> c1 >> out[1] >> c2 >> out[2]) || c1 != ',' || c2 != ',') return false;
     s >> std::ws;
     return s.eof();
+}
+
+CLI::Validator finiteRange(double lo, double hi)
+{
+    std::ostringstream desc;
+    desc << "FLOAT in [" << lo << " - " << hi << "]";
+    return CLI::Validator(
+        [lo, hi](std::string& text) -> std::string {
+            char* end = nullptr;
+            const double v = std::strtod(text.c_str(), &end);
+            if (end == text.c_str() || *end != '\0' || !std::isfinite(v))
+                return "expected a finite number, got '" + text + "'";
+            if (v < lo || v > hi) {
+                std::ostringstream m;
+                m << "value " << text << " is not in [" << lo << ", " << hi << "]";
+                return m.str();
+            }
+            return std::string();
+        },
+        desc.str());
 }
 
 double secondsSince(std::chrono::steady_clock::time_point start)

@@ -77,6 +77,11 @@ void note(const Context& ctx, const std::string& line);
 /// Parses "x,y,z" into three numbers (CLI11 validator-friendly).
 bool parseTriple(const std::string& text, double out[3]);
 
+/// Validator of a finite number in [lo, hi] for floating-point options. CLI::Range lets "nan"
+/// through (every comparison with NaN is false), which then reached the library as an internal
+/// error; this one refuses NaN and infinities as usage errors and prints its bounds compactly.
+CLI::Validator finiteRange(double lo, double hi);
+
 /// Wall clock in seconds since `start`.
 double secondsSince(std::chrono::steady_clock::time_point start);
 

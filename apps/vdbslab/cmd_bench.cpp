@@ -42,6 +42,8 @@ int runBench(const BenchArgs& a, const Context& ctx)
     } catch (const Error& e) {
         throw CLI::ValidationError("--sweep", e.what());
     }
+    BenchOptions o;
+    parseResolution(a.res, o.width, o.height);
     checkFolderWritable(a.outDir); // made once the input is read: a bad input leaves no folder
     Asset asset;
     std::string source = a.asset;
@@ -56,10 +58,8 @@ int runBench(const BenchArgs& a, const Context& ctx)
     }
     makeOutputFolder(a.outDir);
 
-    BenchOptions o;
     o.configs = std::move(configs);
     o.frames = a.frames;
-    parseResolution(a.res, o.width, o.height);
     o.fovDeg = a.fov;
     Progress interrupt(ctx);
     o.interrupter = &interrupt;
@@ -123,7 +123,7 @@ void addBenchCommand(CLI::App& app, Context& ctx)
         ->capture_default_str();
     sub->add_option("--res", a->res, "Image size WxH")->capture_default_str();
     sub->add_option("--fov", a->fov, "Vertical field of view, degrees")
-        ->check(CLI::Range(1.0, 170.0))
+        ->check(finiteRange(1.0, 170.0))
         ->capture_default_str();
     sub->add_option("-o,--output", a->outDir,
                     "Output folder (bench.csv, bench.json, bench.md, speed-vs-error.png)")

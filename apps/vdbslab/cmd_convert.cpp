@@ -64,21 +64,23 @@ void addConvertCommand(CLI::App& app, Context& ctx)
     sub->add_option("input", a->options.input, "DICOM series folder, .nii/.nii.gz, .mhd/.mha or .nrrd/.nhdr")
         ->required();
     sub->add_option("output", a->options.output, "Output asset (.vdb)")->required();
-    sub->add_option("--air", a->options.airThresholdHU, "Air threshold in HU (voxels below are air)");
+    sub->add_option("--air", a->options.airThresholdHU, "Air threshold in HU (voxels below are air)")
+        ->check(finiteRange(-1e4, 1e4));
     sub->add_flag("--cleanse", a->options.cleanseFluid,
                   "Electronic cleansing: tagged fluid touching the colon air is lumen");
-    sub->add_option("--fluid", a->options.fluidThresholdHU, "Tagged-fluid threshold in HU (with --cleanse)");
+    sub->add_option("--fluid", a->options.fluidThresholdHU, "Tagged-fluid threshold in HU (with --cleanse)")
+        ->check(finiteRange(-1e4, 1e4));
     sub->add_option("--seed", a->options.seedText,
                     "Keep only the component containing this voxel I,J,K (or X,Y,Z mm with --seed-mm)");
     sub->add_flag("--seed-mm", a->options.seedIsWorld, "--seed is in world RAS millimetres");
     sub->add_option("--mask", a->options.maskPath,
                     "Use this segmentation (same grid, non-zero = lumen) instead of thresholding");
-    sub->add_option("--min-segment-ml", a->options.minSegmentMl,
-                    "Drop air components smaller than this (ml)");
+    sub->add_option("--min-segment-ml", a->options.minSegmentMl, "Drop air components smaller than this (ml)")
+        ->check(finiteRange(0.0, 1e9));
     sub->add_option("--wall-band", a->options.wallBandMm, "Keep density this many mm around the lumen")
-        ->check(CLI::Range(0.0, 100.0));
+        ->check(finiteRange(0.0, 100.0));
     sub->add_option("--memory-budget", a->budgetGiB, "Refuse volumes needing more than this many GiB")
-        ->check(CLI::PositiveNumber);
+        ->check(finiteRange(0.001, 1e6));
     sub->add_flag("--full-float", a->fullFloat, "Store density as 32-bit floats (default 16-bit)");
     sub->callback([a, &ctx] { ctx.exitCode = runConvert(*a, ctx); });
 }

@@ -84,7 +84,7 @@ void addPhantomCommand(CLI::App& app, Context& ctx)
     sub->add_option("--dims", args->dims, "Dimensions X,Y,Z (overrides --size)");
     sub->add_option("--spacing", args->spacing, "Voxel spacing X,Y,Z in mm (default: 380 mm field of view)");
     sub->add_option("--seed", args->seed, "Random seed (anatomy variation and noise)");
-    sub->add_option("--noise", args->noise, "CT noise sigma in HU")->check(CLI::Range(0.0, 500.0));
+    sub->add_option("--noise", args->noise, "CT noise sigma in HU")->check(finiteRange(0.0, 500.0));
     sub->add_flag("--fluid", args->fluid, "Add tagged-fluid pools");
     sub->add_flag("--collapsed", args->collapsed,
                   "Collapse a stretch of the descending colon (two segments)");

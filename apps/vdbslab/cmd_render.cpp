@@ -23,14 +23,14 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a)
     sub->add_option("asset", a.asset, "Asset (.vdb) with a density grid (HU)")->required();
     sub->add_option("--res", a.res, "Image size WxH")->capture_default_str();
     sub->add_option("--fov", a.fov, "Vertical field of view, degrees")
-        ->check(CLI::Range(1.0, 170.0))
+        ->check(finiteRange(1.0, 170.0))
         ->capture_default_str();
-    sub->add_option("--near", a.nearMm, "Near plane, mm from the eye")->check(CLI::Range(0.0, 1e6));
+    sub->add_option("--near", a.nearMm, "Near plane, mm from the eye")->check(finiteRange(0.0, 1e6));
     sub->add_flag("--ortho", a.ortho, "Orthographic camera");
     sub->add_option("--frame", a.frameMm, "Orthographic frame width, mm (default 80)")
-        ->check(CLI::Range(0.0, 1e6));
+        ->check(finiteRange(0.0, 1e6));
     sub->add_option("--step", a.step, "Sample distance, voxels (of the smallest spacing)")
-        ->check(CLI::Range(0.01, 100.0))
+        ->check(finiteRange(0.01, 100.0))
         ->capture_default_str();
     sub->add_option("--preset", a.preset, "Transfer function: ctc | soft-tissue")
         ->check(CLI::IsMember({"ctc", "soft-tissue"}))
@@ -55,16 +55,16 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a)
         ->check(CLI::IsMember({"auto", "cpu", "gl"}))
         ->capture_default_str();
     sub->add_option("--tolerance", a.tolerance, "Slab image reuse tolerance, degrees")
-        ->check(CLI::Range(0.5, 45.0))
+        ->check(finiteRange(0.5, 45.0))
         ->capture_default_str();
     sub->add_option("--mesh-merge", a.meshMerge,
                     "Mesh warp: draw grid blocks planar within V voxels as two triangles (0 = regular grid)")
-        ->check(CLI::Range(0.0, 64.0))
+        ->check(finiteRange(0.0, 64.0))
         ->capture_default_str();
     sub->add_option("--switch-blend", a.switchBlend,
                     "Slab renderer: blend the two nearest slab sets within DEG of their boundary (0 = off; "
                     "frames there cost about twice)")
-        ->check(CLI::Range(0.0, 45.0))
+        ->check(finiteRange(0.0, 45.0))
         ->capture_default_str();
     sub->add_option("--switch-fade", a.switchFade,
                     "Slab renderer: cross-fade each slab-set switch over N frames (0 = off; ignored with "
@@ -78,14 +78,14 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a)
            "--hole-fill", a.holeFill,
            "Slab renderer: ray cast exactly the pixels the slabs left below this opacity (holes near "
            "the eye; 0 = off)")
-        ->check(CLI::Range(0.0f, 1.0f))
+        ->check(finiteRange(0.0, 1.0))
         ->capture_default_str();
     sub->add_option("--disk-cache", a.diskCache,
                     "Slab renderer: folder of an on-disk slab image database (L3), read before casting "
                     "and filled by every cast; keyed by the asset and settings, so never stale");
     sub->add_option("--disk-cache-mib", a.diskCacheMiB,
                     "Budget of the disk cache, MiB (least recently used images are deleted beyond it)")
-        ->check(CLI::Range(0.0, 1e9))
+        ->check(finiteRange(0.0, 1e9))
         ->capture_default_str();
     sub->add_option("--thickness", a.thickness, "Slab thickness, voxels (0 = stored sets or 16)")
         ->check(CLI::Range(0, 4096));
@@ -101,7 +101,7 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a)
            "--refine", a.refine,
            "With --pitch: refine adaptively, casting rays where the coarse image bends by more than T "
            "(RGBA, 0..1; 0 = none)")
-        ->check(CLI::Range(0.0f, 1.0f))
+        ->check(finiteRange(0.0, 1.0))
         ->capture_default_str();
 }
 
@@ -196,8 +196,8 @@ int runRender(const RenderCommandArgs& a, const Context& ctx)
 {
     const auto threads = limitThreads(a.cpus);
     const Asset asset = readAsset(a.asset);
-    checkWritable(a.output);
-    if (!a.depth.empty()) checkWritable(a.depth);
+    checkImageWritable(a.output);
+    if (!a.depth.empty()) checkImageWritable(a.depth);
     openvdb::Vec3d eye, dir, up;
     if (a.eye.empty()) {
         CameraView view;

@@ -34,6 +34,7 @@ struct SlabsArgs
 int runSlabs(const SlabsArgs& a, const Context& ctx)
 {
     Asset asset = readAsset(a.asset);
+    if (!a.png.empty()) checkImageWritable(a.png); // before building (and --store rewriting the asset)
     std::optional<SlabSets> sets;
     std::string origin = "built";
     if (!a.rebuild) {

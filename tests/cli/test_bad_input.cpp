@@ -346,3 +346,41 @@ TEST(BadInput, FailedBenchAndFlythroughLeaveNoFolder)
     EXPECT_EQ(f.exitCode, 4) << f.output;
     EXPECT_NE(f.output.find("not a folder"), std::string::npos) << f.output;
 }
+
+TEST(BadInput, NonFiniteNumbersAndUnknownImageTypes)
+{
+    const std::string nii = outputPath("num-phantom.nii.gz"), vdb = outputPath("num-phantom.vdb");
+    ASSERT_EQ(runCli("-q phantom " + quote(nii) + " --size 48").exitCode, 0);
+    ASSERT_EQ(runCli("-q convert " + quote(nii) + " " + quote(vdb)).exitCode, 0);
+    const std::string png = outputPath("num.png");
+    // NaN passes a plain range check (every comparison with it is false): each is a usage error
+    // naming the option, not an internal error from the library.
+    for (const std::string& args :
+         {"render " + quote(vdb) + " -o " + quote(png) + " --fov nan",
+          "render " + quote(vdb) + " -o " + quote(png) + " --near inf",
+          "render " + quote(vdb) + " -o " + quote(png) + " --renderer slab --hole-fill nan",
+          "convert " + quote(nii) + " " + quote(outputPath("num2.vdb")) + " --air nan",
+          "centerline " + quote(vdb) + " --step 0"}) {
+        const CommandResult r = runCli("-q " + args);
+        EXPECT_EQ(r.exitCode, 2) << args << ": " << r.output;
+        EXPECT_EQ(countLines(r.output), 2) << r.output;
+        EXPECT_EQ(r.output.rfind("--", 0), 0u) << "names the option: " << r.output;
+        EXPECT_LT(r.output.size(), 200u) << "bounds printed compactly: " << r.output;
+    }
+    EXPECT_FALSE(fs::exists(png));
+    EXPECT_FALSE(fs::exists(outputPath("num2.vdb")));
+    // An image name without a format: refused before any work, naming the file, nothing written.
+    for (const std::string& out : {outputPath("frame.unknownext"), outputPath("frame-without-extension")}) {
+        for (const std::string& args : {"render " + quote(vdb) + " -o " + quote(out) + " --res 16x16",
+                                        "slabs " + quote(vdb) + " --png " + quote(out)}) {
+            const CommandResult r = runCli("-q " + args);
+            EXPECT_EQ(r.exitCode, 4) << args << ": " << r.output;
+            EXPECT_EQ(countLines(r.output), 1) << r.output;
+            EXPECT_NE(r.output.find(out), std::string::npos) << r.output;
+            EXPECT_EQ(r.output.find(".tmp"), std::string::npos)
+                << "names the file, not a temporary: " << r.output;
+            EXPECT_FALSE(fs::exists(out));
+        }
+    }
+    EXPECT_EQ(countFilesContaining(fs::path(png).parent_path().string(), ".tmp"), 0);
+}

@@ -24,11 +24,25 @@ std::string lowerExtension(const std::string& path)
     return e;
 }
 
+/// An OIIO writer for `path`'s extension, or OutputError naming the path (not the temporary).
+std::unique_ptr<OIIO::ImageOutput> writerFor(const std::string& path, const std::string& target)
+{
+    std::unique_ptr<OIIO::ImageOutput> out = OIIO::ImageOutput::create(path);
+    if (!out) {
+        OIIO::geterror(); // clear OIIO's message, which names the temporary file
+        const std::string ext = lowerExtension(target);
+        throw OutputError(target,
+                          (ext.empty() ? std::string("no file extension") : "unknown image type ." + ext) +
+                              " (use .png or .exr, or another extension OpenImageIO writes)");
+    }
+    return out;
+}
+
 void writeWithOiio(const std::string& path, const OIIO::ImageSpec& spec, const void* data)
 {
+    writerFor(path, path); // before the temporary file exists
     writeAtomically(path, [&](const std::string& tmp) {
-        std::unique_ptr<OIIO::ImageOutput> out = OIIO::ImageOutput::create(tmp);
-        if (!out) throw OutputError(path, "no image writer for this extension: " + OIIO::geterror());
+        std::unique_ptr<OIIO::ImageOutput> out = writerFor(tmp, path);
         if (!out->open(tmp, spec)) throw OutputError(path, out->geterror());
         if (!out->write_image(OIIO::TypeDesc::FLOAT, data)) throw OutputError(path, out->geterror());
         if (!out->close()) throw OutputError(path, out->geterror());
@@ -75,6 +89,12 @@ bool isValidFrame(const Image& image)
     for (float d : image.depth)
         if (!(d >= 0.0f)) return false; // NaN or negative; +inf (no hit) passes
     return true;
+}
+
+void checkImageWritable(const std::string& path)
+{
+    checkWritable(path);
+    writerFor(path, path);
 }
 
 void writeImage(const Image& image, const std::string& path)

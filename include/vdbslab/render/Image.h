@@ -44,6 +44,9 @@ bool hasNaN(const Image& image);
 /// colour channel (up to 1e-4), depth not NaN and >= 0 (kNoHit allowed). False otherwise.
 bool isValidFrame(const Image& image);
 
+/// Checks before any work that `path` can be written as an image: checkWritable, and an
+/// OpenImageIO writer exists for its extension. Throws OutputError naming the path.
+void checkImageWritable(const std::string& path);
 /// Writes RGBA by extension: 8-bit for PNG/JPEG/TIFF..., half float + a float "Z" depth channel
 /// for EXR. Atomic (temp file + rename); throws OutputError.
 void writeImage(const Image& image, const std::string& path);
