@@ -176,6 +176,7 @@ the coarser image bends by more than this (premultiplied RGBA, 0..1).)")
                  r->options.pixelPitch = pixelPitch;
                  r->options.refineThreshold = refineThreshold;
                  r->options.beamSkipping = beams;
+                 r->options.validate(); // here, not at the first render
                  return r;
              }),
              py::arg("asset"), py::arg("step") = 0.5, py::arg("preset") = "ctc",

@@ -246,6 +246,10 @@ def test_slab_renderer_frame(asset):
     assert np.array_equal(filled[kept], lit[kept]) and holed.stats["hole_pixels"] == int((~kept).sum())
     with pytest.raises(vdbslab.Error):
         vdbslab.SlabRenderer(asset, hole_fill=2)
+    with pytest.raises(vdbslab.Error, match="step"):  # at construction, not at the first render
+        vdbslab.SlabRenderer(asset, step=0)
+    with pytest.raises(vdbslab.Error, match="step"):
+        vdbslab.ReferenceRenderer(asset, step=float("nan"))
     with pytest.raises(vdbslab.Error):
         vdbslab.SlabRenderer(asset, warp="nope")
     with pytest.raises(vdbslab.Error):
@@ -288,6 +292,29 @@ def test_bench_report(asset):
         "slab mesh, tolerance %d deg" % d for d in (2, 5, 10)]
     with pytest.raises(vdbslab.Error, match="unknown sweep"):
         vdbslab.bench(asset, frames=2, sweep="warp")
+
+
+def test_image_files(work):
+    """write_image / read_image round trip; NaN and unknown types refused with nothing written."""
+    rgba = np.zeros((16, 24, 4), np.float32)
+    rgba[..., 0] = np.linspace(0, 1, 24)[None, :]
+    rgba[..., 3] = 1.0
+    png = os.path.join(work, "img.png")
+    vdbslab.write_image(png, rgba)
+    back = vdbslab.read_image(png)
+    assert back.shape == (16, 24, 4) and np.abs(back - rgba).max() <= 0.5 / 255 + 1e-6
+    bad = rgba.copy()
+    bad[3, 5, 1] = np.nan
+    with pytest.raises(vdbslab.Error, match="NaN"):
+        vdbslab.write_image(os.path.join(work, "nan.png"), bad)
+    assert not os.path.exists(os.path.join(work, "nan.png"))
+    with pytest.raises(vdbslab.Error, match="NaN"):
+        vdbslab.write_depth(os.path.join(work, "nan.exr"), np.full((4, 4), np.nan, np.float32))
+    assert not os.path.exists(os.path.join(work, "nan.exr"))
+    with pytest.raises(vdbslab.OutputError, match="unknown image type"):
+        vdbslab.write_image(os.path.join(work, "img.unknownext"), rgba)
+    assert not os.path.exists(os.path.join(work, "img.unknownext"))
+    assert not [f for f in os.listdir(work) if ".tmp" in f]
 
 
 def test_camera_in_world_mm():

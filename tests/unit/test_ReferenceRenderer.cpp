@@ -339,6 +339,21 @@ TEST(ReferenceRenderer, RejectsBadOptions)
         o.refineThreshold = threshold;
         EXPECT_THROW(r.render(cam, o), Error) << threshold;
     }
+    // validate() itself, for callers that keep options to render with later (the Python class).
+    EXPECT_NO_THROW(ReferenceRenderOptions{}.validate());
+    for (double step : {0.0, -1.0, double(NAN), double(INFINITY), 2e3}) {
+        o = ReferenceRenderOptions{};
+        o.stepVoxels = step;
+        EXPECT_THROW(o.validate(), Error) << step;
+    }
+    for (float alpha : {0.0f, 1.5f, NAN}) {
+        o = ReferenceRenderOptions{};
+        o.terminationAlpha = alpha;
+        EXPECT_THROW(o.validate(), Error) << alpha;
+    }
+    o = ReferenceRenderOptions{};
+    o.tileSize = 0;
+    EXPECT_THROW(o.validate(), Error);
 }
 
 TEST(ReferenceRenderer, CoarsePitchIsTheCoarseCameraUpsampled)

@@ -590,6 +590,14 @@ TEST(SlabRenderer, RejectsBadOptions)
         o = cpuOptions(WarpMode::Mesh);
         o.holeFillAlpha = alpha;
         EXPECT_THROW(makeRenderer(o), Error) << alpha;
+        o = cpuOptions(WarpMode::Mesh);
+        o.terminationAlpha = alpha;
+        EXPECT_THROW(makeRenderer(o), Error) << alpha;
+    }
+    for (double step : {0.0, double(NAN), 2e3}) { // at construction, not at the first cast
+        o = cpuOptions(WarpMode::Mesh);
+        o.stepVoxels = step;
+        EXPECT_THROW(makeRenderer(o), Error) << step;
     }
     EXPECT_THROW(parseWarpMode("warp"), Error);
     EXPECT_THROW(parseCacheMode("l3"), Error);

@@ -99,6 +99,8 @@ void checkImageWritable(const std::string& path)
 
 void writeImage(const Image& image, const std::string& path)
 {
+    // NaN has no pixel value: OIIO would store it as some number (0 in PNG), silently.
+    if (hasNaN(image)) throw Error(path + ": the image holds NaN values; nothing written");
     const std::string ext = lowerExtension(path);
     if (ext == "exr") {
         // RGBA half (plenty for colour) + Z float, as compositors expect.
@@ -126,6 +128,8 @@ void writeImage(const Image& image, const std::string& path)
 
 void writeDepth(const Image& image, const std::string& path)
 {
+    for (const float d : image.depth)
+        if (d != d) throw Error(path + ": the depth holds NaN values; nothing written");
     const std::string ext = lowerExtension(path);
     if (ext == "exr") {
         OIIO::ImageSpec spec(image.width, image.height, 1, OIIO::TypeDesc::FLOAT);

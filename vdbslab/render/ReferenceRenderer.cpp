@@ -216,14 +216,23 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
         }
     }
 }
+void ReferenceRenderOptions::validate() const
+{
+    if (!(stepVoxels > 0.0) || !std::isfinite(stepVoxels) || stepVoxels > 1e3)
+        throw Error("reference renderer: step must be in (0, 1000] voxels");
+    if (tileSize < 1) throw Error("reference renderer: tile size must be >= 1");
+    if (!(terminationAlpha > 0.0f && terminationAlpha <= 1.0f))
+        throw Error("reference renderer: termination alpha must be in (0, 1]");
+    if (pixelPitch < 1 || pixelPitch > 16) throw Error("reference renderer: pixel pitch must be in 1..16");
+    if (!(refineThreshold >= 0.0f && refineThreshold <= 1.0f))
+        throw Error("reference renderer: refine threshold must be in [0, 1]");
+}
+
 Image ReferenceRenderer::render(const Camera& camera, const ReferenceRenderOptions& opt,
                                 ReferenceRenderStats* stats) const
 {
     camera.validate();
-    if (opt.pixelPitch < 1 || opt.pixelPitch > 16)
-        throw Error("reference renderer: pixel pitch must be in 1..16");
-    if (!(opt.refineThreshold >= 0.0f && opt.refineThreshold <= 1.0f))
-        throw Error("reference renderer: refine threshold must be in [0, 1]");
+    opt.validate();
     if (opt.normals && opt.pixelPitch != 1)
         throw Error("reference renderer: normals are written at pixel pitch 1 only");
     if (opt.pixelPitch == 1) return renderRays(camera.width, camera.height, CameraRays(camera), opt, stats);
@@ -238,11 +247,7 @@ Image ReferenceRenderer::renderRays(int width, int height, const RaySource& rays
 {
     if (width < 1 || height < 1 || width > 65536 || height > 65536)
         throw Error("reference renderer: image size must be in 1..65536");
-    if (!(opt.stepVoxels > 0.0) || !std::isfinite(opt.stepVoxels) || opt.stepVoxels > 1e3)
-        throw Error("reference renderer: step must be in (0, 1000] voxels");
-    if (opt.tileSize < 1) throw Error("reference renderer: tile size must be >= 1");
-    if (!(opt.terminationAlpha > 0.0f && opt.terminationAlpha <= 1.0f))
-        throw Error("reference renderer: termination alpha must be in (0, 1]");
+    opt.validate();
     const SkipStructure* skip = opt.exhaustive || mIndexBounds.empty() ? nullptr : &skipStructure();
     checkInterrupt(opt.interrupter);
 

@@ -171,6 +171,10 @@ SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGr
     if (!density || !lumen || !mSets) throw Error("slab renderer: density, lumen and slab sets are required");
     if (!lumen->transform().isLinear() || !(density->transform() == lumen->transform()))
         throw Error("slab renderer: density and lumen grids must share one affine transform");
+    if (!(o.stepVoxels > 0.0 && o.stepVoxels <= 1e3))
+        throw Error("slab renderer: step must be in (0, 1000] voxels");
+    if (!(o.terminationAlpha > 0.0f && o.terminationAlpha <= 1.0f))
+        throw Error("slab renderer: termination alpha must be in (0, 1]");
     if (!(o.toleranceDeg >= 0.5 && o.toleranceDeg <= 45.0))
         throw Error("slab renderer: reuse tolerance must be in [0.5, 45] degrees");
     if (!(o.pixelSpacingVoxels >= 0.05 && o.pixelSpacingVoxels <= 8.0))

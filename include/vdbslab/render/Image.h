@@ -48,10 +48,10 @@ bool isValidFrame(const Image& image);
 /// OpenImageIO writer exists for its extension. Throws OutputError naming the path.
 void checkImageWritable(const std::string& path);
 /// Writes RGBA by extension: 8-bit for PNG/JPEG/TIFF..., half float + a float "Z" depth channel
-/// for EXR. Atomic (temp file + rename); throws OutputError.
+/// for EXR. Atomic (temp file + rename); throws OutputError, or Error for NaN values.
 void writeImage(const Image& image, const std::string& path);
 /// Writes depth alone: EXR float "Z" (kNoHit kept as +inf), or 16-bit PNG mapping
-/// [min hit, max hit] to [1, 65535] and no hit to 0.
+/// [min hit, max hit] to [1, 65535] and no hit to 0. Error for NaN depths.
 void writeDepth(const Image& image, const std::string& path);
 /// Reads any OIIO image as premultiplied RGBA float (missing alpha = 1); depth = kNoHit.
 /// Throws InputError.

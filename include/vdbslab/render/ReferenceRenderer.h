@@ -66,6 +66,10 @@ struct ReferenceRenderOptions
     /// interpolation. 0: none. docs/reference-renderer.md measures it.
     float refineThreshold = 0.0f;
     Interrupter* interrupter = nullptr;
+
+    /// Throws Error naming the first option out of its range (NaN included); render() and
+    /// renderRays() call it, and so may a caller that keeps options to render with later.
+    void validate() const;
 };
 
 struct ReferenceRenderStats
