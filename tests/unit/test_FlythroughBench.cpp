@@ -111,6 +111,18 @@ TEST(FlythroughBench, MeasuresEveryConfigurationAgainstTheReference)
         EXPECT_EQ(std::count(r.events.begin(), r.events.end(), 2), r.setSwitches) << r.name;
     }
     EXPECT_EQ(rep.results[0].slabsCast, std::vector<std::uint32_t>(4, 0u));
+    // The ordinary frames' percentiles: of the excess over the frames with no event, recomputed here.
+    for (const BenchResult& r : rep.results) {
+        std::vector<double> ordinary;
+        for (std::size_t f = 1; f < r.change.size(); ++f)
+            if (r.events[f] == 0) ordinary.push_back(255.0 * (r.change[f] - rep.referenceChange[f]));
+        std::sort(ordinary.begin(), ordinary.end());
+        const double top = ordinary.empty() ? 0.0 : ordinary.back();
+        EXPECT_LE(r.popOrdinaryP95, r.popOrdinaryP99) << r.name;
+        EXPECT_EQ(r.popOrdinaryP99, top) << r.name << ": with 3 steps the 99th percentile is the largest";
+        EXPECT_LE(r.popOrdinaryP99, r.popWorst) << r.name;
+    }
+    EXPECT_EQ(rep.results[0].popOrdinaryP99, 0.0) << "the exhaustive reference has no excess";
     EXPECT_GT(rep.results[2].slabsCast[0], 0u) << "the first frame casts every slab it sees";
     const std::string csv = benchCsv(rep), json = benchJson(rep), md = benchMarkdown(rep);
     EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 4);
@@ -128,7 +140,7 @@ TEST(FlythroughBench, MeasuresEveryConfigurationAgainstTheReference)
     EXPECT_GT(rep.peakRssBytes, 0u);
     EXPECT_NE(md.find("held MiB"), std::string::npos);
     EXPECT_NE(csv.find(",held_bytes_peak,peak_transient_bytes,rays_per_pixel,prefetched_per_frame,"
-                       "prefetch_hit_share,disk_hits_per_frame\n"),
+                       "prefetch_hit_share,disk_hits_per_frame,pop_ordinary_p95,pop_ordinary_p99\n"),
               std::string::npos)
         << "CSV header names";
     EXPECT_EQ(json.find("inf"), std::string::npos) << "JSON numbers must be finite (null for infinite PSNR)";

@@ -543,14 +543,16 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
         r.prefetchHitShare = hostHits > 0 ? prefetchHits / hostHits : 0.0;
         r.textureHitRate = texAll > 0 ? texHits / texAll : 0.0;
         r.compositor = slab[c] ? slab[c]->compositorName() : "-";
-        std::vector<double> excess, atCrossing, atSwitch;
+        std::vector<double> excess, atCrossing, atSwitch, ordinary;
         for (std::size_t f = 1; f < r.change.size(); ++f) {
             const double e = 255.0 * (r.change[f] - report.referenceChange[f]);
             excess.push_back(e);
             if (r.events[f] == 1) atCrossing.push_back(e);
             if (r.events[f] == 2) atSwitch.push_back(e);
+            if (r.events[f] == 0) ordinary.push_back(e);
         }
         r.popMedian = quantile(excess, 0.5), r.popWorst = quantile(excess, 1.0);
+        r.popOrdinaryP95 = quantile(ordinary, 0.95), r.popOrdinaryP99 = quantile(ordinary, 0.99);
         r.popWorstAtCrossing = quantile(atCrossing, 1.0), r.popWorstAtSwitch = quantile(atSwitch, 1.0);
         r.planeCrossings = int(atCrossing.size()), r.setSwitches = int(atSwitch.size());
     }
@@ -565,7 +567,8 @@ std::string benchCsv(const BenchReport& rep)
          "ssim_median,ssim_worst,max_abs_worst,off4_median,off4_worst,slabs_visible,slabs_rendered,"
          "host_hit_rate,texture_hit_rate,triangles,fragments,composite_ms,compositor,pop_median,pop_worst,"
          "pop_worst_at_crossing,pop_worst_at_switch,plane_crossings,set_switches,held_bytes_peak,"
-         "peak_transient_bytes,rays_per_pixel,prefetched_per_frame,prefetch_hit_share,disk_hits_per_frame\n";
+         "peak_transient_bytes,rays_per_pixel,prefetched_per_frame,prefetch_hit_share,disk_hits_per_frame,"
+         "pop_ordinary_p95,pop_ordinary_p99\n";
     for (const BenchResult& r : rep.results)
         s << '"' << r.name << "\"," << r.medianMs << ',' << r.p95Ms << ',' << r.maxMs << ',' << r.fps << ','
           << r.speedup << ',' << r.firstMs << ',' << r.psnrMedian << ',' << r.psnrWorst << ',' << r.ssimMedian
@@ -575,7 +578,8 @@ std::string benchCsv(const BenchReport& rep)
           << "\"," << r.popMedian << ',' << r.popWorst << ',' << r.popWorstAtCrossing << ','
           << r.popWorstAtSwitch << ',' << r.planeCrossings << ',' << r.setSwitches << ',' << r.heldBytesPeak
           << ',' << r.peakTransientBytes << ',' << r.raysPerPixel << ',' << r.prefetchedPerFrame << ','
-          << r.prefetchHitShare << ',' << r.diskHitsPerFrame << "\n";
+          << r.prefetchHitShare << ',' << r.diskHitsPerFrame << ',' << r.popOrdinaryP95 << ','
+          << r.popOrdinaryP99 << "\n";
     return s.str();
 }
 
@@ -626,6 +630,8 @@ std::string benchJson(const BenchReport& rep)
                             {"pop_worst", r.popWorst},
                             {"pop_worst_at_crossing", r.popWorstAtCrossing},
                             {"pop_worst_at_switch", r.popWorstAtSwitch},
+                            {"pop_ordinary_p95", r.popOrdinaryP95},
+                            {"pop_ordinary_p99", r.popOrdinaryP99},
                             {"plane_crossings", r.planeCrossings},
                             {"set_switches", r.setSwitches},
                             {"held_bytes_peak", r.heldBytesPeak},
@@ -684,13 +690,18 @@ std::string benchMarkdown(const BenchReport& rep)
     s << "\nTemporal stability: each frame's change from the previous one (mean |d| of R, G, B, in 1/255) "
          "beyond the reference's own change (median "
       << std::setprecision(2) << 255.0 * quantile(refChange, 0.5) << ", worst "
-      << 255.0 * quantile(refChange, 1.0) << "); positive = the configuration pops.\n\n";
-    s << "| configuration | excess median | excess worst | worst at slab-plane crossings (n) | worst at "
-         "set switches (n) |\n";
-    s << "| --- | --- | --- | --- | --- |\n";
+      << 255.0 * quantile(refChange, 1.0)
+      << "); positive = the configuration pops. The frames "
+         "with no event (neither a plane crossing nor a set switch) give the method's own "
+         "frame-to-frame noise: an event whose excess stays within their 99th percentile does not "
+         "stand out from it.\n\n";
+    s << "| configuration | excess median | excess worst | frames with no event: p95 / p99 | worst at "
+         "slab-plane crossings (n) | worst at set switches (n) |\n";
+    s << "| --- | --- | --- | --- | --- | --- |\n";
     for (const BenchResult& r : rep.results)
-        s << "| " << r.name << " | " << r.popMedian << " | " << r.popWorst << " | " << r.popWorstAtCrossing
-          << " (" << r.planeCrossings << ") | " << r.popWorstAtSwitch << " (" << r.setSwitches << ") |\n";
+        s << "| " << r.name << " | " << r.popMedian << " | " << r.popWorst << " | " << r.popOrdinaryP95
+          << " / " << r.popOrdinaryP99 << " | " << r.popWorstAtCrossing << " (" << r.planeCrossings << ") | "
+          << r.popWorstAtSwitch << " (" << r.setSwitches << ") |\n";
     s << "\nMemory: what each configuration's renderer holds (slab image, mesh and GL caches and its "
          "caster's skip structure; reference rows: the shared reference's structure), the most over "
          "the path, and the most its frames raised the process's resident set above where it stood "

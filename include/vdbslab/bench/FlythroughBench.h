@@ -105,6 +105,9 @@ struct BenchResult
     std::vector<std::uint8_t> events;
     std::vector<std::uint32_t> slabsCast;
     double popMedian = 0, popWorst = 0, popWorstAtCrossing = 0, popWorstAtSwitch = 0;
+    /// The 95th and 99th percentiles of the excess over the frames with no event: the method's
+    /// own frame-to-frame noise, against which a crossing or a switch either stands out or not.
+    double popOrdinaryP95 = 0, popOrdinaryP99 = 0;
     int planeCrossings = 0, setSwitches = 0;
     // Memory: what the configuration's renderer holds (its slab image, mesh and GL caches and the
     // skip structure of its caster; a reference row: the shared reference's structure), the most
