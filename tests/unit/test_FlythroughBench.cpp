@@ -140,7 +140,9 @@ TEST(FlythroughBench, MeasuresEveryConfigurationAgainstTheReference)
     EXPECT_GT(rep.peakRssBytes, 0u);
     EXPECT_NE(md.find("held MiB"), std::string::npos);
     EXPECT_NE(csv.find(",held_bytes_peak,peak_transient_bytes,rays_per_pixel,prefetched_per_frame,"
-                       "prefetch_hit_share,disk_hits_per_frame,pop_ordinary_p95,pop_ordinary_p99\n"),
+                       "prefetch_hit_share,disk_hits_per_frame,pop_ordinary_p95,pop_ordinary_p99,"
+                       "pop_crossing_local_median,pop_crossing_local_worst,pop_switch_local_median,"
+                       "pop_switch_local_worst\n"),
               std::string::npos)
         << "CSV header names";
     EXPECT_EQ(json.find("inf"), std::string::npos) << "JSON numbers must be finite (null for infinite PSNR)";
@@ -301,4 +303,39 @@ TEST(FlythroughBench, RejectsBadInput)
 {
     Asset empty;
     EXPECT_THROW(runFlythroughBench(empty, nullptr, {}, {}), Error);
+}
+
+TEST(FlythroughBench, TemporalStabilityFigures)
+{
+    // Seven frames, the reference changing by 0.1 each step; the configuration by 0.1 plus an
+    // excess (in 1/255) of 1, 2, 8, 2, 3, 5 at frames 1-6, a plane crossing at frame 3 and a set
+    // switch at frame 5.
+    const std::vector<double> ref = {0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1};
+    const double excess[] = {0.0, 1.0, 2.0, 8.0, 2.0, 3.0, 5.0};
+    BenchResult r;
+    for (std::size_t f = 0; f < ref.size(); ++f) r.change.push_back(f ? ref[f] + excess[f] / 255.0 : 0.0);
+    r.events = {0, 0, 0, 1, 0, 2, 0};
+    summarizeTemporalStability(r, ref);
+    const double eps = 1e-9;
+    EXPECT_NEAR(r.popMedian, 3.0, eps); // nearest rank of {1, 2, 2, 3, 5, 8}
+    EXPECT_NEAR(r.popWorst, 8.0, eps);
+    EXPECT_NEAR(r.popOrdinaryP95, 5.0, eps); // frames 1, 2, 4, 6
+    EXPECT_NEAR(r.popOrdinaryP99, 5.0, eps);
+    EXPECT_NEAR(r.popWorstAtCrossing, 8.0, eps);
+    EXPECT_NEAR(r.popWorstAtSwitch, 3.0, eps);
+    EXPECT_EQ(r.planeCrossings, 1);
+    EXPECT_EQ(r.setSwitches, 1);
+    // Beyond neighbours: 8 - (2 + 2) / 2 at the crossing; 3 - (2 + 5) / 2 at the switch.
+    EXPECT_NEAR(r.popCrossingLocalMedian, 6.0, eps);
+    EXPECT_NEAR(r.popCrossingLocalWorst, 6.0, eps);
+    EXPECT_NEAR(r.popSwitchLocalMedian, -0.5, eps);
+    EXPECT_NEAR(r.popSwitchLocalWorst, -0.5, eps);
+    // An event on the last frame has no neighbour after it: counted as an event, not locally.
+    r.events = {0, 0, 0, 0, 0, 0, 1};
+    summarizeTemporalStability(r, ref);
+    EXPECT_EQ(r.planeCrossings, 1);
+    EXPECT_NEAR(r.popWorstAtCrossing, 5.0, eps);
+    EXPECT_EQ(r.popCrossingLocalWorst, 0.0);
+    r.events.pop_back();
+    EXPECT_THROW(summarizeTemporalStability(r, ref), Error);
 }

@@ -543,21 +543,37 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
         r.prefetchHitShare = hostHits > 0 ? prefetchHits / hostHits : 0.0;
         r.textureHitRate = texAll > 0 ? texHits / texAll : 0.0;
         r.compositor = slab[c] ? slab[c]->compositorName() : "-";
-        std::vector<double> excess, atCrossing, atSwitch, ordinary;
-        for (std::size_t f = 1; f < r.change.size(); ++f) {
-            const double e = 255.0 * (r.change[f] - report.referenceChange[f]);
-            excess.push_back(e);
-            if (r.events[f] == 1) atCrossing.push_back(e);
-            if (r.events[f] == 2) atSwitch.push_back(e);
-            if (r.events[f] == 0) ordinary.push_back(e);
-        }
-        r.popMedian = quantile(excess, 0.5), r.popWorst = quantile(excess, 1.0);
-        r.popOrdinaryP95 = quantile(ordinary, 0.95), r.popOrdinaryP99 = quantile(ordinary, 0.99);
-        r.popWorstAtCrossing = quantile(atCrossing, 1.0), r.popWorstAtSwitch = quantile(atSwitch, 1.0);
-        r.planeCrossings = int(atCrossing.size()), r.setSwitches = int(atSwitch.size());
+        summarizeTemporalStability(r, report.referenceChange);
     }
     report.peakRssBytes = std::max(runPeak, peakRss());
     return report;
+}
+
+void summarizeTemporalStability(BenchResult& r, const std::vector<double>& referenceChange)
+{
+    if (r.change.size() != referenceChange.size() || r.events.size() != r.change.size())
+        throw Error("bench: per-frame changes, events and the reference's changes differ in length");
+    std::vector<double> excess, atCrossing, atSwitch, ordinary;
+    for (std::size_t f = 1; f < r.change.size(); ++f) {
+        const double e = 255.0 * (r.change[f] - referenceChange[f]);
+        excess.push_back(e);
+        if (r.events[f] == 1) atCrossing.push_back(e);
+        if (r.events[f] == 2) atSwitch.push_back(e);
+        if (r.events[f] == 0) ordinary.push_back(e);
+    }
+    r.popMedian = quantile(excess, 0.5), r.popWorst = quantile(excess, 1.0);
+    r.popOrdinaryP95 = quantile(ordinary, 0.95), r.popOrdinaryP99 = quantile(ordinary, 0.99);
+    std::vector<double> localCrossing, localSwitch; // excess[k] is frame k + 1's
+    for (std::size_t f = 2; f + 1 < r.change.size(); ++f) {
+        const double local = excess[f - 1] - 0.5 * (excess[f - 2] + excess[f]);
+        if (r.events[f] == 1) localCrossing.push_back(local);
+        if (r.events[f] == 2) localSwitch.push_back(local);
+    }
+    r.popCrossingLocalMedian = quantile(localCrossing, 0.5);
+    r.popCrossingLocalWorst = quantile(localCrossing, 1.0);
+    r.popSwitchLocalMedian = quantile(localSwitch, 0.5), r.popSwitchLocalWorst = quantile(localSwitch, 1.0);
+    r.popWorstAtCrossing = quantile(atCrossing, 1.0), r.popWorstAtSwitch = quantile(atSwitch, 1.0);
+    r.planeCrossings = int(atCrossing.size()), r.setSwitches = int(atSwitch.size());
 }
 
 std::string benchCsv(const BenchReport& rep)
@@ -568,7 +584,8 @@ std::string benchCsv(const BenchReport& rep)
          "host_hit_rate,texture_hit_rate,triangles,fragments,composite_ms,compositor,pop_median,pop_worst,"
          "pop_worst_at_crossing,pop_worst_at_switch,plane_crossings,set_switches,held_bytes_peak,"
          "peak_transient_bytes,rays_per_pixel,prefetched_per_frame,prefetch_hit_share,disk_hits_per_frame,"
-         "pop_ordinary_p95,pop_ordinary_p99\n";
+         "pop_ordinary_p95,pop_ordinary_p99,pop_crossing_local_median,pop_crossing_local_worst,"
+         "pop_switch_local_median,pop_switch_local_worst\n";
     for (const BenchResult& r : rep.results)
         s << '"' << r.name << "\"," << r.medianMs << ',' << r.p95Ms << ',' << r.maxMs << ',' << r.fps << ','
           << r.speedup << ',' << r.firstMs << ',' << r.psnrMedian << ',' << r.psnrWorst << ',' << r.ssimMedian
@@ -579,7 +596,8 @@ std::string benchCsv(const BenchReport& rep)
           << r.popWorstAtSwitch << ',' << r.planeCrossings << ',' << r.setSwitches << ',' << r.heldBytesPeak
           << ',' << r.peakTransientBytes << ',' << r.raysPerPixel << ',' << r.prefetchedPerFrame << ','
           << r.prefetchHitShare << ',' << r.diskHitsPerFrame << ',' << r.popOrdinaryP95 << ','
-          << r.popOrdinaryP99 << "\n";
+          << r.popOrdinaryP99 << ',' << r.popCrossingLocalMedian << ',' << r.popCrossingLocalWorst << ','
+          << r.popSwitchLocalMedian << ',' << r.popSwitchLocalWorst << "\n";
     return s.str();
 }
 
@@ -632,6 +650,10 @@ std::string benchJson(const BenchReport& rep)
                             {"pop_worst_at_switch", r.popWorstAtSwitch},
                             {"pop_ordinary_p95", r.popOrdinaryP95},
                             {"pop_ordinary_p99", r.popOrdinaryP99},
+                            {"pop_crossing_local_median", r.popCrossingLocalMedian},
+                            {"pop_crossing_local_worst", r.popCrossingLocalWorst},
+                            {"pop_switch_local_median", r.popSwitchLocalMedian},
+                            {"pop_switch_local_worst", r.popSwitchLocalWorst},
                             {"plane_crossings", r.planeCrossings},
                             {"set_switches", r.setSwitches},
                             {"held_bytes_peak", r.heldBytesPeak},
@@ -694,14 +716,18 @@ std::string benchMarkdown(const BenchReport& rep)
       << "); positive = the configuration pops. The frames "
          "with no event (neither a plane crossing nor a set switch) give the method's own "
          "frame-to-frame noise: an event whose excess stays within their 99th percentile does not "
-         "stand out from it.\n\n";
+         "stand out from it. \"Beyond neighbours\": an event frame's excess less the mean of the "
+         "frames before and after it, the jump the event itself adds (median / worst).\n\n";
     s << "| configuration | excess median | excess worst | frames with no event: p95 / p99 | worst at "
-         "slab-plane crossings (n) | worst at set switches (n) |\n";
-    s << "| --- | --- | --- | --- | --- | --- |\n";
+         "slab-plane crossings (n) | worst at set switches (n) | crossings beyond neighbours | switches "
+         "beyond neighbours |\n";
+    s << "| --- | --- | --- | --- | --- | --- | --- | --- |\n";
     for (const BenchResult& r : rep.results)
         s << "| " << r.name << " | " << r.popMedian << " | " << r.popWorst << " | " << r.popOrdinaryP95
           << " / " << r.popOrdinaryP99 << " | " << r.popWorstAtCrossing << " (" << r.planeCrossings << ") | "
-          << r.popWorstAtSwitch << " (" << r.setSwitches << ") |\n";
+          << r.popWorstAtSwitch << " (" << r.setSwitches << ") | " << r.popCrossingLocalMedian << " / "
+          << r.popCrossingLocalWorst << " | " << r.popSwitchLocalMedian << " / " << r.popSwitchLocalWorst
+          << " |\n";
     s << "\nMemory: what each configuration's renderer holds (slab image, mesh and GL caches and its "
          "caster's skip structure; reference rows: the shared reference's structure), the most over "
          "the path, and the most its frames raised the process's resident set above where it stood "

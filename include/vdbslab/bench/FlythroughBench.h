@@ -108,6 +108,11 @@ struct BenchResult
     /// The 95th and 99th percentiles of the excess over the frames with no event: the method's
     /// own frame-to-frame noise, against which a crossing or a switch either stands out or not.
     double popOrdinaryP95 = 0, popOrdinaryP99 = 0;
+    /// An event frame's excess beyond the mean of its two neighbours' (frames f - 1 and f + 1,
+    /// both after the first step): the jump the event itself adds to a hard stretch of path.
+    /// Median and worst over the crossings and over the switches.
+    double popCrossingLocalMedian = 0, popCrossingLocalWorst = 0;
+    double popSwitchLocalMedian = 0, popSwitchLocalWorst = 0;
     int planeCrossings = 0, setSwitches = 0;
     // Memory: what the configuration's renderer holds (its slab image, mesh and GL caches and the
     // skip structure of its caster; a reference row: the shared reference's structure), the most
@@ -146,6 +151,10 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
 /// stored or built slab sets (the CLI's and Python's `bench`).
 BenchReport runFlythroughBench(const Asset& asset, const BenchOptions& options);
 
+/// Fills r's popping figures (popMedian ... popSwitchLocalWorst, planeCrossings, setSwitches)
+/// from its per-frame `change` and `events` and the reference's per-frame change (frame 0 is the
+/// start and counts in none). runFlythroughBench calls it per configuration.
+void summarizeTemporalStability(BenchResult& r, const std::vector<double>& referenceChange);
 std::string benchCsv(const BenchReport& report);      ///< one row per configuration
 std::string benchJson(const BenchReport& report);     ///< summary and per-frame figures
 std::string benchMarkdown(const BenchReport& report); ///< the paper's Tables 1 and 2 plus error columns
