@@ -287,6 +287,7 @@ def test_bench_report(asset):
     exhaustive = next(c for c in rep["configs"] if c["config"] == "reference exhaustive")
     assert exhaustive["psnr_worst_db"] is None  # identical to the reference: infinite PSNR
     assert exhaustive["pop_worst"] == 0 and len(rep["reference_change"]) == 2
+    assert exhaustive["pop_ordinary_p99"] == 0 and "pop_switch_local_worst" in exhaustive
     swept = vdbslab.bench(asset, frames=2, width=24, height=24, sweep="tolerance")
     assert [c["config"] for c in swept["configs"]] == [
         "slab mesh, tolerance %d deg" % d for d in (2, 5, 10)]
