@@ -99,10 +99,11 @@ openvdb::BoolGrid::Ptr lumenOf(const openvdb::FloatGrid& density)
 
 /// Slab frame into the program's own framebuffer, read back and compared with the same frame
 /// rendered into memory and put over the same background. Returns the mean |difference|.
+/// `holeFill`: SlabRenderOptions::holeFillAlpha of both; `holes` gets the framebuffer frame's count.
 double renderIntoOwnFramebuffer(const openvdb::FloatGrid::Ptr& tube, const vdbslab::Camera& camera,
-                                int& covered)
+                                float holeFill, int& covered, std::uint64_t& holes)
 {
-    makeHostContext();
+    if (eglGetCurrentContext() == EGL_NO_CONTEXT) makeHostContext();
     GLuint fbo = 0, tex = 0;
     glGenTextures(1, &tex);
     glBindTexture(GL_TEXTURE_2D, tex);
@@ -120,8 +121,11 @@ double renderIntoOwnFramebuffer(const openvdb::FloatGrid::Ptr& tube, const vdbsl
     const vdbslab::TransferFunction tf = vdbslab::TransferFunction::preset("ctc");
     vdbslab::SlabRenderOptions o;
     o.useCurrentGlContext = true;
+    o.holeFillAlpha = holeFill;
     vdbslab::SlabRenderer inGl(tube, lumen, sets, tf, o);
-    inGl.renderToFramebuffer(camera, fbo);
+    vdbslab::SlabFrameStats st;
+    inGl.renderToFramebuffer(camera, fbo, &st);
+    holes = st.holePixels;
     std::vector<unsigned char> px(std::size_t(camera.width) * camera.height * 4);
     glBindFramebuffer(GL_FRAMEBUFFER, fbo);
     glReadPixels(0, 0, camera.width, camera.height, GL_RGBA, GL_UNSIGNED_BYTE, px.data());
@@ -165,12 +169,18 @@ int main()
 
         bool glOk = true;
 #ifdef EMBEDDING_WITH_GL
-        int covered = 0;
-        const double glDiff = renderIntoOwnFramebuffer(tube, camera, covered);
-        glOk = covered > 0 && glDiff <= 3.0 / 255.0;
-        std::printf("slab renderer into the program's GL framebuffer: %d pixels covered, mean |GL - memory| "
-                    "%.5f: %s\n",
-                    covered, glDiff, glOk ? "ok" : "FAILED");
+        // Plain, then with the holes (and, at 0.99, the walls' translucent rims) cast exactly.
+        for (const float holeFill : {0.0f, 0.99f}) {
+            int covered = 0;
+            std::uint64_t holes = 0;
+            const double glDiff = renderIntoOwnFramebuffer(tube, camera, holeFill, covered, holes);
+            const bool ok = covered > 0 && glDiff <= 3.0 / 255.0 && (holeFill > 0.0f) == (holes > 0);
+            glOk = glOk && ok;
+            std::printf("slab renderer into the program's GL framebuffer, hole fill %.2f: %d pixels covered, "
+                        "%llu cast, mean |GL - memory| %.5f: %s\n",
+                        holeFill, covered, static_cast<unsigned long long>(holes), glDiff,
+                        ok ? "ok" : "FAILED");
+        }
 #endif
 
         int hit = 0;

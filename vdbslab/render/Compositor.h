@@ -16,6 +16,7 @@
 #include <openvdb/openvdb.h>
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -108,9 +109,12 @@ public:
                    CompositeStats& stats, const Image* front = nullptr,
                    const ShadingParameters* deferred = nullptr);
     /// Composites into framebuffer `fbo` of the current context (y up), over its content.
+    /// `beforeBlit`, when given, may change the composited frame (read back, top row first, as
+    /// composite() returns it) before it goes over `fbo`: the hole fill.
     void compositeInto(unsigned int fbo, const CameraMap& cam, const std::vector<DrawItem>& items,
                        CompositeStats& stats, const Image* front = nullptr,
-                       const ShadingParameters* deferred = nullptr);
+                       const ShadingParameters* deferred = nullptr,
+                       const std::function<void(Image&)>& beforeBlit = nullptr);
 
     struct Impl;
 

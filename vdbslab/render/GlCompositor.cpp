@@ -244,18 +244,35 @@ struct GlCompositor::Impl
         glClear(GL_COLOR_BUFFER_BIT);
         if (front) {
             if (front->width != cam.width || front->height != cam.height) fail("front image size differs");
-            // GL rows start at the bottom.
-            const std::size_t row = std::size_t(cam.width) * 4;
-            readback.resize(row * cam.height);
-            for (int y = 0; y < cam.height; ++y)
-                std::memcpy(readback.data() + std::size_t(cam.height - 1 - y) * row,
-                            front->rgba.data() + std::size_t(y) * row, row * sizeof(float));
-            glBindTexture(GL_TEXTURE_2D, colour);
-            glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, cam.width, cam.height, GL_RGBA, GL_FLOAT,
-                            readback.data());
-            stats.bytesUploaded += row * cam.height * sizeof(float);
+            writeOwn(*front, stats);
         }
         draw(cam, items, stats, deferred);
+    }
+
+    /// The own framebuffer (bound) into `out`'s RGBA, top row first (GL rows start at the bottom).
+    void readOwn(Image& out)
+    {
+        const std::size_t row = std::size_t(out.width) * 4;
+        readback.resize(row * std::size_t(out.height));
+        glPixelStorei(GL_PACK_ALIGNMENT, 4);
+        glReadPixels(0, 0, out.width, out.height, GL_RGBA, GL_FLOAT, readback.data());
+        for (int y = 0; y < out.height; ++y)
+            std::memcpy(out.rgba.data() + std::size_t(y) * row,
+                        readback.data() + std::size_t(out.height - 1 - y) * row, row * sizeof(float));
+    }
+
+    /// `image`'s RGBA into the own framebuffer's colour texture (the inverse of readOwn).
+    void writeOwn(const Image& image, CompositeStats& stats)
+    {
+        const std::size_t row = std::size_t(image.width) * 4;
+        readback.resize(row * std::size_t(image.height));
+        for (int y = 0; y < image.height; ++y)
+            std::memcpy(readback.data() + std::size_t(image.height - 1 - y) * row,
+                        image.rgba.data() + std::size_t(y) * row, row * sizeof(float));
+        glBindTexture(GL_TEXTURE_2D, colour);
+        glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, image.width, image.height, GL_RGBA, GL_FLOAT,
+                        readback.data());
+        stats.bytesUploaded += row * std::size_t(image.height) * sizeof(float);
     }
 
     ~Impl()
@@ -530,23 +547,24 @@ void GlCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>& 
         std::fill(out.depth.begin(), out.depth.end(), Image::kNoHit); // RGBA is overwritten below
     else
         out = Image(cam.width, cam.height);
-    im.readback.resize(std::size_t(cam.width) * cam.height * 4);
-    glPixelStorei(GL_PACK_ALIGNMENT, 4);
-    glReadPixels(0, 0, cam.width, cam.height, GL_RGBA, GL_FLOAT, im.readback.data());
-    const std::size_t row = std::size_t(cam.width) * 4;
-    for (int y = 0; y < cam.height; ++y) // GL rows start at the bottom
-        std::memcpy(out.rgba.data() + std::size_t(y) * row,
-                    im.readback.data() + std::size_t(cam.height - 1 - y) * row, row * sizeof(float));
+    im.readOwn(out);
 }
 
 void GlCompositor::compositeInto(unsigned int fbo, const CameraMap& cam, const std::vector<DrawItem>& items,
-                                 CompositeStats& stats, const Image* front, const ShadingParameters* deferred)
+                                 CompositeStats& stats, const Image* front, const ShadingParameters* deferred,
+                                 const std::function<void(Image&)>& beforeBlit)
 {
     Impl& im = *mImpl;
     im.makeCurrent();
     GLint previous = 0;
     glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &previous);
     im.drawOwn(cam, items, stats, front, deferred);
+    if (beforeBlit) { // e.g. the hole fill: on the host, the composited frame as render() returns it
+        Image frame(cam.width, cam.height);
+        im.readOwn(frame);
+        beforeBlit(frame);
+        im.writeOwn(frame, stats);
+    }
     glBindFramebuffer(GL_FRAMEBUFFER, fbo);
     glViewport(0, 0, cam.width, cam.height);
     glEnable(GL_BLEND);

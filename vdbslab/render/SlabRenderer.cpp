@@ -689,6 +689,12 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
         const Image* f = front.width > 0 ? &front : nullptr;
         if (out)
             im.gl->composite(cam, plan.items, *out, cs, f, im.lit);
+        else if (holes && o.holeFillAlpha > 0.0f) // the host's framebuffer gets the filled frame
+            im.gl->compositeInto(fbo, cam, plan.items, cs, f, im.lit, [&](Image& frame) {
+                const auto t4 = Clock::now();
+                st.holePixels = fillHoles(*im.caster, camera, castOptions(o), o.holeFillAlpha, frame);
+                st.msHoles = msSince(t4);
+            });
         else
             im.gl->compositeInto(fbo, cam, plan.items, cs, f, im.lit);
         st.textureHits = cs.textureHits, st.textureMisses = cs.textureMisses;

@@ -137,7 +137,7 @@ struct SlabRenderOptions
     /// perspective ray meets, or where a warp mesh was clipped) is ray cast exactly with the
     /// reference caster and blended under what the slabs drew. From inside a closed lumen every
     /// reference ray ends on a wall, so such pixels are errors of the method, not of the scene.
-    /// 0: off. Frames drawn into a GL framebuffer (renderToFramebuffer) are not filled.
+    /// 0: off. renderToFramebuffer fills them too (reading its own framebuffer back first).
     float holeFillAlpha = 0.0f;
     bool threaded = true;
     /// Culling options; wallMarginVoxels is replaced by marginVoxels (the wall slabs are those
