@@ -99,9 +99,11 @@ openvdb::BoolGrid::Ptr lumenOf(const openvdb::FloatGrid& density)
 
 /// Slab frame into the program's own framebuffer, read back and compared with the same frame
 /// rendered into memory and put over the same background. Returns the mean |difference|.
-/// `holeFill`: SlabRenderOptions::holeFillAlpha of both; `holes` gets the framebuffer frame's count.
+/// `holeFill`, `blendDegrees`: SlabRenderOptions::holeFillAlpha and switchBlendDegrees of both;
+/// `holes` and `blended` get the framebuffer frame's hole count and whether it drew two sets.
 double renderIntoOwnFramebuffer(const openvdb::FloatGrid::Ptr& tube, const vdbslab::Camera& camera,
-                                float holeFill, int& covered, std::uint64_t& holes)
+                                float holeFill, double blendDegrees, int& covered, std::uint64_t& holes,
+                                bool& blended)
 {
     if (eglGetCurrentContext() == EGL_NO_CONTEXT) makeHostContext();
     GLuint fbo = 0, tex = 0;
@@ -122,10 +124,12 @@ double renderIntoOwnFramebuffer(const openvdb::FloatGrid::Ptr& tube, const vdbsl
     vdbslab::SlabRenderOptions o;
     o.useCurrentGlContext = true;
     o.holeFillAlpha = holeFill;
+    o.switchBlendDegrees = blendDegrees;
     vdbslab::SlabRenderer inGl(tube, lumen, sets, tf, o);
     vdbslab::SlabFrameStats st;
     inGl.renderToFramebuffer(camera, fbo, &st);
     holes = st.holePixels;
+    blended = st.fadeAxis >= 0;
     std::vector<unsigned char> px(std::size_t(camera.width) * camera.height * 4);
     glBindFramebuffer(GL_FRAMEBUFFER, fbo);
     glReadPixels(0, 0, camera.width, camera.height, GL_RGBA, GL_UNSIGNED_BYTE, px.data());
@@ -169,17 +173,30 @@ int main()
 
         bool glOk = true;
 #ifdef EMBEDDING_WITH_GL
-        // Plain, then with the holes (and, at 0.99, the walls' translucent rims) cast exactly.
-        for (const float holeFill : {0.0f, 0.99f}) {
+        // Plain; with the holes (and, at 0.99, the walls' translucent rims) cast exactly; and, from
+        // a view 39 degrees off the tube's axis (near the x-z set boundary), with two sets blended.
+        vdbslab::Camera aside = camera;
+        aside.direction = openvdb::Vec3d(0.8, 0.0, 1.0);
+        struct Case
+        {
+            float holeFill;
+            double blend;
+            const vdbslab::Camera* cam;
+        };
+        for (const Case& c :
+             {Case{0.0f, 0.0, &camera}, Case{0.99f, 0.0, &camera}, Case{0.99f, 30.0, &aside}}) {
             int covered = 0;
             std::uint64_t holes = 0;
-            const double glDiff = renderIntoOwnFramebuffer(tube, camera, holeFill, covered, holes);
-            const bool ok = covered > 0 && glDiff <= 3.0 / 255.0 && (holeFill > 0.0f) == (holes > 0);
+            bool blended = false;
+            const double glDiff =
+                renderIntoOwnFramebuffer(tube, *c.cam, c.holeFill, c.blend, covered, holes, blended);
+            const bool ok = covered > 0 && glDiff <= 3.0 / 255.0 && (c.holeFill > 0.0f) == (holes > 0) &&
+                            blended == (c.blend > 0.0);
             glOk = glOk && ok;
-            std::printf("slab renderer into the program's GL framebuffer, hole fill %.2f: %d pixels covered, "
-                        "%llu cast, mean |GL - memory| %.5f: %s\n",
-                        holeFill, covered, static_cast<unsigned long long>(holes), glDiff,
-                        ok ? "ok" : "FAILED");
+            std::printf("slab renderer into the program's GL framebuffer, hole fill %.2f, blend %.0f deg: %d "
+                        "pixels covered, %llu cast, %s, mean |GL - memory| %.5f: %s\n",
+                        c.holeFill, c.blend, covered, static_cast<unsigned long long>(holes),
+                        blended ? "two sets" : "one set", glDiff, ok ? "ok" : "FAILED");
         }
 #endif
 

@@ -115,6 +115,9 @@ public:
                        CompositeStats& stats, const Image* front = nullptr,
                        const ShadingParameters* deferred = nullptr,
                        const std::function<void(Image&)>& beforeBlit = nullptr);
+    /// Draws `frame` (premultiplied RGBA, top row first) over framebuffer `fbo` of the current
+    /// context, as compositeInto draws its own: for frames composited in memory.
+    void present(unsigned int fbo, const Image& frame);
 
     struct Impl;
 

@@ -261,6 +261,9 @@ struct GlCompositor::Impl
                         readback.data() + std::size_t(out.height - 1 - y) * row, row * sizeof(float));
     }
 
+    /// Draws the own framebuffer over `fbo` (premultiplied "over"), then binds `restore` again.
+    void blitOwnTo(unsigned int fbo, int width, int height, unsigned int restore);
+
     /// `image`'s RGBA into the own framebuffer's colour texture (the inverse of readOwn).
     void writeOwn(const Image& image, CompositeStats& stats)
     {
@@ -565,18 +568,35 @@ void GlCompositor::compositeInto(unsigned int fbo, const CameraMap& cam, const s
         beforeBlit(frame);
         im.writeOwn(frame, stats);
     }
+    im.blitOwnTo(fbo, cam.width, cam.height, GLuint(previous));
+}
+
+void GlCompositor::present(unsigned int fbo, const Image& frame)
+{
+    Impl& im = *mImpl;
+    im.makeCurrent();
+    GLint previous = 0;
+    glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &previous);
+    im.ensureFramebuffer(frame.width, frame.height);
+    CompositeStats unused;
+    im.writeOwn(frame, unused);
+    im.blitOwnTo(fbo, frame.width, frame.height, GLuint(previous));
+}
+
+void GlCompositor::Impl::blitOwnTo(unsigned int fbo, int width, int height, unsigned int restore)
+{
     glBindFramebuffer(GL_FRAMEBUFFER, fbo);
-    glViewport(0, 0, cam.width, cam.height);
+    glViewport(0, 0, width, height);
     glEnable(GL_BLEND);
     glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
-    glUseProgram(im.blitProgram);
+    glUseProgram(blitProgram);
     glActiveTexture(GL_TEXTURE0);
-    glBindTexture(GL_TEXTURE_2D, im.colour);
-    glUniform1i(glGetUniformLocation(im.blitProgram, "uFrame"), 0);
-    glBindVertexArray(im.vao);
+    glBindTexture(GL_TEXTURE_2D, colour);
+    glUniform1i(glGetUniformLocation(blitProgram, "uFrame"), 0);
+    glBindVertexArray(vao);
     glDrawArrays(GL_TRIANGLES, 0, 3);
     glBindVertexArray(0);
-    glBindFramebuffer(GL_FRAMEBUFFER, GLuint(previous));
+    glBindFramebuffer(GL_FRAMEBUFFER, GLuint(restore));
     const GLenum err = glGetError();
     if (err != GL_NO_ERROR)
         fail("GL error " + std::to_string(err) + " while drawing into framebuffer " + std::to_string(fbo));

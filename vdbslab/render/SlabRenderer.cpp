@@ -155,7 +155,8 @@ struct SlabRenderer::Impl
         int previousAxis = -1;
         int fadeAxis = -1, fadeLeft = 0;
     } schedule;
-    Image blendScratch; ///< the other set's frame when two are blended
+    Image blendScratch;   ///< the other set's frame when two are blended
+    Image presentScratch; ///< renderToFramebuffer's blended frame, composited in memory
     VisibleSet visible;
     /// Keys of L2 images that prefetch() cast and no frame has used yet (SlabFrameStats::prefetchHits).
     std::unordered_set<std::uint64_t> prefetched;
@@ -498,7 +499,20 @@ void SlabRenderer::render(const Camera& camera, Image& out, SlabFrameStats* stat
 
 void SlabRenderer::renderToFramebuffer(const Camera& camera, unsigned int fbo, SlabFrameStats* stats)
 {
-    frame(camera, nullptr, fbo, stats);
+    Impl& im = *mImpl;
+    if (!im.gl) throw Error("slab renderer: rendering into a GL framebuffer needs the GL compositor");
+    camera.validate();
+    // The sets render() would draw. One: composite straight into the framebuffer. Two (a blend
+    // or a fade): the frame is render()'s, composited in memory, then drawn over `fbo`.
+    Impl::SetSchedule next = im.schedule;
+    const FrameSets sets = nextFrameSets(*im.visibility, mOptions, toViewFrustum(camera), next);
+    if (sets.second < 0) {
+        im.schedule = next;
+        frame(camera, nullptr, fbo, stats, sets.first);
+        return;
+    }
+    render(camera, im.presentScratch, stats); // runs the same schedule step itself
+    im.gl->present(fbo, im.presentScratch);
 }
 
 std::size_t SlabRenderer::prefetch(const std::vector<Camera>& upcoming, std::size_t maxImages,

@@ -112,7 +112,8 @@ struct SlabRenderOptions
     std::uint64_t diskCacheBytes = std::uint64_t(4) << 30;
     /// Smooth slab-set switching (the paper's open problem): for this many frames after the set
     /// changes, render() cross-fades the new set's image with the old set's, which is rendered
-    /// too (those frames cost about twice); 0: switch at once. renderToFramebuffer never fades.
+    /// too (those frames cost about twice); 0: switch at once. renderToFramebuffer composites such
+    /// frames in memory and draws the result over its framebuffer.
     int switchFadeFrames = 0;
     /// Smooth slab-set switching by view angle: where the view direction is within this many
     /// degrees of the boundary between its two nearest slab axes (where both are 45 degrees off
@@ -120,7 +121,8 @@ struct SlabRenderOptions
     /// weight falling linearly from 1/2 on the boundary to 0 at the band's edge. The weights are
     /// continuous in the view direction, so crossing the boundary changes the frame gradually;
     /// outside the band the nearer axis is used (no hysteresis). Frames in the band cost about
-    /// twice. 0: off. Takes the place of switchFadeFrames when set; renderToFramebuffer never blends.
+    /// twice. 0: off. Takes the place of switchFadeFrames when set (renderToFramebuffer: as for the
+    /// fade).
     double switchBlendDegrees = 0.0;
     float terminationAlpha = 0.99f; ///< slab ray casts and the CPU compositor stop here
     bool shading = true;
