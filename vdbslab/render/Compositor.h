@@ -110,11 +110,12 @@ public:
                    const ShadingParameters* deferred = nullptr);
     /// Composites into framebuffer `fbo` of the current context (y up), over its content.
     /// `beforeBlit`, when given, may change the composited frame (read back, top row first, as
-    /// composite() returns it) before it goes over `fbo`: the hole fill.
+    /// composite() returns it) before it goes over `fbo`, and returns whether it did: the hole
+    /// fill.
     void compositeInto(unsigned int fbo, const CameraMap& cam, const std::vector<DrawItem>& items,
                        CompositeStats& stats, const Image* front = nullptr,
                        const ShadingParameters* deferred = nullptr,
-                       const std::function<void(Image&)>& beforeBlit = nullptr);
+                       const std::function<bool(Image&)>& beforeBlit = nullptr);
     /// Draws `frame` (premultiplied RGBA, top row first) over framebuffer `fbo` of the current
     /// context, as compositeInto draws its own: for frames composited in memory.
     void present(unsigned int fbo, const Image& frame);

@@ -162,6 +162,7 @@ struct GlCompositor::Impl
     LruCache<GlMeshBuffer> buffers{std::size_t(256) << 20};
     std::vector<std::uint32_t> indices;
     std::vector<float> readback;
+    Image hostFrame; ///< compositeInto's read-back frame, when it is changed before the blit
 
     static GLuint link(const char* vsSrc, const char* fsSrc)
     {
@@ -555,7 +556,7 @@ void GlCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>& 
 
 void GlCompositor::compositeInto(unsigned int fbo, const CameraMap& cam, const std::vector<DrawItem>& items,
                                  CompositeStats& stats, const Image* front, const ShadingParameters* deferred,
-                                 const std::function<void(Image&)>& beforeBlit)
+                                 const std::function<bool(Image&)>& beforeBlit)
 {
     Impl& im = *mImpl;
     im.makeCurrent();
@@ -563,10 +564,13 @@ void GlCompositor::compositeInto(unsigned int fbo, const CameraMap& cam, const s
     glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &previous);
     im.drawOwn(cam, items, stats, front, deferred);
     if (beforeBlit) { // e.g. the hole fill: on the host, the composited frame as render() returns it
-        Image frame(cam.width, cam.height);
+        Image& frame = im.hostFrame; // reused: no new 5 MB image per frame
+        if (frame.width != cam.width || frame.height != cam.height)
+            frame = Image(cam.width, cam.height);
+        else
+            std::fill(frame.depth.begin(), frame.depth.end(), Image::kNoHit); // RGBA is read back
         im.readOwn(frame);
-        beforeBlit(frame);
-        im.writeOwn(frame, stats);
+        if (beforeBlit(frame)) im.writeOwn(frame, stats);
     }
     im.blitOwnTo(fbo, cam.width, cam.height, GLuint(previous));
 }

@@ -40,7 +40,6 @@ std::unique_ptr<OIIO::ImageOutput> writerFor(const std::string& path, const std:
 
 void writeWithOiio(const std::string& path, const OIIO::ImageSpec& spec, const void* data)
 {
-    writerFor(path, path); // before the temporary file exists
     writeAtomically(path, [&](const std::string& tmp) {
         std::unique_ptr<OIIO::ImageOutput> out = writerFor(tmp, path);
         if (!out->open(tmp, spec)) throw OutputError(path, out->geterror());

@@ -97,6 +97,29 @@ double msSince(Clock::time_point t0)
     return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
+/// The options of the slab renderer's own ray casts (slab images, exact layers, holes).
+ReferenceRenderOptions castOptions(const SlabRenderOptions& o)
+{
+    ReferenceRenderOptions ro;
+    ro.stepVoxels = o.stepVoxels;
+    ro.shading = o.shading;
+    ro.threaded = o.threaded;
+    ro.terminationAlpha = o.terminationAlpha;
+    ro.refineThreshold = o.exactRefineThreshold; // renderClipped's coarse grid only
+    return ro;
+}
+
+/// Step 5 of a frame: the holes of `frame` (and of `second`, blended with it) cast exactly
+/// (HoleFill.h), counted and timed in `st`. False when there were none (the frame is unchanged).
+bool castHoles(const ReferenceRenderer& caster, const Camera& camera, const SlabRenderOptions& o,
+               Image& frame, Image* second, SlabFrameStats& st)
+{
+    const auto t = Clock::now();
+    st.holePixels = fillHoles(caster, camera, castOptions(o), o.holeFillAlpha, frame, second);
+    st.msHoles = msSince(t);
+    return st.holePixels > 0;
+}
+
 /// Cache key of a slab image: slab (26 bits), axis (2), sign (1), slope indices (9 + 9, |i| < 256
 /// since the tolerance is >= 0.5 degrees), front cut in half voxels relative to the box (17; 0 =
 /// none). Distinct images always get distinct keys within those ranges, which the constructor
@@ -172,10 +195,7 @@ SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGr
     if (!density || !lumen || !mSets) throw Error("slab renderer: density, lumen and slab sets are required");
     if (!lumen->transform().isLinear() || !(density->transform() == lumen->transform()))
         throw Error("slab renderer: density and lumen grids must share one affine transform");
-    if (!(o.stepVoxels > 0.0 && o.stepVoxels <= 1e3))
-        throw Error("slab renderer: step must be in (0, 1000] voxels");
-    if (!(o.terminationAlpha > 0.0f && o.terminationAlpha <= 1.0f))
-        throw Error("slab renderer: termination alpha must be in (0, 1]");
+    castOptions(o).validate(); // step, termination and refinement of its ray casts
     if (!(o.toleranceDeg >= 0.5 && o.toleranceDeg <= 45.0))
         throw Error("slab renderer: reuse tolerance must be in [0.5, 45] degrees");
     if (!(o.pixelSpacingVoxels >= 0.05 && o.pixelSpacingVoxels <= 8.0))
@@ -407,17 +427,6 @@ std::uint32_t takeExactLayers(std::vector<Entry>& entries, const SlabSet& set, c
     return taken;
 }
 
-ReferenceRenderOptions castOptions(const SlabRenderOptions& o)
-{
-    ReferenceRenderOptions ro;
-    ro.stepVoxels = o.stepVoxels;
-    ro.shading = o.shading;
-    ro.threaded = o.threaded;
-    ro.terminationAlpha = o.terminationAlpha;
-    ro.refineThreshold = o.exactRefineThreshold; // renderClipped's coarse grid only
-    return ro;
-}
-
 /// The slab images of entries[which[k]] into images[which[k]]: read from the disk database (L3)
 /// when it holds them, else ray cast (in parallel) and written to it. Returns the images cast.
 std::size_t obtainImages(SlabRenderer::Impl& im, const SlabSet& set, const SlabRenderOptions& o,
@@ -474,10 +483,7 @@ void SlabRenderer::render(const Camera& camera, Image& out, SlabFrameStats* stat
         Image& other = im.blendScratch; // reused: no new 5 MB image per blended frame
         frame(camera, &other, 0, &fs, axis, false);
         if (mOptions.holeFillAlpha > 0.0f) {
-            const auto t = Clock::now();
-            fs.holePixels =
-                fillHoles(*im.caster, camera, castOptions(mOptions), mOptions.holeFillAlpha, out, &other);
-            fs.msHoles = msSince(t);
+            castHoles(*im.caster, camera, mOptions, out, &other, fs);
             fs.msTotal += fs.msHoles;
         }
         for (std::size_t i = 0; i < out.rgba.size(); ++i) out.rgba[i] += w * (other.rgba[i] - out.rgba[i]);
@@ -705,9 +711,7 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
             im.gl->composite(cam, plan.items, *out, cs, f, im.lit);
         else if (holes && o.holeFillAlpha > 0.0f) // the host's framebuffer gets the filled frame
             im.gl->compositeInto(fbo, cam, plan.items, cs, f, im.lit, [&](Image& frame) {
-                const auto t4 = Clock::now();
-                st.holePixels = fillHoles(*im.caster, camera, castOptions(o), o.holeFillAlpha, frame);
-                st.msHoles = msSince(t4);
+                return castHoles(*im.caster, camera, o, frame, nullptr, st);
             });
         else
             im.gl->compositeInto(fbo, cam, plan.items, cs, f, im.lit);
@@ -726,11 +730,7 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
     st.msComposite = msSince(t3);
 
     // 5. Holes: pixels that no slab covered, cast exactly (HoleFill.h).
-    if (out && holes && o.holeFillAlpha > 0.0f) {
-        const auto t4 = Clock::now();
-        st.holePixels = fillHoles(*im.caster, camera, castOptions(o), o.holeFillAlpha, *out);
-        st.msHoles = msSince(t4);
-    }
+    if (out && holes && o.holeFillAlpha > 0.0f) castHoles(*im.caster, camera, o, *out, nullptr, st);
     st.msTotal = msSince(t0);
     if (statsOut) *statsOut = st;
 }
