@@ -5,7 +5,7 @@
 //
 //   bench_slab_render [--size 256] [--frames 300] [--res 512] [--warps plane,portal,mesh,mipmesh]
 //                     [--caches host+texture] [--compositors cpu] [--tolerance 3]
-//                     [--per-slab-direction 0|1] [--exact-layers 0,1] [--thickness 16]
+//                     [--per-slab-direction 0|1] [--exact-layers 0,1] [--thickness d]
 #include <vdbslab/asset/Asset.h>
 #include <vdbslab/bench/FlythroughBench.h>
 #include <vdbslab/phantom/Phantom.h>
@@ -37,7 +37,7 @@ std::vector<std::string> split(const std::string& s)
 
 int main(int argc, char** argv)
 {
-    int size = 256, frames = 300, res = 512, thickness = 16;
+    int size = 256, frames = 300, res = 512, thickness = 0; // 0: the default (about 12 mm)
     double tolerance = 3.0;
     bool perSlab = false;
     std::string warps = "plane,portal,mesh,mipmesh", caches = "host+texture", compositors = "cpu,gl",
@@ -80,7 +80,7 @@ int main(int argc, char** argv)
     auto sets = std::make_shared<const SlabSets>(buildSlabSets(*asset.lumen, so));
     const Centerline cl = computeCenterline(*asset.lumen);
     std::printf("phantom %d^3, thickness %d, tolerance %.1f deg, %s directions, prepared in %.1f s\n\n", size,
-                thickness, tolerance, perSlab ? "per-slab" : "view",
+                sets->thickness, tolerance, perSlab ? "per-slab" : "view",
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
 
     BenchOptions o;

@@ -1,7 +1,8 @@
 // Slab sets and portal culling figures (docs/slabs.md): build time per axis, visibility query
 // time, culling tightness against the brute-force reference, memory, and a thickness sweep.
+// --thickness 0 (the default): defaultSlabThickness of the phantom (16 voxels at 512^3).
 //
-//   bench_slabs [--size 512] [--thickness 16] [--synthetic] [--sweep] [--queries 2000] [--wall-margin 2]
+//   bench_slabs [--size 512] [--thickness d] [--synthetic] [--sweep] [--queries 2000] [--wall-margin 2]
 //
 // --wall-margin: VisibilityOptions::wallMarginVoxels (-1: the paper's lumen-only culling).
 //
@@ -106,7 +107,7 @@ void visibilityFigures(const Data& data, const SlabSets& sets, int queries, int 
 int main(int argc, char** argv)
 {
     openvdb::initialize();
-    int size = 512, thickness = kDefaultSlabThickness, queries = 2000;
+    int size = 512, thickness = 0, queries = 2000;
     bool synthetic = false, sweep = false;
     for (int i = 1; i < argc; ++i) {
         if (!std::strcmp(argv[i], "--size") && i + 1 < argc)
@@ -161,7 +162,7 @@ int main(int argc, char** argv)
         }
         std::printf(
             "build (d = %d, %d thread%s, best of 3): x %.3f s, y %.3f s, z %.3f s, all three %.3f s\n",
-            thickness, threads, threads > 1 ? "s" : "", best[0].buildSeconds, best[1].buildSeconds,
+            best.thickness, threads, threads > 1 ? "s" : "", best[0].buildSeconds, best[1].buildSeconds,
             best[2].buildSeconds, best.buildSeconds);
         if (threads != 2) continue;
         std::size_t stored = 0;

@@ -137,7 +137,7 @@ void bindIo(py::module_& m);
 void bindPhantom(py::module_& m);
 void bindSegment(py::module_& m); // convert, convert_grid, convert_array
 AssetClass bindAsset(py::module_& m);
-void bindSlabs(AssetClass& cls);
+void bindSlabs(py::module_& m, AssetClass& cls);
 void bindCenterline(AssetClass& cls);
 void bindRender(py::module_& m);
 void bindSlabRenderer(py::module_& m);

@@ -216,7 +216,7 @@ PYBIND11_MODULE(vdbslab, m)
     bindPhantom(m);
     bindSegment(m);
     AssetClass asset = bindAsset(m);
-    bindSlabs(asset);
+    bindSlabs(m, asset);
     bindCenterline(asset);
     bindRender(m);
     bindSlabRenderer(m);

@@ -19,7 +19,7 @@ const SlabSets* slabSets(PyAsset& pa, int thickness, Interrupter* interrupter)
         return &*pa.slabs;
     }
     SlabOptions opt;
-    opt.thickness = thickness > 0 ? thickness : kDefaultSlabThickness;
+    opt.thickness = thickness > 0 ? thickness : 0; // 0: the lumen's default (about 12 mm)
     opt.interrupter = interrupter;
     pa.slabs = buildSlabSets(*pa.asset.lumen, opt);
     return &*pa.slabs;
@@ -41,8 +41,15 @@ py::dict setSummary(const SlabSet& set)
 
 } // namespace
 
-void bindSlabs(AssetClass& cls)
+void bindSlabs(py::module_& m, AssetClass& cls)
 {
+    m.def(
+        "default_slab_thickness",
+        [](py::handle spacing) { return defaultSlabThickness(toVec3(spacing, "spacing_mm")); },
+        py::arg("spacing_mm"),
+        "Slab thickness in voxels that Asset.slabs() and the renderers use when none is given or stored: "
+        "about 12 mm (kDefaultSlabThicknessMm) over the finest spacing, within [2, 64].");
+    m.attr("DEFAULT_SLAB_THICKNESS_MM") = kDefaultSlabThicknessMm;
     cls.def(
            "slabs",
            [](PyAsset& pa, py::handle axis, int thickness) {
@@ -67,7 +74,7 @@ void bindSlabs(AssetClass& cls)
            R"(The slabs of the set along axis (0/1/2 or 'x'/'y'/'z'), one dict each: index, box
 ((i0, j0, k0), (i1, j1, k1)) inclusive index space, layer, voxels (lumen voxels of its region), runs.
 From the tables stored in the asset (`vdbslab slabs`) when they match its lumen, else built now
-(buildSlabSets) and cached. thickness: voxels between cutting planes (0 = stored or the default 16).)")
+(buildSlabSets) and cached. thickness: voxels between cutting planes (0 = stored, else the default of about 12 mm: 16 voxels at 0.74 mm, 8 at 1.5 mm).)")
         .def(
             "portals",
             [](PyAsset& pa, py::handle axis, int thickness) {

@@ -87,7 +87,7 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a)
                     "Budget of the disk cache, MiB (least recently used images are deleted beyond it)")
         ->check(finiteRange(0.0, 1e9))
         ->capture_default_str();
-    sub->add_option("--thickness", a.thickness, "Slab thickness, voxels (0 = stored sets or 16)")
+    sub->add_option("--thickness", a.thickness, "Slab thickness, voxels (0 = stored sets, else about 12 mm)")
         ->check(CLI::Range(0, 4096));
     sub->add_option("--exact-layers", a.exactLayers,
                     "Slab layers nearest the eye ray cast exactly (0 = the paper's method)")

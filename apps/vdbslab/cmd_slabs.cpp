@@ -45,7 +45,7 @@ int runSlabs(const SlabsArgs& a, const Context& ctx)
     if (!sets) {
         Progress progress(ctx);
         SlabOptions o;
-        o.thickness = a.thickness > 0 ? a.thickness : kDefaultSlabThickness;
+        o.thickness = a.thickness; // 0: the lumen's default (about 12 mm)
         o.interrupter = &progress;
         progress.start("building slab sets");
         sets = buildSlabSets(*asset.lumen, o);
@@ -123,7 +123,9 @@ void addSlabsCommand(CLI::App& app, Context& ctx)
     CLI::App* sub =
         app.add_subcommand("slabs", "Build or show the asset's slab sets and portals (Li et al. 2001)");
     sub->add_option("asset", a->asset, "Asset (.vdb)")->required();
-    sub->add_option("--thickness", a->thickness, "Slab thickness d in voxels (default: stored, else 16)")
+    sub->add_option("--thickness", a->thickness,
+                    "Slab thickness d in voxels (default: stored, else about 12 mm: 16 voxels at 0.74 mm, 8 "
+                    "at 1.5 mm)")
         ->check(CLI::Range(1, 1 << 20));
     sub->add_option("--png", a->png, "Draw slab boxes and portals over a slice (Fig. 5) to this image");
     sub->add_option("--png-axis", a->pngAxis, "Set to draw: x, y or z (default z)")

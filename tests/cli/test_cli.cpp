@@ -222,7 +222,7 @@ TEST(Cli, SlabRenderFlythroughAndBench)
     for (const char* f : {"bench.csv", "bench.json", "bench.md", "speed-vs-error.png"})
         EXPECT_TRUE(fs::exists(fs::path(dir) / f)) << f;
     EXPECT_NE(r.output.find("| configuration |"), std::string::npos) << r.output;
-    EXPECT_NE(r.output.find("slab mesh, thickness 8"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("slab mesh, thickness 6 mm ("), std::string::npos) << r.output;
     EXPECT_NE(r.output.find("Temporal stability"), std::string::npos) << r.output;
     // Peers: a row each, timed where installed (scripts/debian-packages.txt installs both).
     EXPECT_NE(r.output.find("| vdb_render |"), std::string::npos) << r.output;

@@ -346,7 +346,14 @@ def test_slabs(asset):
             lo, hi = s["box"]
             assert all(0 <= lo[c] <= hi[c] < dims[c] for c in range(3))
     summary = asset.slab_summary()
-    assert summary["thickness"] == 16 and len(summary["sets"]) == 3
+    # The default thickness is about 12 mm in voxels of the finest spacing, within [2, 64].
+    default = vdbslab.default_slab_thickness(asset.spacing_mm)
+    assert default == max(2, min(64, int(vdbslab.DEFAULT_SLAB_THICKNESS_MM / min(asset.spacing_mm) + 0.5)))
+    assert vdbslab.default_slab_thickness((0.742, 0.742, 0.742)) == 16
+    assert vdbslab.default_slab_thickness((0.6, 0.6, 2.5)) == 20
+    with pytest.raises(vdbslab.Error):
+        vdbslab.default_slab_thickness((1.0, 0.0, 1.0))
+    assert summary["thickness"] == default and len(summary["sets"]) == 3
     assert isinstance(asset.portals("z"), list)
     with pytest.raises(ValueError):
         asset.slabs("w")

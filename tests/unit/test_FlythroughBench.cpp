@@ -21,7 +21,8 @@ using namespace vdbslab;
 
 namespace {
 
-/// A phantom of n^3 voxels as an asset, its slab sets (default thickness 16) and centerline.
+/// A phantom of n^3 voxels as an asset, its slab sets (thickness 16, which these tests were
+/// written for; the default at these coarse spacings would be 2) and centerline.
 struct BenchScene
 {
     Asset asset;
@@ -34,7 +35,9 @@ struct BenchScene
         po.dims = openvdb::Coord(n);
         const Phantom ph = makePhantom(po);
         asset = buildAsset(ph.volume, segmentLumen(ph.volume));
-        sets = std::make_shared<const SlabSets>(buildSlabSets(*asset.lumen));
+        SlabOptions so;
+        so.thickness = 16;
+        sets = std::make_shared<const SlabSets>(buildSlabSets(*asset.lumen, so));
         cl = computeCenterline(*asset.lumen);
     }
 };
@@ -177,6 +180,18 @@ TEST(FlythroughBench, SweepsOwnTheirSlabSets)
     EXPECT_GT(rep.results[3].slabsVisible, rep.results[1].slabsVisible);
     o.configs[0].thickness = -1;
     EXPECT_THROW(runFlythroughBench(asset, sets, cl.paths.at(0), o), Error);
+
+    // A thickness given as a length is resolved with the asset's spacing and named with it.
+    o.configs.resize(1);
+    o.configs[0].thickness = 0;
+    o.configs[0].thicknessMm = 40.0;
+    const int d = slabThicknessForLength(40.0, asset.lumen->voxelSize());
+    const BenchReport mm = runFlythroughBench(asset, sets, cl.paths.at(0), o);
+    ASSERT_EQ(mm.results.size(), 1u);
+    EXPECT_EQ(mm.results[0].name, o.configs[0].name + " (" + std::to_string(d) + " voxels)");
+    EXPECT_TRUE(std::isinf(mm.results[0].psnrWorst)); // every layer exact
+    o.configs[0].thicknessMm = NAN;
+    EXPECT_THROW(runFlythroughBench(asset, sets, cl.paths.at(0), o), Error);
 }
 
 TEST(FlythroughBench, PrefetchRowsRenderTheSameFramesFromTheCache)
@@ -274,8 +289,9 @@ TEST(FlythroughBench, SweepFamilies)
     EXPECT_EQ(benchSweep("default").size(), defaultBenchConfigs().size());
     const std::vector<BenchConfig> t = benchSweep(" thickness , tolerance");
     ASSERT_EQ(t.size(), 6u);
-    EXPECT_EQ(t[0].thickness, 8);
-    EXPECT_EQ(t[2].thickness, 32);
+    EXPECT_EQ(t[0].thicknessMm, 6.0);
+    EXPECT_EQ(t[1].thicknessMm, kDefaultSlabThicknessMm);
+    EXPECT_EQ(t[2].thicknessMm, 24.0);
     EXPECT_EQ(t[5].slab.toleranceDeg, 10.0);
     std::size_t steps = 0;
     for (const BenchConfig& c : benchSweep("step")) steps += c.stepVoxels == 0.25 ? 1 : 0;

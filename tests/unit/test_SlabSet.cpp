@@ -226,8 +226,34 @@ TEST(SlabSet, OneVoxelAndEmptyLumen)
         EXPECT_EQ(e[a].boxVoxels(), 0u);
     }
     SlabOptions bad;
-    bad.thickness = 0;
+    bad.thickness = -1;
     EXPECT_THROW(buildSlabSets(*g, bad), Error);
+}
+
+TEST(SlabSet, DefaultThicknessIsALength)
+{
+    // About 12 mm over the smallest spacing, whatever the voxel size (docs/slabs.md).
+    EXPECT_EQ(defaultSlabThickness(openvdb::Vec3d(0.742)), 16);
+    EXPECT_EQ(defaultSlabThickness(openvdb::Vec3d(1.5)), 8);
+    EXPECT_EQ(defaultSlabThickness(openvdb::Vec3d(2.97)), 4);
+    EXPECT_EQ(defaultSlabThickness(openvdb::Vec3d(0.6, 0.6, 2.5)), 20); // the finest axis decides
+    EXPECT_EQ(defaultSlabThickness(openvdb::Vec3d(100.0)), 2);          // clamped to [2, 64]
+    EXPECT_EQ(defaultSlabThickness(openvdb::Vec3d(1e-3)), 64);
+    for (const double bad : {0.0, -1.0, double(NAN), double(INFINITY)})
+        EXPECT_THROW(defaultSlabThickness(openvdb::Vec3d(1.0, bad, 1.0)), Error) << bad;
+
+    // Thickness 0 builds with the lumen's default; the same sets as asking for it.
+    auto g = test::randomVoxels(5, 400, 40);
+    g->setTransform(openvdb::math::Transform::createLinearTransform(3.0));
+    const SlabSets byDefault = buildSlabSets(*g);
+    EXPECT_EQ(byDefault.thickness, 4);
+    SlabOptions four;
+    four.thickness = 4;
+    const SlabSets asked = buildSlabSets(*g, four);
+    for (int a = 0; a < 3; ++a) {
+        EXPECT_EQ(byDefault[a].thickness, 4);
+        EXPECT_EQ(canonical(byDefault[a]), canonical(asked[a]));
+    }
 }
 
 TEST(SlabSet, RandomVoxelsNegativeCoordinates)
@@ -331,7 +357,7 @@ TEST(SlabSet, PhantomAndRealColon)
     const Phantom ph = makePhantom(po);
     const LumenSegmentation seg = segmentLumen(ph.volume);
     ASSERT_GT(seg.lumen->activeVoxelCount(), 0u);
-    checkAll(*seg.lumen, kDefaultSlabThickness);
+    checkAll(*seg.lumen, defaultSlabThickness(*seg.lumen));
 
     const std::string nii = test::sharedData("colon-gca60/colon-gca60.nii.gz");
     if (nii.empty() || !test::fileExists(nii)) GTEST_SKIP() << "real colon data not available";

@@ -294,7 +294,7 @@ TEST(Visibility, ConservativeAlongThePhantomCenterline)
         shape.path.push_back(shape.lumen->transform().worldToIndex(w));
     shape.radius = 2.0; // voxels: stay near the centre line
     Tally tally;
-    runShape(shape, nullptr, 21, 100, tally, kDefaultSlabThickness);
+    runShape(shape, nullptr, 21, 100, tally, defaultSlabThickness(*shape.lumen));
     report("phantom 128^3", tally);
     EXPECT_GT(tally.cameras, 300u);
 }

@@ -120,9 +120,9 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
     };
     if (family == "default") return defaultBenchConfigs();
     if (family == "thickness") {
-        for (int d : {8, 16, 32}) {
-            BenchConfig b = mesh("slab mesh, thickness " + std::to_string(d));
-            b.thickness = d;
+        for (int mm : {6, 12, 24}) { // half, the default (kDefaultSlabThicknessMm) and twice
+            BenchConfig b = mesh("slab mesh, thickness " + std::to_string(mm) + " mm");
+            b.thicknessMm = mm;
             c.push_back(b);
         }
     } else if (family == "tolerance") {
@@ -324,9 +324,12 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     std::vector<int> thickness(o.configs.size(), 0);
     for (std::size_t c = 0; c < o.configs.size(); ++c)
         if (!o.configs[c].reference) {
-            const int d = o.configs[c].thickness;
+            const double mm = o.configs[c].thicknessMm;
+            const int d =
+                mm > 0.0 ? slabThicknessForLength(mm, asset.lumen->voxelSize()) : o.configs[c].thickness;
+            if (mm > 0.0) nameSuffix[c] += " (" + std::to_string(d) + " voxels)";
             thickness[c] = d == 0 ? sets->thickness : d;
-            if (d < 0) throw Error("bench: slab thickness must be >= 1 (0: the run's own)");
+            if (d < 0 || !(mm >= 0.0)) throw Error("bench: slab thickness must be >= 1 (0: the run's own)");
             std::shared_ptr<const SlabSets>& s = setsOf[d == 0 ? sets->thickness : d];
             if (!s) {
                 SlabOptions so;
@@ -358,7 +361,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
                 if (so.compositor != CompositorKind::Gl) throw;
                 // A GL row on a machine without GL: say so in its name and measure the CPU path.
                 so.compositor = CompositorKind::Cpu;
-                nameSuffix[c] = " (no GL here: CPU)";
+                nameSuffix[c] += " (no GL here: CPU)";
                 slab[c] = std::make_unique<SlabRenderer>(asset.density, asset.lumen, s, tf, so);
             }
         }

@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <limits>
 #include <map>
 #include <numeric>
@@ -320,16 +321,39 @@ SlabSet buildFromSource(const Source& src, int axis, const SlabOptions& options)
     return set;
 }
 
-void checkOptions(const SlabOptions& options)
+/// The options with thickness 0 resolved to the lumen's default.
+SlabOptions resolved(const openvdb::BoolGrid& lumen, SlabOptions options)
 {
-    if (options.thickness < 1) throw Error("slab thickness must be at least 1 voxel");
+    if (options.thickness < 0) throw Error("slab thickness must be at least 1 voxel (0: the default)");
+    if (options.thickness == 0) options.thickness = defaultSlabThickness(lumen);
+    return options;
 }
 
 } // namespace
 
-SlabSet buildSlabSet(const openvdb::BoolGrid& lumen, int axis, const SlabOptions& options)
+int slabThicknessForLength(double lengthMm, const openvdb::Vec3d& spacingMm)
 {
-    checkOptions(options);
+    const double h = std::min({spacingMm[0], spacingMm[1], spacingMm[2]});
+    if (!(h > 0.0) || !std::isfinite(spacingMm[0] + spacingMm[1] + spacingMm[2]))
+        throw Error("slab thickness: voxel spacing must be finite and positive");
+    if (!(lengthMm > 0.0) || !std::isfinite(lengthMm))
+        throw Error("slab thickness: the length must be finite and positive");
+    return int(std::clamp(std::round(lengthMm / h), 2.0, 64.0));
+}
+
+int defaultSlabThickness(const openvdb::Vec3d& spacingMm)
+{
+    return slabThicknessForLength(kDefaultSlabThicknessMm, spacingMm);
+}
+
+int defaultSlabThickness(const openvdb::GridBase& grid)
+{
+    return defaultSlabThickness(grid.voxelSize());
+}
+
+SlabSet buildSlabSet(const openvdb::BoolGrid& lumen, int axis, const SlabOptions& requested)
+{
+    const SlabOptions options = resolved(lumen, requested);
     if (axis < 0 || axis > 2) throw Error("slab axis must be 0, 1 or 2");
     const auto start = std::chrono::steady_clock::now();
     SlabSet set = buildFromSource(collect(lumen), axis, options);
@@ -337,9 +361,9 @@ SlabSet buildSlabSet(const openvdb::BoolGrid& lumen, int axis, const SlabOptions
     return set;
 }
 
-SlabSets buildSlabSets(const openvdb::BoolGrid& lumen, const SlabOptions& options)
+SlabSets buildSlabSets(const openvdb::BoolGrid& lumen, const SlabOptions& requested)
 {
-    checkOptions(options);
+    const SlabOptions options = resolved(lumen, requested);
     const auto start = std::chrono::steady_clock::now();
     const Source src = collect(lumen);
     const double collectSeconds =

@@ -319,7 +319,7 @@ SlabSets slabSetsOf(const Asset& asset, int thickness, Interrupter* interrupter)
         stored && (thickness == 0 || stored->thickness == thickness))
         return std::move(*stored);
     SlabOptions o;
-    o.thickness = thickness == 0 ? kDefaultSlabThickness : thickness;
+    o.thickness = thickness; // 0: the lumen's default
     o.interrupter = interrupter;
     return buildSlabSets(*asset.lumen, o);
 }

@@ -28,6 +28,7 @@ struct BenchConfig
     SlabRenderOptions slab;  ///< the slab renderer's settings (reference == false)
     double stepVoxels = 0.5; ///< sample distance of this configuration
     int thickness = 0;       ///< slab thickness (voxels); 0: the run's own slab sets
+    double thicknessMm = 0;  ///< if > 0, instead: slabThicknessForLength(thicknessMm, spacing)
     /// Reference rows: one ray per pixelPitch x pitch pixels, upsampled bilinearly (the plain
     /// speed-for-error baseline any approximate renderer has to beat). Slab rows use
     /// slab.exactPixelPitch for their exact layers.
@@ -52,7 +53,8 @@ std::vector<BenchConfig> defaultBenchConfigs();
 /// Names of the sweep families benchSweep() knows, in the order "all" runs them.
 std::vector<std::string> benchSweepFamilies();
 /// The configurations of a comma-separated list of sweep families (issue 6): "default" (above),
-/// "thickness" (slab mesh at 8, 16, 32 voxels), "tolerance" (2, 5, 10 degrees), "step" (the
+/// "thickness" (slab mesh at 6, 12, 24 mm: 8, 16, 32
+/// voxels at 0.74 mm), "tolerance" (2, 5, 10 degrees), "step" (the
 /// reference and slab mesh at 1.0 / 0.5 / 0.25 voxel; errors stay against the run's 0.5-voxel
 /// reference, so the reference rows show its own discretisation error), "grid" (mesh vertex
 /// spacing 4, 2, 1 pixels), "switch" (slab-set switches not faded, cross-faded over 4 and 8 frames, and

@@ -30,12 +30,25 @@ namespace vdbslab {
 
 struct Asset;
 
-/// Default slab thickness in voxels; see docs/slabs.md for the measurements behind it.
-constexpr int kDefaultSlabThickness = 16;
+/// Default slab thickness as a length: planes about every 12 mm, whatever the voxel size. Error and
+/// popping against the exact reference depend on the slabs' size in millimetres, not in voxels
+/// (docs/slabs.md, "Choosing the thickness").
+constexpr double kDefaultSlabThicknessMm = 12.0;
+
+/// The thickness in voxels of slabs about `lengthMm` thick for voxels of `spacingMm`: the length
+/// over the smallest spacing, rounded, clamped to [2, 64]. The smallest spacing because one d
+/// serves all three sets: with anisotropic voxels the set across the coarse axis gets thicker
+/// slabs, never thinner ones. Throws Error on a non-finite or non-positive length or spacing.
+int slabThicknessForLength(double lengthMm, const openvdb::Vec3d& spacingMm);
+/// slabThicknessForLength(kDefaultSlabThicknessMm, spacingMm): 16 voxels at 0.74 mm, 8 at 1.5 mm,
+/// 4 at 3 mm.
+int defaultSlabThickness(const openvdb::Vec3d& spacingMm);
+/// The same for a grid's voxel size.
+int defaultSlabThickness(const openvdb::GridBase& grid);
 
 struct SlabOptions
 {
-    int thickness = kDefaultSlabThickness; ///< d, voxels between cutting planes (>= 1)
+    int thickness = 0; ///< d, voxels between cutting planes (>= 1); 0: defaultSlabThickness(lumen)
     Interrupter* interrupter = nullptr;
     bool threaded = true;
 };
@@ -91,7 +104,7 @@ inline std::int64_t layerOfPosition(double w, int thickness)
 struct SlabSet
 {
     int axis = 2;
-    int thickness = kDefaultSlabThickness;
+    int thickness = 1;                        ///< d (set by the build)
     std::int32_t firstLayer = 0;              ///< layer of layerBegin[0]
     std::vector<Slab> slabs;                  ///< by layer, then by first pixel in (v, u) order
     std::vector<std::uint32_t> layerBegin{0}; ///< slabs of layer firstLayer + i: [b[i], b[i+1])
@@ -116,7 +129,7 @@ struct SlabSet
 struct SlabSets
 {
     std::array<SlabSet, 3> sets; ///< indexed by axis (0 = x, 1 = y, 2 = z)
-    int thickness = kDefaultSlabThickness;
+    int thickness = 1;           ///< d of all three sets (set by the build)
     std::uint64_t lumenVoxels = 0;
     openvdb::CoordBBox lumenBBox; ///< active voxel bounding box of the lumen
     double buildSeconds = 0.0;    ///< all three sets
@@ -141,7 +154,7 @@ void storeSlabSets(Asset& asset, const SlabSets& sets);
 /// (voxel count or bounding box differ). Throws InputError on corrupt tables.
 std::optional<SlabSets> loadSlabSets(const Asset& asset);
 /// The asset's stored sets when present and of `thickness` (0: any), else built from its lumen
-/// (thickness 0: the default). What every renderer and the bench start from.
+/// (thickness 0: defaultSlabThickness of the lumen). What every renderer and the bench start from.
 SlabSets slabSetsOf(const Asset& asset, int thickness = 0, Interrupter* interrupter = nullptr);
 
 /// One set's tables as bytes (zlib-compressed little-endian binary, base64) and back.
