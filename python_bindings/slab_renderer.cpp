@@ -64,8 +64,8 @@ void bindSlabRenderer(py::module_& m)
 SlabRenderer(asset, warp='mesh', cache='host+texture', compositor='auto', tolerance=3.0,
 exact_layers=0, step=0.5, preset='ctc', per_slab_direction=False, threaded=True,
 exact_pixel_pitch=1, shading=True, exact_refine_threshold=0, disk_cache='', disk_cache_bytes=4 GiB,
-mesh_merge=1.0, switch_blend_degrees=0, switch_fade_frames=0, deferred_shading=False,
-hole_fill=0). warp: 'plane',
+mesh_merge=1.0, switch_blend_degrees=None, switch_fade_frames=0, deferred_shading=True,
+hole_fill=0.5). warp: 'plane',
 'portal', 'mesh', 'mipmesh'; cache: 'none', 'host', 'host+texture'; compositor: 'auto' (GL on a
 hardware driver, else cpu), 'cpu', 'gl'; tolerance: slab image reuse, degrees; exact_layers: layers
 nearest the eye ray cast exactly in perspective, with one ray per exact_pixel_pitch^2 pixels
@@ -75,17 +75,21 @@ refine_threshold); shading: gradient Phong shading of the slab images
 before casting, filled by every cast, keyed by the inputs so never stale; least recently used
 images deleted beyond disk_cache_bytes); mesh_merge: the mesh warp draws grid blocks planar within
 this many voxels as two triangles (0: the paper's regular grid); switch_blend_degrees: blend the
-two nearest slab sets within this many degrees of their boundary; switch_fade_frames: cross-fade
-each set switch over this many frames (both 0: switch at once; docs/slab-renderer.md);
+two nearest slab sets within this many degrees of their boundary (None: 10, or 0 with a fade);
+switch_fade_frames: cross-fade each set switch over this many frames instead (both 0: switch at
+once; docs/slab-renderer.md);
 deferred_shading: light each fragment with its own pixel's ray instead of the slab's projection
-direction (docs/slab-renderer.md, "Deferred shading"); hole_fill: ray cast exactly the pixels the
-slabs left below this opacity (0: off; docs/slab-renderer.md, "Holes"). Uses the asset's stored slab sets (or builds
+direction (False: the paper's baked lighting; docs/slab-renderer.md, "Deferred shading");
+hole_fill: ray cast exactly the pixels the slabs left below this opacity (0: off; docs/slab-renderer.md,
+"Holes"). The defaults of the last three are the least popping, most accurate setting measured
+(docs/slab-renderer.md, "Defaults"); switch_blend_degrees=0, deferred_shading=False, hole_fill=0 is
+the paper's method. Uses the asset's stored slab sets (or builds
 them). Keeps caches between frames: one renderer per thread.)")
         .def(py::init([](std::shared_ptr<PyAsset> asset, const std::string& warp, const std::string& cache,
                          const std::string& compositor, double tolerance, int exactLayers, double step,
                          const std::string& preset, bool perSlabDirection, bool threaded, int exactPixelPitch,
                          bool shading, float exactRefineThreshold, const std::string& diskCache,
-                         std::uint64_t diskCacheBytes, double meshMerge, double switchBlendDegrees,
+                         std::uint64_t diskCacheBytes, double meshMerge, py::object switchBlendDegrees,
                          int switchFadeFrames, bool deferredShading, float holeFill) {
                  if (!asset) throw py::type_error("SlabRenderer: asset must be a vdbslab.Asset");
                  SlabRenderOptions o;
@@ -103,7 +107,10 @@ them). Keeps caches between frames: one renderer per thread.)")
                  o.diskCachePath = diskCache;
                  o.diskCacheBytes = diskCacheBytes;
                  o.meshPlanarToleranceVoxels = meshMerge;
-                 o.switchBlendDegrees = switchBlendDegrees;
+                 // None: the default blend, or none when a fade is asked for (its alternative).
+                 o.switchBlendDegrees = !switchBlendDegrees.is_none() ? switchBlendDegrees.cast<double>()
+                                        : switchFadeFrames > 0        ? 0.0
+                                                                      : o.switchBlendDegrees;
                  o.switchFadeFrames = switchFadeFrames;
                  o.deferredShading = deferredShading;
                  o.holeFillAlpha = holeFill;
@@ -120,8 +127,9 @@ them). Keeps caches between frames: one renderer per thread.)")
              py::arg("threaded") = true, py::arg("exact_pixel_pitch") = 1, py::arg("shading") = true,
              py::arg("exact_refine_threshold") = 0.0f, py::arg("disk_cache") = "",
              py::arg("disk_cache_bytes") = std::uint64_t(4) << 30, py::arg("mesh_merge") = 1.0,
-             py::arg("switch_blend_degrees") = 0.0, py::arg("switch_fade_frames") = 0,
-             py::arg("deferred_shading") = false, py::arg("hole_fill") = 0.0f)
+             py::arg("switch_blend_degrees") = py::none(), py::arg("switch_fade_frames") = 0,
+             py::arg("deferred_shading") = SlabRenderOptions{}.deferredShading,
+             py::arg("hole_fill") = SlabRenderOptions{}.holeFillAlpha)
         .def(
             "render",
             [](PySlabRenderer& self, const Camera& camera, bool withDepth) -> py::object {

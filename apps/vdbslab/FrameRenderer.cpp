@@ -26,7 +26,7 @@ FrameRenderer::FrameRenderer(const RenderArgs& a, const Asset& asset, Interrupte
     o.compositor = parseCompositor(a.compositor);
     o.toleranceDeg = a.tolerance;
     o.meshPlanarToleranceVoxels = a.meshMerge;
-    o.switchBlendDegrees = a.switchBlend;
+    o.switchBlendDegrees = a.switchFade > 0 ? 0.0 : a.switchBlend; // the fade in place of the default blend
     o.switchFadeFrames = a.switchFade;
     o.deferredShading = a.deferredShading;
     o.holeFillAlpha = a.holeFill;

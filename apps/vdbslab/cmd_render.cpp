@@ -61,19 +61,22 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a)
                     "Mesh warp: draw grid blocks planar within V voxels as two triangles (0 = regular grid)")
         ->check(finiteRange(0.0, 64.0))
         ->capture_default_str();
-    sub->add_option("--switch-blend", a.switchBlend,
-                    "Slab renderer: blend the two nearest slab sets within DEG of their boundary (0 = off; "
-                    "frames there cost about twice)")
-        ->check(finiteRange(0.0, 45.0))
-        ->capture_default_str();
+    CLI::Option* blend =
+        sub->add_option(
+               "--switch-blend", a.switchBlend,
+               "Slab renderer: blend the two nearest slab sets within DEG of their boundary (0 = off; "
+               "frames there cost about twice)")
+            ->check(finiteRange(0.0, 45.0))
+            ->capture_default_str();
     sub->add_option("--switch-fade", a.switchFade,
-                    "Slab renderer: cross-fade each slab-set switch over N frames (0 = off; ignored with "
-                    "--switch-blend)")
+                    "Slab renderer: cross-fade each slab-set switch over N frames instead of the "
+                    "--switch-blend (0 = off)")
         ->check(CLI::Range(0, 1000))
-        ->capture_default_str();
-    sub->add_flag("--deferred-shading", a.deferredShading,
-                  "Slab renderer: light each fragment with its own pixel's ray (as the reference) instead "
-                  "of baking the slab's projection direction into its image");
+        ->capture_default_str()
+        ->excludes(blend);
+    sub->add_flag("--deferred-shading,!--baked-shading", a.deferredShading,
+                  "Slab renderer: light each fragment with its own pixel's ray (as the reference; the "
+                  "default), or bake the slab's projection direction into its image (the paper's)");
     sub->add_option(
            "--hole-fill", a.holeFill,
            "Slab renderer: ray cast exactly the pixels the slabs left below this opacity (holes near "

@@ -177,13 +177,27 @@ TEST(Cli, SlabRenderFlythroughAndBench)
     };
     slabFly("", "fps");
     slabFly("--prefetch 3", "slab images cast ahead");
+    // The defaults (deferred shading, holes cast, sets blended), and the paper's method.
+    slabFly("", ", deferred shading, holes below opacity 0.5 cast exactly, sets blended within 10 deg");
     slabFly("--deferred-shading", ", deferred shading");
+    {
+        const CommandResult f = runCli("flythrough " + quote(vdb) + " -o " + quote(outputPath("slab-fly")) +
+                                       " --frames 5 --res 32x32 --renderer slab --no-write --baked-shading "
+                                       "--hole-fill 0 --switch-blend 0");
+        EXPECT_EQ(f.exitCode, 0) << f.output;
+        EXPECT_NE(f.output.find("fps"), std::string::npos) << f.output;
+        for (const char* feature : {"deferred", "holes", "blended"})
+            EXPECT_EQ(f.output.find(feature), std::string::npos) << feature << ": " << f.output;
+    }
     // Smooth set switching and the paper's regular mesh grid, from the command line.
-    slabFly("--prefetch 2 --switch-blend 10 --mesh-merge 0", "regular mesh grid, sets blended within 10 deg");
+    slabFly("--prefetch 2 --switch-blend 5 --mesh-merge 0", "sets blended within 5 deg");
+    slabFly("--mesh-merge 0", "regular mesh grid");
     slabFly("--switch-fade 3 --mesh-merge 2.5",
-            "planar blocks merged within 2.5 voxels, set switches faded over 3 frames");
+            "planar blocks merged within 2.5 voxels"); // the fade in place of the blend
+    slabFly("--switch-fade 3", "set switches faded over 3 frames");
     CommandResult r;
-    for (const char* bad : {"--switch-blend 46", "--switch-fade -1", "--mesh-merge -1"}) {
+    for (const char* bad :
+         {"--switch-blend 46", "--switch-fade -1", "--mesh-merge -1", "--switch-fade 3 --switch-blend 5"}) {
         const std::string png = outputPath("switch-bad.png");
         r = runCli("render " + quote(vdb) + " -o " + quote(png) + " --res 32x32 --renderer slab " + bad);
         EXPECT_EQ(r.exitCode, 2) << bad << ": " << r.output;

@@ -234,16 +234,23 @@ def test_slab_renderer_frame(asset):
     assert changed.any() and np.abs(refined[changed] - ref[changed]).max() < 1e-6
     # Unshaded slab images: pure emission-absorption, still a frame.
     assert np.isfinite(vdbslab.SlabRenderer(asset, shading=False, compositor="cpu").render(cam)).all()
-    # Deferred shading: the same coverage (alpha), lit per fragment, closer to the reference.
-    baked = vdbslab.SlabRenderer(asset, compositor="cpu").render(cam)
-    lit = vdbslab.SlabRenderer(asset, compositor="cpu", deferred_shading=True).render(cam)
+    # Deferred shading (the default): the same coverage (alpha) as the paper's baked lighting, lit
+    # per fragment, closer to the reference.
+    one_set = dict(compositor="cpu", switch_blend_degrees=0)
+    baked = vdbslab.SlabRenderer(asset, deferred_shading=False, hole_fill=0, **one_set).render(cam)
+    lit = vdbslab.SlabRenderer(asset, hole_fill=0, **one_set).render(cam)
+    assert np.array_equal(lit, vdbslab.SlabRenderer(asset, deferred_shading=True, hole_fill=0, **one_set).render(cam))
     assert np.isfinite(lit).all() and np.array_equal(lit[..., 3], baked[..., 3])
     assert np.abs(lit - ref).mean() < np.abs(baked - ref).mean()
-    # Holes cast exactly: pixels at or above the opacity keep their values, and the count is told.
-    holed = vdbslab.SlabRenderer(asset, compositor="cpu", deferred_shading=True, hole_fill=0.5)
+    # Holes cast exactly (by default below 0.5): pixels at or above the opacity keep their values,
+    # and the count is told.
+    holed = vdbslab.SlabRenderer(asset, **one_set)
     filled = holed.render(cam)
     kept = lit[..., 3] >= 0.5
     assert np.array_equal(filled[kept], lit[kept]) and holed.stats["hole_pixels"] == int((~kept).sum())
+    explicit = vdbslab.SlabRenderer(asset, compositor="cpu", deferred_shading=True, hole_fill=0.5,
+                                    switch_blend_degrees=10).render(cam)
+    assert np.array_equal(vdbslab.SlabRenderer(asset, compositor="cpu").render(cam), explicit)
     with pytest.raises(vdbslab.Error):
         vdbslab.SlabRenderer(asset, hole_fill=2)
     with pytest.raises(vdbslab.Error, match="step"):  # at construction, not at the first render
@@ -262,7 +269,10 @@ def test_slab_renderer_frame(asset):
     assert regular.stats["triangles"] > merged.stats["triangles"] > 0
     # Set switching knobs reach the renderer (and are checked there).
     assert np.isfinite(vdbslab.SlabRenderer(asset, compositor="cpu", switch_blend_degrees=45).render(cam)).all()
-    for bad in (dict(mesh_merge=-1), dict(switch_blend_degrees=46), dict(switch_fade_frames=-1)):
+    # A fade takes the default blend's place; a fade and a blend both asked for are refused.
+    assert np.isfinite(vdbslab.SlabRenderer(asset, compositor="cpu", switch_fade_frames=3).render(cam)).all()
+    for bad in (dict(mesh_merge=-1), dict(switch_blend_degrees=46), dict(switch_fade_frames=-1),
+                dict(switch_fade_frames=3, switch_blend_degrees=10)):
         with pytest.raises(vdbslab.Error):
             vdbslab.SlabRenderer(asset, **bad)
     # Prefetch: the images of a frame cast ahead; the frame then finds them all, the same image.

@@ -243,29 +243,34 @@ TEST(FlythroughBench, WarmRowsTimeASecondFlightFromTheCaches)
     const BenchScene sc(48);
     BenchOptions o = plainMeshRun(6);
     for (const BenchConfig& w : benchSweep("warm")) o.configs.push_back(w);
-    ASSERT_EQ(o.configs.size(), 7u);
+    ASSERT_EQ(o.configs.size(), 6u);
+    const SlabRenderOptions defaults;
+    for (std::size_t k = 1; k < 4; ++k) { // the renderer's defaults
+        EXPECT_EQ(o.configs[k].slab.deferredShading, defaults.deferredShading);
+        EXPECT_EQ(o.configs[k].slab.holeFillAlpha, defaults.holeFillAlpha);
+        EXPECT_EQ(o.configs[k].slab.switchBlendDegrees, defaults.switchBlendDegrees);
+    }
     EXPECT_EQ(o.configs[1].slab.compositor, CompositorKind::Cpu);
     EXPECT_EQ(o.configs[2].slab.compositor, CompositorKind::Gl);
     EXPECT_EQ(o.configs[3].slab.compositor, CompositorKind::Cpu);
     EXPECT_EQ(o.configs[3].slab.meshPlanarToleranceVoxels, 0.0);
-    EXPECT_TRUE(o.configs[4].slab.deferredShading);
-    EXPECT_TRUE(o.configs[5].slab.deferredShading);
+    for (std::size_t k = 4; k < 6; ++k) { // the paper's method
+        EXPECT_FALSE(o.configs[k].slab.deferredShading);
+        EXPECT_EQ(o.configs[k].slab.holeFillAlpha, 0.0f);
+        EXPECT_EQ(o.configs[k].slab.switchBlendDegrees, 0.0);
+    }
+    EXPECT_EQ(o.configs[4].slab.compositor, CompositorKind::Cpu);
     EXPECT_EQ(o.configs[5].slab.compositor, CompositorKind::Gl);
-    EXPECT_TRUE(o.configs[6].slab.deferredShading);
-    EXPECT_EQ(o.configs[6].slab.compositor, CompositorKind::Cpu);
-    EXPECT_EQ(o.configs[6].slab.holeFillAlpha, 0.5f);
     const BenchReport rep = runFlythroughBench(sc.asset, sc.sets, sc.cl.paths.at(0), o);
-    ASSERT_EQ(rep.results.size(), 7u);
+    ASSERT_EQ(rep.results.size(), 6u);
     const BenchResult &cold = rep.results[0], &warm = rep.results[1], &gl = rep.results[2],
-                      &regular = rep.results[3], &deferred = rep.results[4], &glDeferred = rep.results[5],
-                      &holes = rep.results[6];
-    EXPECT_EQ(holes.slabsRendered, 0.0);
-    EXPECT_GE(holes.psnrWorst, deferred.psnrWorst) << "a hole cast exactly is no farther off";
-    EXPECT_EQ(deferred.slabsRendered, 0.0);
-    EXPECT_EQ(deferred.compositor, "cpu");
-    EXPECT_GT(deferred.psnrMedian, warm.psnrMedian) << "lit per fragment: closer to the reference";
-    EXPECT_EQ(glDeferred.slabsRendered, 0.0);
-    EXPECT_GT(glDeferred.psnrMedian, gl.psnrMedian);
+                      &regular = rep.results[3], &paper = rep.results[4], &glPaper = rep.results[5];
+    EXPECT_EQ(paper.slabsRendered, 0.0);
+    EXPECT_EQ(paper.compositor, "cpu");
+    EXPECT_GT(warm.psnrMedian, paper.psnrMedian) << "lit per fragment, holes cast: closer to the reference";
+    EXPECT_GE(warm.psnrWorst, paper.psnrWorst);
+    EXPECT_EQ(glPaper.slabsRendered, 0.0);
+    EXPECT_GT(gl.psnrMedian, glPaper.psnrMedian);
     EXPECT_GT(cold.slabsRendered, 0.0);
     EXPECT_EQ(warm.slabsRendered, 0.0) << "the first flight cast every image the second needs";
     EXPECT_EQ(warm.hostHitRate, 1.0);

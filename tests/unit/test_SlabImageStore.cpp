@@ -255,12 +255,14 @@ TEST(SlabImageStore, DigestFollowsEveryInput)
     SlabOptions thin;
     thin.thickness = 8;
     EXPECT_NE(slabImageDigest(*asset.density, buildSlabSets(*asset.lumen, thin), tf, {}, o), d);
-    SlabRenderOptions deferred = o; // unlit images with normals are another kind of image
-    deferred.deferredShading = true;
+    SlabRenderOptions deferred = o; // unlit images with normals (the default) are another kind of image
+    deferred.deferredShading = !o.deferredShading;
     EXPECT_NE(slabImageDigest(*asset.density, sets, tf, {}, deferred), d);
     SlabRenderOptions compositing = o; // options that do not shape slab images share images
     compositing.warp = WarpMode::Plane;
     compositing.exactLayers = 2;
+    compositing.holeFillAlpha = 0.0f;
+    compositing.switchBlendDegrees = 0.0;
     EXPECT_EQ(slabImageDigest(*asset.density, sets, tf, {}, compositing), d);
 }
 

@@ -63,9 +63,10 @@ const Scene& scene()
     return *s;
 }
 
+/// The paper's method on the CPU compositor: what the tests of one feature start from.
 SlabRenderOptions cpuOptions(WarpMode warp)
 {
-    SlabRenderOptions o;
+    SlabRenderOptions o = SlabRenderOptions{}.paperMethod();
     o.warp = warp;
     o.compositor = CompositorKind::Cpu;
     return o;
@@ -231,6 +232,34 @@ TEST(SlabRenderer, DeferredShadingLightsFragmentsWithTheirOwnRays)
     EXPECT_LE(worstOff, 0.01);
 }
 
+TEST(SlabRenderer, DefaultsBeatThePapersMethod)
+{
+    // The defaults (deferred shading, holes cast, sets blended near a set boundary) against the
+    // paper's method, on the six views: what justifies them being the defaults.
+    const Scene& s = scene();
+    SlabRenderOptions defaults;
+    defaults.compositor = CompositorKind::Cpu;
+    EXPECT_TRUE(defaults.deferredShading);
+    EXPECT_GT(defaults.holeFillAlpha, 0.0f);
+    EXPECT_GT(defaults.switchBlendDegrees, 0.0);
+    auto ours = makeRenderer(defaults), paper = makeRenderer(defaults.paperMethod());
+    double oursSum = 0.0, paperSum = 0.0, oursWorst = INFINITY, paperWorst = INFINITY;
+    for (std::size_t i = 0; i < s.cameras.size(); ++i) {
+        const Image a = ours->render(s.cameras[i]), b = paper->render(s.cameras[i]);
+        EXPECT_TRUE(isValidFrame(a));
+        const double pa = compareImages(a, s.reference[i]).psnrDb,
+                     pb = compareImages(b, s.reference[i]).psnrDb;
+        oursSum += pa, paperSum += pb;
+        oursWorst = std::min(oursWorst, pa), paperWorst = std::min(paperWorst, pb);
+    }
+    const double n = double(s.cameras.size());
+    std::printf(
+        "[ measured ] PSNR mean / worst: defaults %.2f / %.2f dB, the paper's method %.2f / %.2f dB\n",
+        oursSum / n, oursWorst, paperSum / n, paperWorst);
+    EXPECT_GT(oursSum / n, paperSum / n + 5.0);
+    EXPECT_GT(oursWorst, paperWorst + 5.0);
+}
+
 TEST(SlabRenderer, ReusedImagesEqualFreshlyRenderedOnes)
 {
     // Frame 2 with warm caches (frames 0 and 1 rendered before) must equal frame 2 rendered by a
@@ -390,6 +419,10 @@ TEST(SlabRenderer, SetSwitchCrossFades)
 {
     // Turn in place: the set switches once.
     auto [turn, plain, fading] = turnComparison([](SlabRenderOptions& o) { o.switchFadeFrames = 3; });
+    SlabRenderOptions both = cpuOptions(WarpMode::Mesh);
+    both.switchFadeFrames = 3;
+    both.switchBlendDegrees = SlabRenderOptions{}.switchBlendDegrees;
+    EXPECT_THROW(makeRenderer(both), Error) << "alternatives: the default blend would hide the fade";
     int switchFrame = -1;
     std::vector<float> weights;
     for (std::size_t f = 0; f < turn.size(); ++f) {

@@ -30,9 +30,10 @@ struct Init
     Init() { openvdb::initialize(); }
 } gInit;
 
+/// The paper's method on the CPU compositor: what the tests of one feature start from.
 SlabRenderOptions cpuOptions(WarpMode warp)
 {
-    SlabRenderOptions o;
+    SlabRenderOptions o = SlabRenderOptions{}.paperMethod();
     o.warp = warp;
     o.compositor = CompositorKind::Cpu;
     return o;
@@ -68,22 +69,27 @@ void checkStable(const Asset& asset, int thickness, const Camera& cam, const cha
         if (c.first) r.render(*c.first);
         return r.render(cam, st);
     };
-    // Every warp with the lighting baked into the slab images, and the mesh with deferred shading,
-    // also with its holes cast exactly (hard cameras leave many: outside the lumen, all of them).
+    // Every warp with the paper's method (lighting baked into the slab images), the mesh with
+    // deferred shading, also with its holes cast exactly (hard cameras leave many: outside the
+    // lumen, all of them), and the renderer's defaults (those, the sets blended near a boundary).
     struct Mode
     {
         WarpMode warp;
         bool deferred;
         float holes;
+        double blend;
     };
-    const Mode modes[] = {{WarpMode::Plane, false, 0.0f}, {WarpMode::Portal, false, 0.0f},
-                          {WarpMode::Mesh, false, 0.0f},  {WarpMode::MipMesh, false, 0.0f},
-                          {WarpMode::Mesh, true, 0.0f},   {WarpMode::Mesh, true, 0.5f}};
-    for (const auto& [mode, deferred, holes] : modes) {
+    const double blend = SlabRenderOptions{}.switchBlendDegrees;
+    const Mode modes[] = {{WarpMode::Plane, false, 0.0f, 0.0}, {WarpMode::Portal, false, 0.0f, 0.0},
+                          {WarpMode::Mesh, false, 0.0f, 0.0},  {WarpMode::MipMesh, false, 0.0f, 0.0},
+                          {WarpMode::Mesh, true, 0.0f, 0.0},   {WarpMode::Mesh, true, 0.5f, 0.0},
+                          {WarpMode::Mesh, true, 0.5f, blend}};
+    for (const auto& [mode, deferred, holes, band] : modes) {
         SlabRenderOptions o = cpuOptions(mode);
         o.visibility = c.visibility;
         o.deferredShading = deferred;
         o.holeFillAlpha = holes;
+        o.switchBlendDegrees = band;
         SlabRenderer threaded(asset.density, asset.lumen, sets, tf, o);
         o.threaded = false;
         SlabRenderer serial(asset.density, asset.lumen, sets, tf, o);
@@ -95,10 +101,12 @@ void checkStable(const Asset& asset, int thickness, const Camera& cam, const cha
             b = frame(serial);
         }
         const std::string name = std::string(what) + " " + toString(mode) + (deferred ? " deferred" : "") +
-                                 (holes > 0.0f ? " holes cast" : "");
+                                 (holes > 0.0f ? " holes cast" : "") + (band > 0.0 ? " sets blended" : "");
         EXPECT_TRUE(isValidFrame(a)) << name;
         EXPECT_EQ(maxRgbaDifference(a, b), 0.0f) << name;
-        if (c.expectAxis >= 0) {
+        // The set choice's hysteresis; blending by view angle has none, by design (the nearer
+        // axis leads, the other is blended in by its angle).
+        if (c.expectAxis >= 0 && band == 0.0) {
             EXPECT_EQ(st.axis, c.expectAxis) << name;
         }
     }

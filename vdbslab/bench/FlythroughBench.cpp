@@ -71,6 +71,13 @@ BenchConfig slabConfig(const std::string& name, WarpMode warp, CacheMode cache, 
     return c;
 }
 
+/// The paper's method in place of the renderer's defaults (SlabRenderOptions::paperMethod).
+BenchConfig paperMethod(BenchConfig c)
+{
+    c.slab = c.slab.paperMethod();
+    return c;
+}
+
 /// JSON numbers must be finite: identical images have infinite PSNR, written as null.
 nlohmann::json num(double v)
 {
@@ -91,10 +98,9 @@ std::vector<BenchConfig> defaultBenchConfigs()
           std::pair{"slab mesh, host cache", CacheMode::Host},
           std::pair{"slab mesh, host + texture cache", CacheMode::HostAndTexture}})
         c.push_back(slabConfig(name, WarpMode::Mesh, cache, 0));
-    BenchConfig deferred =
-        slabConfig("slab mesh, deferred shading", WarpMode::Mesh, CacheMode::HostAndTexture, 0);
-    deferred.slab.deferredShading = true; // lit per fragment (CPU compositor), against the row above
-    c.push_back(deferred);
+    // The renderer's defaults against the paper's method, in the same run.
+    c.push_back(paperMethod(slabConfig("slab mesh, the paper's method (lighting baked, holes left, one set)",
+                                       WarpMode::Mesh, CacheMode::HostAndTexture, 0)));
     for (const auto& [name, warp] :
          {std::pair{"slab plane", WarpMode::Plane}, std::pair{"slab portal", WarpMode::Portal},
           std::pair{"slab mipmesh", WarpMode::MipMesh}})
@@ -161,6 +167,7 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
             BenchConfig b =
                 mesh(n == 0 ? std::string("slab mesh, set switch not faded")
                             : "slab mesh, set switch faded over " + std::to_string(n) + " frames");
+            b.slab.switchBlendDegrees = 0.0; // the blend would take the fade's place
             b.slab.switchFadeFrames = n;
             c.push_back(b);
         }
@@ -221,22 +228,18 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
         regular.name += ", regular grid";
         regular.slab.meshPlanarToleranceVoxels = 0.0;
         c.push_back(regular);
-        for (std::size_t k = 0; k < 2; ++k) { // the lighting per fragment, against each baked row
-            BenchConfig deferred = c[k];
-            deferred.name += ", deferred shading";
-            deferred.slab.deferredShading = true;
-            c.push_back(deferred);
+        for (std::size_t k = 0; k < 2; ++k) { // the paper's method, against each default row
+            BenchConfig paper = paperMethod(c[k]);
+            paper.name += ", the paper's method (lighting baked, holes left, one set)";
+            c.push_back(paper);
         }
-        BenchConfig holes = c[c.size() - 2]; // the CPU deferred row, its holes cast exactly
-        holes.name += ", holes below opacity 0.5 cast exactly";
-        holes.slab.holeFillAlpha = 0.5f;
-        c.push_back(holes);
-    } else if (family == "shading") { // the paper's lighting baked into slab images, or per fragment
-        BenchConfig baked = mesh("slab mesh, CPU compositor, shading baked into the slab images");
+    } else if (family == "shading") { // from the paper's method to the defaults, one step a row
+        BenchConfig baked =
+            paperMethod(mesh("slab mesh, CPU compositor, shading baked into the slab images"));
         baked.slab.compositor = CompositorKind::Cpu;
         c.push_back(baked);
-        BenchConfig deferred = mesh("slab mesh, CPU compositor, deferred shading");
-        deferred.slab.compositor = CompositorKind::Cpu;
+        BenchConfig deferred = baked;
+        deferred.name = "slab mesh, CPU compositor, deferred shading";
         deferred.slab.deferredShading = true;
         c.push_back(deferred);
         BenchConfig holes = deferred; // the pixels no slab covered, cast exactly
@@ -247,7 +250,7 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
         c.push_back(deferred);
         c.push_back(holes);
         holes.name = deferred.name + ", holes below opacity 0.5 cast exactly";
-        holes.slab.switchBlendDegrees = 10.0;
+        holes.slab.switchBlendDegrees = 10.0; // the renderer's defaults
         c.push_back(holes);
     } else {
         std::string known;

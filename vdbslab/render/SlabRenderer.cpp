@@ -218,6 +218,11 @@ SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGr
         throw Error("slab renderer: switch fade must be in [0, 1000] frames");
     if (!(o.switchBlendDegrees >= 0.0 && o.switchBlendDegrees <= 45.0))
         throw Error("slab renderer: switch blend band must be in [0, 45] degrees");
+    // The blend (on by default) would silently take the fade's place.
+    if (o.switchFadeFrames > 0 && o.switchBlendDegrees > 0.0)
+        throw Error(
+            "slab renderer: a switch fade needs the switch blend off (switchBlendDegrees 0): they are "
+            "alternatives");
     if (!(o.holeFillAlpha >= 0.0f && o.holeFillAlpha <= 1.0f))
         throw Error("slab renderer: hole fill opacity must be in [0, 1]");
     for (int a = 0; a < 3; ++a)

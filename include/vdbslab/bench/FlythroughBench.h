@@ -47,7 +47,9 @@ struct BenchConfig
 };
 
 /// The default sweep: reference exhaustive / skipping; slab renderer Table 1 (none, host,
-/// host+texture caches) and Table 2 (plane, portal, mesh, mipmesh), exact layers 0 / 1 / 2.
+/// host+texture caches) and Table 2 (plane, portal, mesh, mipmesh), exact layers 0 / 1 / 2, all
+/// with the renderer's defaults (deferred shading, holes cast, sets blended near a boundary), and
+/// the slab mesh with the paper's method (lighting baked, holes left, one set at a time).
 std::vector<BenchConfig> defaultBenchConfigs();
 
 /// Names of the sweep families benchSweep() knows, in the order "all" runs them.
@@ -63,7 +65,9 @@ std::vector<std::string> benchSweepFamilies();
 /// and 2 exact layers cast at pitch 2 and 4), "prefetch" (slab mesh casting the next 8 frames' slab images
 /// ahead, at most 2 or 4 per frame), "disk" (slab mesh filling an L3 disk database, and one
 /// reading it: the images the row before wrote), "warm" (slab mesh on a second flight of the
-/// path with every image and mesh cached, CPU and GL compositor), or "all".
+/// path with every image and mesh cached, CPU and GL compositor, the CPU one on the regular grid,
+/// and both with the paper's method), "shading" (CPU compositor, from the paper's method to the
+/// defaults: deferred shading, then sets blended or holes cast, then both), or "all".
 /// Configurations repeated across families appear once. Throws Error on an unknown family.
 std::vector<BenchConfig> benchSweep(const std::string& families);
 

@@ -121,9 +121,9 @@ struct SlabRenderOptions
     /// weight falling linearly from 1/2 on the boundary to 0 at the band's edge. The weights are
     /// continuous in the view direction, so crossing the boundary changes the frame gradually;
     /// outside the band the nearer axis is used (no hysteresis). Frames in the band cost about
-    /// twice. 0: off. Takes the place of switchFadeFrames when set (renderToFramebuffer: as for the
-    /// fade).
-    double switchBlendDegrees = 0.0;
+    /// twice. 0: off. switchFadeFrames is the alternative: the renderer refuses both (renderToFramebuffer:
+    /// as for the fade). The default 10 is the band that stops switches popping (docs/bench-report.md).
+    double switchBlendDegrees = 10.0;
     float terminationAlpha = 0.99f; ///< slab ray casts and the CPU compositor stop here
     bool shading = true;
     /// Deferred shading (with `shading`): slab images hold the unlit colour and an opacity-
@@ -132,19 +132,32 @@ struct SlabRenderOptions
     /// direction baked into the image (the paper's method, whose view-dependent shading is
     /// most of its error: docs/slab-renderer.md, "Deferred shading"). Costs a second texture
     /// (the images take twice the memory) and the lighting per fragment, on either compositor
-    /// (the GL one in its fragment shader).
-    bool deferredShading = false;
+    /// (the GL one in its fragment shader). On by default, as the most accurate setting measured
+    /// (docs/slab-renderer.md, "Defaults"); false: the paper's.
+    bool deferredShading = true;
     /// Holes: after compositing, every pixel whose opacity is below this value (no slab image
     /// covered its ray: near the eye, where a slab's parallel projection misses walls that the
     /// perspective ray meets, or where a warp mesh was clipped) is ray cast exactly with the
     /// reference caster and blended under what the slabs drew. From inside a closed lumen every
     /// reference ray ends on a wall, so such pixels are errors of the method, not of the scene.
-    /// 0: off. renderToFramebuffer fills them too (reading its own framebuffer back first).
-    float holeFillAlpha = 0.0f;
+    /// 0: off (the paper's). renderToFramebuffer fills them too (reading its own framebuffer back
+    /// first).
+    float holeFillAlpha = 0.5f;
     bool threaded = true;
     /// Culling options; wallMarginVoxels is replaced by marginVoxels (the wall slabs are those
     /// whose grown boxes hold the wall beyond a plane).
     VisibilityOptions visibility;
+
+    /// These options with the paper's method in place of the three defaults that go beyond it:
+    /// lighting baked into the slab images, holes left, one slab set at a time.
+    SlabRenderOptions paperMethod() const
+    {
+        SlabRenderOptions o = *this;
+        o.deferredShading = false;
+        o.holeFillAlpha = 0.0f;
+        o.switchBlendDegrees = 0.0;
+        return o;
+    }
 };
 
 /// What one frame did (all times in milliseconds).
