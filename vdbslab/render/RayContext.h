@@ -64,6 +64,15 @@ struct ReferenceRenderer::RayContext
     long lastK = LONG_MIN;
     float lastV = NAN;
     std::uint64_t samples = 0, shaded = 0, leaps = 0, cellTests = 0;
+    /// Shaded samples waiting for their lighting (with `shading` or `normals`). composite() adds
+    /// each sample's opacity at once, since the march's termination needs it, but lights the
+    /// samples kBatch at a time in lightPending(): their lighting (a double square root and
+    /// division, the specular power) has long dependency chains that then overlap in one
+    /// branch-free loop instead of each waiting behind the march's branches. rgb and nsum are
+    /// still summed in sample order with the same operations, so the bits are the same.
+    static constexpr int kBatch = 8;
+    int pending = 0;
+    float pw[kBatch], pc[3][kBatch], pg[3][kBatch]; ///< weight w, unlit colour, gradient
 
     void setLattice()
     {
@@ -117,13 +126,6 @@ struct ReferenceRenderer::RayContext
 
     /// Non-zero opacity at density v (exactly opacity(v) > 0, cheaply for zero-interval values).
     bool opaqueAt(float v) const { return !r.mTf.isTransparent(v) && r.mTf.opacity(v) > 0.0f; }
-
-    /// x^n: binary powering for the integral shininess of the presets, powf otherwise.
-    static float specularPower(float x, float n)
-    {
-        return render_detail::integralShininess(n) ? render_detail::binaryPower(x, unsigned(n), 1.0f)
-                                                   : std::pow(x, n);
-    }
 
     /// First point of the ray with non-zero opacity before lattice sample k (depth tHi, density
     /// `vHi`, opaque): in (t_{k-1}, tHi], or (tClip0, tHi] when sample k - 1 lies before the
@@ -190,37 +192,77 @@ struct ReferenceRenderer::RayContext
         const double t = tNear + double(k) * step;
         if (depth == Image::kNoHit) depth = float(refineHit(k, t, v));
         const float w = (1.0f - alpha) * alphaK;
-        float lit[3] = {c[0], c[1], c[2]};
         if (shading || normals) {
             const V4 g = gradient();
-            const openvdb::math::Mat3d& m = r.mGradientToWorld;
-            const double nx = m(0, 0) * g[1] + m(0, 1) * g[2] + m(0, 2) * g[3];
-            const double ny = m(1, 0) * g[1] + m(1, 1) * g[2] + m(1, 2) * g[3];
-            const double nz = m(2, 0) * g[1] + m(2, 1) * g[2] + m(2, 2) * g[3];
-            const double len = std::sqrt(nx * nx + ny * ny + nz * nz);
-            const bool oriented = len > 1e-20 && std::isfinite(len);
-            if (shading) {
-                // Headlight: light and view both along -ray; two-sided (|N.L|) since the camera
-                // sits inside the lumen. A vanishing or non-finite gradient (flat or non-finite
-                // data) is lit as if facing the light: never a NaN.
-                double ndl = 1.0;
-                if (oriented)
-                    ndl =
-                        std::min(1.0, std::abs(nx * dirWorld[0] + ny * dirWorld[1] + nz * dirWorld[2]) / len);
-                const ShadingParameters& sp = r.mShading;
-                const float diffuse = sp.ambient + sp.diffuse * float(ndl);
-                const float spec = sp.specular * specularPower(float(ndl), sp.shininess);
-                for (float& l : lit) l = std::min(1.0f, l * diffuse + spec);
-            }
-            if (normals && oriented) {
-                const double k = double(w) / len;
-                nsum[0] += float(k * nx), nsum[1] += float(k * ny), nsum[2] += float(k * nz);
-            }
+            pw[pending] = w;
+            for (int i = 0; i < 3; ++i) pc[i][pending] = c[i], pg[i][pending] = g[i + 1];
+            if (++pending == kBatch) lightPending();
+        } else {
+            rgb[0] += w * c[0], rgb[1] += w * c[1], rgb[2] += w * c[2];
         }
-        rgb[0] += w * lit[0], rgb[1] += w * lit[1], rgb[2] += w * lit[2];
         alpha += w;
         if (alpha >= termination) terminated = true;
         return terminated;
+    }
+
+    /// Lights the pending samples and adds them to rgb (and nsum) in sample order. Called when
+    /// the batch is full and once after the march.
+    void lightPending()
+    {
+        const int n = pending;
+        pending = 0;
+        if (n == 0) return;
+        const openvdb::math::Mat3d& m = r.mGradientToWorld;
+        const ShadingParameters& sp = r.mShading;
+        double nx[kBatch], ny[kBatch], nz[kBatch], len[kBatch];
+        bool oriented[kBatch];
+        float lit[3][kBatch], ndlf[kBatch];
+        for (int s = 0; s < n; ++s) {
+            nx[s] = m(0, 0) * pg[0][s] + m(0, 1) * pg[1][s] + m(0, 2) * pg[2][s];
+            ny[s] = m(1, 0) * pg[0][s] + m(1, 1) * pg[1][s] + m(1, 2) * pg[2][s];
+            nz[s] = m(2, 0) * pg[0][s] + m(2, 1) * pg[1][s] + m(2, 2) * pg[2][s];
+            len[s] = std::sqrt(nx[s] * nx[s] + ny[s] * ny[s] + nz[s] * nz[s]);
+            oriented[s] = len[s] > 1e-20 && std::isfinite(len[s]);
+            // Headlight: light and view both along -ray; two-sided (|N.L|) since the camera sits
+            // inside the lumen. A vanishing or non-finite gradient (flat or non-finite data) is
+            // lit as if facing the light: never a NaN.
+            const double ndl = oriented[s]
+                                   ? std::min(1.0, std::abs(nx[s] * dirWorld[0] + ny[s] * dirWorld[1] +
+                                                            nz[s] * dirWorld[2]) /
+                                                       len[s])
+                                   : 1.0;
+            ndlf[s] = float(ndl);
+        }
+        if (shading) {
+            float spec[kBatch];
+            if (render_detail::integralShininess(sp.shininess)) {
+                // binaryPower lane by lane: the same multiplications in the same order.
+                float base[kBatch];
+                for (int s = 0; s < n; ++s) spec[s] = 1.0f, base[s] = ndlf[s];
+                for (unsigned e = unsigned(sp.shininess); e; e >>= 1) {
+                    if (e & 1)
+                        for (int s = 0; s < n; ++s) spec[s] *= base[s];
+                    for (int s = 0; s < n; ++s) base[s] *= base[s];
+                }
+            } else {
+                for (int s = 0; s < n; ++s) spec[s] = std::pow(ndlf[s], sp.shininess);
+            }
+            for (int s = 0; s < n; ++s) {
+                const float diffuse = sp.ambient + sp.diffuse * ndlf[s];
+                const float sps = sp.specular * spec[s];
+                for (int i = 0; i < 3; ++i) lit[i][s] = std::min(1.0f, pc[i][s] * diffuse + sps);
+            }
+        } else {
+            for (int i = 0; i < 3; ++i)
+                for (int s = 0; s < n; ++s) lit[i][s] = pc[i][s];
+        }
+        for (int s = 0; s < n; ++s) {
+            if (normals && oriented[s]) {
+                const double k = double(pw[s]) / len[s];
+                nsum[0] += float(k * nx[s]), nsum[1] += float(k * ny[s]), nsum[2] += float(k * nz[s]);
+            }
+            rgb[0] += pw[s] * lit[0][s], rgb[1] += pw[s] * lit[1][s], rgb[2] += pw[s] * lit[2][s];
+        }
     }
 
     /// Every lattice sample from the tree (the exactness baseline).

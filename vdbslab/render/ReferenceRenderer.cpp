@@ -201,6 +201,7 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
                             rc.marchSkipping();
                         else
                             rc.marchExhaustive();
+                        rc.lightPending();
                     }
                     float* out = image.pixel(x, y);
                     out[0] = rc.rgb[0], out[1] = rc.rgb[1], out[2] = rc.rgb[2], out[3] = rc.alpha;
