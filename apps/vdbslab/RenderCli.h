@@ -37,12 +37,11 @@ struct RenderArgs
     std::string compositor = "auto";
     double tolerance = 3.0; ///< slab image reuse tolerance, degrees
     double meshMerge = 1.0; ///< mesh warp: planar tolerance of merged grid blocks, voxels
-    double switchBlend =
-        SlabRenderOptions{}
-            .switchBlendDegrees; ///< slab renderer: blend two sets this near their boundary, degrees
-    int switchFade = 0;          ///< slab renderer: cross-fade a set switch over this many frames
-    bool deferredShading =
-        SlabRenderOptions{}.deferredShading; ///< slab renderer: light fragments with their own rays
+    /// Slab renderer: blend two sets this near their boundary, degrees.
+    double switchBlend = SlabRenderOptions{}.switchBlendDegrees;
+    int switchFade = 0; ///< slab renderer: cross-fade a set switch over this many frames
+    /// Slab renderer: light fragments with their own rays (false: baked, the paper's).
+    bool deferredShading = SlabRenderOptions{}.deferredShading;
     float holeFill = SlabRenderOptions{}.holeFillAlpha; ///< slab renderer: cast pixels below this opacity
     int thickness = 0;            ///< slab thickness; 0 = the asset's stored sets (or the default)
     int exactLayers = 0;          ///< slab layers nearest the eye cast exactly
