@@ -190,7 +190,8 @@ returns how many (the paper's future work; frames are the same with or without i
         py::arg("fov") = 60.0, py::arg("sweep") = "default",
         R"(The fly-through benchmark (`vdbslab bench`): every frame along the centerline by the exact
 reference and by each configuration of the sweep families in `sweep` (comma-separated: default,
-thickness, tolerance, step, grid, switch, pitch, prefetch, disk, or all; as `vdbslab bench --sweep`). Returns the bench.json dictionary:
+thickness, tolerance, step, grid, switch, pitch, prefetch, disk, warm, shading, or all; as `vdbslab bench --sweep`).
+Returns the bench.json dictionary:
 {'reference_median_ms', 'frames', 'configs': [{'config', 'median_ms', 'fps', 'psnr_median_db'
 (None when identical to the reference), 'ssim_median', ..., 'per_frame': [{'ms', 'psnr_db',
 'ssim', 'change', 'event', 'slabs_cast'}]}]}.

@@ -99,8 +99,8 @@ std::vector<BenchConfig> defaultBenchConfigs()
           std::pair{"slab mesh, host + texture cache", CacheMode::HostAndTexture}})
         c.push_back(slabConfig(name, WarpMode::Mesh, cache, 0));
     // The renderer's defaults against the paper's method, in the same run.
-    c.push_back(paperMethod(slabConfig("slab mesh, the paper's method (lighting baked, holes left, one set)",
-                                       WarpMode::Mesh, CacheMode::HostAndTexture, 0)));
+    c.push_back(paperMethod(
+        slabConfig("slab mesh, the paper's method", WarpMode::Mesh, CacheMode::HostAndTexture, 0)));
     for (const auto& [name, warp] :
          {std::pair{"slab plane", WarpMode::Plane}, std::pair{"slab portal", WarpMode::Portal},
           std::pair{"slab mipmesh", WarpMode::MipMesh}})
@@ -230,7 +230,7 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
         c.push_back(regular);
         for (std::size_t k = 0; k < 2; ++k) { // the paper's method, against each default row
             BenchConfig paper = paperMethod(c[k]);
-            paper.name += ", the paper's method (lighting baked, holes left, one set)";
+            paper.name += ", the paper's method"; // lighting baked, holes left, one set
             c.push_back(paper);
         }
     } else if (family == "shading") { // from the paper's method to the defaults, one step a row
