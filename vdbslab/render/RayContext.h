@@ -216,7 +216,7 @@ struct ReferenceRenderer::RayContext
         const ShadingParameters& sp = r.mShading;
         double nx[kBatch], ny[kBatch], nz[kBatch], len[kBatch];
         bool oriented[kBatch];
-        float lit[3][kBatch], ndlf[kBatch];
+        float ndlf[kBatch];
         for (int s = 0; s < n; ++s) {
             nx[s] = m(0, 0) * pg[0][s] + m(0, 1) * pg[1][s] + m(0, 2) * pg[2][s];
             ny[s] = m(1, 0) * pg[0][s] + m(1, 1) * pg[1][s] + m(1, 2) * pg[2][s];
@@ -233,35 +233,22 @@ struct ReferenceRenderer::RayContext
                                    : 1.0;
             ndlf[s] = float(ndl);
         }
-        if (shading) {
-            float spec[kBatch];
-            if (render_detail::integralShininess(sp.shininess)) {
-                // binaryPower lane by lane: the same multiplications in the same order.
-                float base[kBatch];
-                for (int s = 0; s < n; ++s) spec[s] = 1.0f, base[s] = ndlf[s];
-                for (unsigned e = unsigned(sp.shininess); e; e >>= 1) {
-                    if (e & 1)
-                        for (int s = 0; s < n; ++s) spec[s] *= base[s];
-                    for (int s = 0; s < n; ++s) base[s] *= base[s];
-                }
-            } else {
-                for (int s = 0; s < n; ++s) spec[s] = std::pow(ndlf[s], sp.shininess);
-            }
-            for (int s = 0; s < n; ++s) {
+        const bool integral = render_detail::integralShininess(sp.shininess);
+        for (int s = 0; s < n; ++s) { // in sample order: the sums' order is the march's
+            float lit[3] = {pc[0][s], pc[1][s], pc[2][s]};
+            if (shading) {
                 const float diffuse = sp.ambient + sp.diffuse * ndlf[s];
-                const float sps = sp.specular * spec[s];
-                for (int i = 0; i < 3; ++i) lit[i][s] = std::min(1.0f, pc[i][s] * diffuse + sps);
+                const float spec =
+                    sp.specular * (integral
+                                       ? render_detail::binaryPower(ndlf[s], unsigned(sp.shininess), 1.0f)
+                                       : std::pow(ndlf[s], sp.shininess));
+                for (float& l : lit) l = std::min(1.0f, l * diffuse + spec);
             }
-        } else {
-            for (int i = 0; i < 3; ++i)
-                for (int s = 0; s < n; ++s) lit[i][s] = pc[i][s];
-        }
-        for (int s = 0; s < n; ++s) {
             if (normals && oriented[s]) {
                 const double k = double(pw[s]) / len[s];
                 nsum[0] += float(k * nx[s]), nsum[1] += float(k * ny[s]), nsum[2] += float(k * nz[s]);
             }
-            rgb[0] += pw[s] * lit[0][s], rgb[1] += pw[s] * lit[1][s], rgb[2] += pw[s] * lit[2][s];
+            rgb[0] += pw[s] * lit[0], rgb[1] += pw[s] * lit[1], rgb[2] += pw[s] * lit[2];
         }
     }
 

@@ -217,6 +217,7 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
         }
     }
 }
+
 void ReferenceRenderOptions::validate() const
 {
     if (!(stepVoxels > 0.0) || !std::isfinite(stepVoxels) || stepVoxels > 1e3)
