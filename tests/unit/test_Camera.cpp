@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 
 using namespace vdbslab;
 using openvdb::math::Vec3d;
@@ -68,6 +69,34 @@ TEST(Camera, OrthographicRaysAreParallel)
     EXPECT_NEAR((top.origin - bottom.origin).length(), 10.0, 1e-12);
     EXPECT_NEAR(top.origin.y() - c.eye.y(), 5.0, 1e-12);
     EXPECT_DOUBLE_EQ(top.tMin, 1.0);
+}
+
+TEST(Camera, RowsOfRaysAreTheSingleRaysBitForBit)
+{
+    // generateRow batches the arithmetic (the ray caster's packets); every field must keep the
+    // bits of generate(), in both projections, for any start and for rows longer than its chunk.
+    auto sameBits = [](double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; };
+    for (const bool ortho : {false, true}) {
+        Camera c =
+            Camera::lookAt(Vec3d(-3.25, 7.5, 1e5), Vec3d(4, -2, 1e5 - 30), Vec3d(0.3, 1, 0.2), 73.0, 97, 61);
+        c.orthographic = ortho, c.orthoHeightMm = 17.0, c.nearMm = 0.75;
+        const RayGenerator gen(c);
+        for (const double px0 : {0.5, 13.5, -2.25}) {
+            CameraRay row[41];
+            gen.generateRow(px0, 20.5, 41, row);
+            for (int i = 0; i < 41; ++i) {
+                const CameraRay one = gen.generate(px0 + i, 20.5);
+                for (int a = 0; a < 3; ++a) {
+                    EXPECT_TRUE(sameBits(row[i].origin[a], one.origin[a])) << ortho << " " << px0 << " " << i;
+                    EXPECT_TRUE(sameBits(row[i].direction[a], one.direction[a]))
+                        << ortho << " " << px0 << " " << i;
+                }
+                EXPECT_TRUE(sameBits(row[i].tMin, one.tMin));
+                EXPECT_TRUE(sameBits(row[i].tMax, one.tMax));
+                EXPECT_TRUE(std::isnan(row[i].tLattice) && std::isnan(one.tLattice));
+            }
+        }
+    }
 }
 
 TEST(Camera, ValidateRejectsDegenerateCameras)

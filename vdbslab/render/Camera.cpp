@@ -2,6 +2,7 @@
 // "OrthographicCamera", reduced to a look-at frame; see include/vdbslab/render/Camera.h).
 #include <vdbslab/render/Camera.h>
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -83,6 +84,42 @@ CameraRay RayGenerator::generate(double px, double py) const
         ray.tMin = mCamera.nearMm * len;
     }
     return ray;
+}
+
+void RayGenerator::generateRow(double px0, double py, int n, CameraRay* out) const
+{
+    // generate()'s operations in its order (Vec3d sums left to right, length as openvdb's), on
+    // arrays the compiler vectorizes: the same bits.
+    const double sy = (1.0 - 2.0 * py / mCamera.height) * mHalfH;
+    constexpr int kChunk = 16;
+    for (int i0 = 0; i0 < n; i0 += kChunk) {
+        const int m = std::min(kChunk, n - i0);
+        alignas(16) double sx[kChunk], v[3][kChunk], len[kChunk];
+        for (int i = 0; i < m; ++i) sx[i] = (2.0 * (px0 + double(i0 + i)) / mCamera.width - 1.0) * mHalfW;
+        const openvdb::math::Vec3d& base = mCamera.orthographic ? mCamera.eye : mForward;
+        for (int a = 0; a < 3; ++a)
+            for (int i = 0; i < m; ++i) v[a][i] = (base[a] + sx[i] * mRight[a]) + sy * mUp[a];
+        CameraRay* r = out + i0;
+        if (mCamera.orthographic) {
+            for (int i = 0; i < m; ++i) {
+                r[i] = CameraRay{};
+                r[i].origin = openvdb::math::Vec3d(v[0][i], v[1][i], v[2][i]);
+                r[i].direction = mForward;
+                r[i].tMin = mCamera.nearMm;
+            }
+            continue;
+        }
+        for (int i = 0; i < m; ++i)
+            len[i] = std::sqrt(v[0][i] * v[0][i] + v[1][i] * v[1][i] + v[2][i] * v[2][i]);
+        for (int a = 0; a < 3; ++a)
+            for (int i = 0; i < m; ++i) v[a][i] /= len[i];
+        for (int i = 0; i < m; ++i) {
+            r[i] = CameraRay{};
+            r[i].origin = mCamera.eye;
+            r[i].direction = openvdb::math::Vec3d(v[0][i], v[1][i], v[2][i]);
+            r[i].tMin = mCamera.nearMm * len[i];
+        }
+    }
 }
 
 } // namespace vdbslab

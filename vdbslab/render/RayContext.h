@@ -39,7 +39,8 @@ struct ReferenceRenderer::RayContext
     double tNear, step, tClip0;
     float stepRatio, termination;
     bool shading;
-    double a[3], s[3], invS[3]; ///< set by setLattice() before a march
+    double a[3], s[3],
+        invS[3]; ///< set before a march: a = o + tNear d, s = step d, invS = 1 / s (0 where s = 0)
 
     // A constructor rather than aggregate initialisation: that zeroes the whole struct first
     // (a rep stos per ray, 2 % of a frame), while these members are all set here or before use.
@@ -73,14 +74,6 @@ struct ReferenceRenderer::RayContext
     static constexpr int kBatch = 8;
     int pending = 0;
     float pw[kBatch], pc[3][kBatch], pg[3][kBatch]; ///< weight w, unlit colour, gradient
-
-    void setLattice()
-    {
-        for (int i = 0; i < 3; ++i) {
-            a[i] = o[i] + tNear * d[i], s[i] = step * d[i];
-            invS[i] = s[i] != 0.0 ? 1.0 / s[i] : 0.0;
-        }
-    }
 
     /// Interpolated {density, gx, gy, gz} from the tree (the definition the store reproduces):
     /// density by TrilinearSampler, gradient by interpolating the per-voxel central differences.

@@ -19,6 +19,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <vector>
 
@@ -28,29 +29,16 @@ using render_detail::TrilinearSampler;
 
 namespace {
 
-/// Clips o + t d to a box (slab method); false when it misses.
-bool clipToBox(const openvdb::Vec3d& o, const openvdb::Vec3d& d, const openvdb::BBoxd& box, double& t0,
-               double& t1)
-{
-    for (int a = 0; a < 3; ++a) {
-        if (d[a] == 0.0) {
-            if (o[a] < box.min()[a] || o[a] > box.max()[a]) return false;
-            continue;
-        }
-        double ta = (box.min()[a] - o[a]) / d[a], tb = (box.max()[a] - o[a]) / d[a];
-        if (ta > tb) std::swap(ta, tb);
-        t0 = std::max(t0, ta);
-        t1 = std::min(t1, tb);
-    }
-    return t0 < t1;
-}
-
 /// The camera's pinhole or orthographic rays, one per pixel.
 class CameraRays final : public ReferenceRenderer::RaySource
 {
 public:
     explicit CameraRays(const Camera& camera) : mGen(camera) {}
     CameraRay ray(int x, int y) const override { return mGen.generate(x + 0.5, y + 0.5); }
+    void rayRow(int x0, int y, int n, CameraRay* out) const override
+    {
+        mGen.generateRow(x0 + 0.5, y + 0.5, n, out);
+    }
 
 private:
     RayGenerator mGen;
@@ -129,7 +117,7 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
         CameraRay ray;
         openvdb::Vec3d o, d;
         double tNear = 0, t0 = 0, t1 = 0; ///< lattice origin, clipped range
-        long kBegin = 0;                  ///< first lattice sample in the range
+        long kBegin = 0, kEnd = 0;        ///< lattice samples in the range
         double tFirst = 0;                ///< its depth
         double tBeam = -INFINITY;         ///< every sample of the ray before it is transparent
         bool inside = false;
@@ -164,25 +152,83 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
         for (int y = y0; y < std::min(h, y0 + size); ++y)
             for (int x = x0; x < std::min(w, x0 + size); ++x) pr[y * kPacket + x].tBeam = t;
     };
+    openvdb::Vec3d lastOrigin(NAN), lastO(NAN);
     for (int py = ty0; py < ty1; py += kPacket) {
         for (int px = tx0; px < tx1; px += kPacket) {
             const int x1 = std::min(tx1, px + kPacket), y1 = std::min(ty1, py + kPacket);
-            for (int y = py; y < y1; ++y)
-                for (int x = px; x < x1; ++x) {
+            // Set-up: each ray, its index-space line, its clip to the data bounds (Kay-Kajiya slabs)
+            // and its lattice range. The clip and the range run in loops over the packet that the
+            // compiler vectorizes (their 8 divisions per ray two per instruction: a third of the
+            // set-up, which was a fifth of a frame), each value by the same operations as one
+            // ray at a time, so the bits do not change.
+            constexpr int kRays = kPacket * kPacket;
+            int n = 0, slot[kRays];
+            alignas(16) double O[3][kRays], W[3][kRays], D[3][kRays], T0[kRays], T1[kRays], TN[kRays],
+                miss[kRays];
+            for (int y = py; y < y1; ++y) {
+                CameraRay row[kPacket];
+                rays.rayRow(px, y, x1 - px, row);
+                for (int x = px; x < x1; ++x, ++n) {
                     PacketRay& r = pr[(y - py) * kPacket + (x - px)];
-                    r.ray = rays.ray(x, y);
-                    r.o = mWorldToIndex.transform(r.ray.origin);
-                    r.d = mWorldToIndex.transform3x3(r.ray.direction);
-                    r.t0 = r.ray.tMin, r.t1 = r.ray.tMax, r.tBeam = -INFINITY;
-                    r.inside = !mIndexBounds.empty() && clipToBox(r.o, r.d, mIndexBounds, r.t0, r.t1);
+                    r.ray = row[x - px];
+                    // A pinhole's rays share their origin: its transform is the previous ray's
+                    // when the bits are the same.
+                    if (std::memcmp(&r.ray.origin, &lastOrigin, sizeof(lastOrigin)) != 0)
+                        lastOrigin = r.ray.origin, lastO = mWorldToIndex.transform(r.ray.origin);
+                    r.o = lastO;
+                    r.tBeam = -INFINITY;
                     r.tNear = std::isnan(r.ray.tLattice) ? r.ray.tMin : r.ray.tLattice;
-                    if (!r.inside) continue;
-                    r.kBegin = render_detail::ceilToLong((r.t0 - r.tNear) / step);
-                    r.tFirst = r.tNear + double(r.kBegin) * step;
+                    slot[n] = (y - py) * kPacket + (x - px);
+                    for (int a = 0; a < 3; ++a) O[a][n] = r.o[a], W[a][n] = r.ray.direction[a];
+                    T0[n] = r.ray.tMin, T1[n] = r.ray.tMax, TN[n] = r.tNear, miss[n] = 0.0;
                 }
+            }
+            // Index-space directions: Mat4d::transform3x3's sums, in its order.
+            const double* m = mWorldToIndex.asPointer();
+            for (int a = 0; a < 3; ++a)
+                for (int k = 0; k < n; ++k)
+                    D[a][k] = W[0][k] * m[a] + W[1][k] * m[4 + a] + W[2][k] * m[8 + a];
+            for (int k = 0; k < n; ++k) pr[slot[k]].d = openvdb::Vec3d(D[0][k], D[1][k], D[2][k]);
+            const bool bounded = !mIndexBounds.empty();
+            if (bounded)
+                for (int a = 0; a < 3; ++a) {
+                    const double lo = mIndexBounds.min()[a], hi = mIndexBounds.max()[a];
+                    for (int k = 0; k < n; ++k) {
+                        // An axis the ray is parallel to (d = 0: ta, tb infinite or NaN, unused)
+                        // only tells whether it misses.
+                        const double o = O[a][k], d = D[a][k];
+                        const double ta = (lo - o) / d, tb = (hi - o) / d;
+                        const double tIn = ta > tb ? tb : ta, tOut = ta > tb ? ta : tb;
+                        // Bitwise, not short-circuit: every comparison is made, so the loop has
+                        // no branches to keep it from vectorizing.
+                        const bool flat = d == 0.0;
+                        miss[k] = flat & ((o < lo) | (o > hi)) ? 1.0 : miss[k];
+                        T0[k] = !flat & (T0[k] < tIn) ? tIn : T0[k];   // std::max(t0, tIn)
+                        T1[k] = !flat & (tOut < T1[k]) ? tOut : T1[k]; // std::min(t1, tOut)
+                    }
+                }
+            alignas(16) double QB[kRays], QE[kRays];
+            for (int k = 0; k < n; ++k) QB[k] = (T0[k] - TN[k]) / step, QE[k] = (T1[k] - TN[k]) / step;
+            // The lattice of each ray (RayContext::a, s, invS): a = o + tNear d, s = step d.
+            alignas(16) double LA[3][kRays], LS[3][kRays], LI[3][kRays];
+            for (int a = 0; a < 3; ++a) {
+                for (int k = 0; k < n; ++k)
+                    LA[a][k] = O[a][k] + TN[k] * D[a][k], LS[a][k] = step * D[a][k],
+                    LI[a][k] = 1.0 / LS[a][k];
+                for (int k = 0; k < n; ++k) LI[a][k] = LS[a][k] != 0.0 ? LI[a][k] : 0.0;
+            }
+            for (int k = 0; k < n; ++k) {
+                PacketRay& r = pr[slot[k]];
+                r.t0 = T0[k], r.t1 = T1[k];
+                r.inside = bounded && miss[k] == 0.0 && T0[k] < T1[k];
+                if (!r.inside) continue;
+                r.kBegin = render_detail::ceilToLong(QB[k]);
+                r.kEnd = std::max(r.kBegin, render_detail::ceilToLong(QE[k]));
+                r.tFirst = r.tNear + double(r.kBegin) * step;
+            }
             if (beams) refine(refine, 0, 0, kPacket, x1 - px, y1 - py, -INFINITY);
-            for (int y = py; y < y1; ++y)
-                for (int x = px; x < x1; ++x) {
+            for (int y = py, k = 0; y < y1; ++y)
+                for (int x = px; x < x1; ++x, ++k) { // k: the ray's column in the arrays above
                     const PacketRay& r = pr[(y - py) * kPacket + (x - px)];
                     RayContext rc(*this, sampler, skip, r.o, r.d, r.ray.direction, r.tNear, step, r.ray.tMin,
                                   stepRatio, opt.terminationAlpha, opt.shading);
@@ -190,9 +236,10 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
                     ++stats.rays;
                     if (r.inside) {
                         rc.tClip0 = r.t0;
-                        rc.setLattice();
+                        for (int a = 0; a < 3; ++a)
+                            rc.a[a] = LA[a][k], rc.s[a] = LS[a][k], rc.invS[a] = LI[a][k];
                         rc.kBegin = r.kBegin;
-                        rc.kEnd = std::max(rc.kBegin, render_detail::ceilToLong((r.t1 - rc.tNear) / step));
+                        rc.kEnd = r.kEnd;
                         // One sample before the beam's end as well: its rounding never skips one.
                         if (r.tBeam > r.tFirst)
                             rc.kBegin = std::max(rc.kBegin,

@@ -78,6 +78,9 @@ class RayGenerator
 public:
     explicit RayGenerator(const Camera& camera);
     CameraRay generate(double px, double py) const;
+    /// The rays at (px0 + i, py), i < n, into out[0..n): generate()'s rays, bit for bit, with
+    /// their arithmetic done for several at a time (the ray caster's set-up of a packet).
+    void generateRow(double px0, double py, int n, CameraRay* out) const;
 
 private:
     Camera mCamera;

@@ -121,6 +121,11 @@ public:
     public:
         virtual ~RaySource() = default;
         virtual CameraRay ray(int x, int y) const = 0;
+        /// Rays (x0 + i, y), i < n, into out[0..n): ray()'s, which a source may make together.
+        virtual void rayRow(int x0, int y, int n, CameraRay* out) const
+        {
+            for (int i = 0; i < n; ++i) out[i] = ray(x0 + i, y);
+        }
     };
     /// Renders `width` x `height` rays of `rays` with the same march as render() (same lattice
     /// rule, skipping, shading with the ray direction as headlight, termination). Deterministic.
