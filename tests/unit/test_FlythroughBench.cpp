@@ -6,6 +6,7 @@
 #include <vdbslab/asset/Asset.h>
 #include <vdbslab/bench/FlythroughBench.h>
 #include <vdbslab/phantom/Phantom.h>
+#include <vdbslab/render/Image.h>
 #include <vdbslab/segment/Centerline.h>
 #include <vdbslab/segment/LumenSegmentation.h>
 
@@ -359,4 +360,39 @@ TEST(FlythroughBench, TemporalStabilityFigures)
     EXPECT_EQ(r.popCrossingLocalWorst, 0.0);
     r.events.pop_back();
     EXPECT_THROW(summarizeTemporalStability(r, ref), Error);
+}
+
+TEST(FlythroughBench, PlotLegendKeepsLongNamesInsideTheImage)
+{
+    // Names as long as the shading family's wrap inside the legend column instead of running
+    // off the image's right edge.
+    if (!std::filesystem::exists("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf"))
+        GTEST_SKIP() << "no DejaVuSans font (Debian fonts-dejavu-core): the plot draws no text";
+    BenchReport rep;
+    rep.frames = 3, rep.width = rep.height = 64;
+    const std::string longName =
+        "slab mesh, CPU compositor, deferred shading, sets blended within 10 deg of a "
+        "set boundary, holes below opacity 0.5 cast exactly, and a few more words "
+        "so that it needs three lines";
+    for (const std::string& name : {std::string("reference exhaustive"), longName, longName + " again"}) {
+        BenchResult r;
+        r.name = name;
+        r.medianMs = 10.0 * double(rep.results.size() + 1);
+        r.psnrMedian = 20.0 + double(rep.results.size());
+        rep.results.push_back(r);
+    }
+    const std::string path = test::outputPath("plot_legend.png");
+    writeSpeedErrorPlot(rep, path);
+    const Image img = readImage(path);
+    const int W = img.width, H = img.height;
+    int inkRight = 0, inkLegend = 0; // dark pixels in the last 8 columns / in the legend column
+    for (int y = 0; y < H; ++y)
+        for (int x = W - 400; x < W; ++x) {
+            const float* p = img.pixel(x, y);
+            const bool ink = p[0] + p[1] + p[2] < 2.4f;
+            inkLegend += ink ? 1 : 0;
+            inkRight += ink && x >= W - 8 ? 1 : 0;
+        }
+    EXPECT_GT(inkLegend, 500); // the legend is drawn
+    EXPECT_EQ(inkRight, 0);    // and none of it reaches the edge
 }

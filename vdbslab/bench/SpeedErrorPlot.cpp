@@ -14,15 +14,60 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <string>
+#include <vector>
 
 namespace vdbslab {
 
 namespace OIIO_NS = OIIO;
 
+namespace {
+
+constexpr int kLegendFont = 13, kLegendLine = 16, kLegendGap = 4;
+
+/// Text width in pixels in the plot's font (estimated where no font is found: then no text is
+/// drawn either).
+int textWidth(const std::string& text, int fontSize)
+{
+    const OIIO_NS::ROI r = OIIO_NS::ImageBufAlgo::text_size(text, fontSize, "DejaVuSans");
+    return r.defined() ? r.width() : int(text.size()) * fontSize * 6 / 10;
+}
+
+/// `text` broken at spaces into lines of at most `maxPx` (a longer word keeps a line to itself),
+/// so that long configuration names stay inside the legend column.
+std::vector<std::string> wrapToWidth(const std::string& text, int maxPx, int fontSize)
+{
+    std::vector<std::string> lines;
+    std::string line;
+    std::size_t pos = 0;
+    while (pos < text.size()) {
+        const std::size_t end = std::min(text.find(' ', pos), text.size());
+        const std::string word = text.substr(pos, end - pos);
+        pos = end + 1;
+        const std::string longer = line.empty() ? word : line + " " + word;
+        if (!line.empty() && textWidth(longer, fontSize) > maxPx)
+            lines.push_back(line), line = word;
+        else
+            line = longer;
+    }
+    if (!line.empty() || lines.empty()) lines.push_back(line);
+    return lines;
+}
+
+} // namespace
+
 void writeSpeedErrorPlot(const BenchReport& rep, const std::string& path)
 {
     constexpr int W = 1200, left = 80, right = 400, top = 50, bottom = 70;
-    const int H = std::max(640, top + 20 * int(rep.results.size()) + 40); // the legend fits
+    // Legend entries "n  name", wrapped to the column right of the plot.
+    std::vector<std::vector<std::string>> legend;
+    int legendHeight = 0;
+    for (std::size_t i = 0; i < rep.results.size(); ++i) {
+        const int indent = textWidth(std::to_string(i + 1) + "  ", kLegendFont);
+        legend.push_back(wrapToWidth(rep.results[i].name, right - 24 - indent, kLegendFont));
+        legendHeight += kLegendLine * int(legend.back().size()) + kLegendGap;
+    }
+    const int H = std::max(640, top + 10 + legendHeight + 40); // the legend fits
     OIIO_NS::ImageBuf img(OIIO_NS::ImageSpec(W, H, 3, OIIO_NS::TypeDesc::FLOAT));
     const float white[3] = {1, 1, 1}, black[3] = {0, 0, 0}, grey[3] = {0.85f, 0.85f, 0.85f};
     const float blue[3] = {0.15f, 0.35f, 0.8f}, red[3] = {0.85f, 0.1f, 0.1f};
@@ -99,9 +144,15 @@ void writeSpeedErrorPlot(const BenchReport& rep, const std::string& path)
         OIIO_NS::ImageBufAlgo::render_box(img, x - 4, y - 4, x + 4, y + 4, onFront ? red : blue, true);
         const std::string label = std::to_string(i + 1);
         OIIO_NS::ImageBufAlgo::render_text(img, x + 7, y - 6, label, 13, "DejaVuSans", black);
-        OIIO_NS::ImageBufAlgo::render_text(img, W - right + 12, legendY, label + "  " + r.name, 13,
-                                           "DejaVuSans", onFront ? red : black);
-        legendY += 20;
+        const int indent = textWidth(label + "  ", kLegendFont);
+        OIIO_NS::ImageBufAlgo::render_text(img, W - right + 12, legendY, label, kLegendFont, "DejaVuSans",
+                                           onFront ? red : black);
+        for (const std::string& line : legend[i]) {
+            OIIO_NS::ImageBufAlgo::render_text(img, W - right + 12 + indent, legendY, line, kLegendFont,
+                                               "DejaVuSans", onFront ? red : black);
+            legendY += kLegendLine;
+        }
+        legendY += kLegendGap;
     }
     writeAtomically(path, [&](const std::string& tmp) {
         if (!img.write(tmp, OIIO_NS::TypeDesc::UINT8, "png")) throw OutputError(path, img.geterror());
