@@ -1,5 +1,5 @@
-// Tests for vdbslab/render/HoleFill.h (internal): pixels the slabs left (nearly) transparent are
-// cast exactly and blended under; every other pixel keeps its bits.
+// Tests for vdbslab/render/HoleFill.h (internal): pixels the slabs left (nearly) transparent
+// become the exactly cast pixel; every other pixel keeps its bits.
 #include "../../vdbslab/render/HoleFill.h" // internal
 
 #include "ReferenceScenes.h"
@@ -25,7 +25,7 @@ TEST(HoleFill, EmptyPixelsBecomeTheReferenceAndCoveredOnesKeepTheirBits)
     const Image exact = ref.render(cam, ro);
 
     // Four kinds of pixel by index mod 4: empty (a hole), opaque, partly covered below the
-    // threshold (blended under), partly covered above it (kept).
+    // threshold (replaced), partly covered above it (kept).
     Image frame(cam.width, cam.height);
     const std::size_t n = std::size_t(cam.width) * cam.height;
     const float alphaOf[4] = {0.0f, 1.0f, 0.3f, 0.6f};
@@ -50,10 +50,11 @@ TEST(HoleFill, EmptyPixelsBecomeTheReferenceAndCoveredOnesKeepTheirBits)
             EXPECT_EQ(std::memcmp(got, ex, 4 * sizeof(float)), 0) << i;
             EXPECT_EQ(frame.depth[i], exact.depth[i]) << i;
             break;
-        case 2: // under the 0.3 drawn: c + 0.7 c_exact; its own depth stays
+        case 2: // 0.3 drawn, below the threshold: replaced by the exact ray (blending it under
+                // would count twice what both saw), depth too
             ++expected;
-            for (int c = 0; c < 4; ++c) EXPECT_FLOAT_EQ(got[c], was[c] + 0.7f * ex[c]) << i;
-            EXPECT_EQ(frame.depth[i], 7.0f) << i;
+            EXPECT_EQ(std::memcmp(got, ex, 4 * sizeof(float)), 0) << i;
+            EXPECT_EQ(frame.depth[i], exact.depth[i]) << i;
             break;
         default:
             EXPECT_EQ(std::memcmp(got, was, 4 * sizeof(float)), 0) << i;

@@ -5,6 +5,7 @@
 
 #include <vdbslab/util/Error.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
@@ -34,10 +35,8 @@ std::size_t fillHoles(const ReferenceRenderer& caster, const Camera& camera,
             const std::size_t p = std::size_t(holes[k]);
             float* dst = f->rgba.data() + 4 * p;
             if (!(dst[3] < alpha)) continue; // the other frame's hole
-            const float* src = cast.rgba.data() + 4 * k;
-            const float rest = 1.0f - dst[3];
-            for (int c = 0; c < 4; ++c) dst[c] += rest * src[c];
-            if (f->depth[p] == Image::kNoHit) f->depth[p] = cast.depth[k];
+            std::copy(cast.rgba.data() + 4 * k, cast.rgba.data() + 4 * k + 4, dst);
+            f->depth[p] = cast.depth[k];
         }
     }
     return holes.size();

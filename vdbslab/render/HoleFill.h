@@ -6,7 +6,7 @@
 // colon's background shows through. From inside a closed lumen every exact ray ends on a wall, so
 // a pixel left nearly transparent after compositing is an error of the method; those few pixels
 // (none on most frames, a few per cent where the eye nears a wall) are cast with the reference
-// caster and blended under what the slabs drew.
+// caster and take its value.
 #pragma once
 
 #include <vdbslab/render/Camera.h>
@@ -17,9 +17,10 @@
 namespace vdbslab::render_detail {
 
 /// Casts every pixel of `frame` (the camera's size, premultiplied RGBA and depth) whose opacity
-/// is below `alpha` with `caster` along the camera's ray and blends it under the pixel
-/// (c += (1 - a) c_exact; depth: the exact one where the pixel had none). Returns the pixels
-/// cast. A pixel that was empty gets exactly the reference's value. Deterministic.
+/// is below `alpha` with `caster` along the camera's ray and gives it the exact ray's RGBA and
+/// depth: the reference's value. (Blending the ray under what the slabs drew there would count
+/// twice whatever both saw: translucent walls, a partly covered rim.) Returns the pixels cast.
+/// Deterministic.
 /// With `second` (another frame of the same camera, e.g. the other slab set of a blended frame)
 /// the holes of both are cast once and each frame's own holes are filled: the same bits as two
 /// calls, without casting the pixels they share twice.

@@ -138,7 +138,7 @@ struct SlabRenderOptions
     /// Holes: after compositing, every pixel whose opacity is below this value (no slab image
     /// covered its ray: near the eye, where a slab's parallel projection misses walls that the
     /// perspective ray meets, or where a warp mesh was clipped) is ray cast exactly with the
-    /// reference caster and blended under what the slabs drew. From inside a closed lumen every
+    /// reference caster and takes that ray's value. From inside a closed lumen every
     /// reference ray ends on a wall, so such pixels are errors of the method, not of the scene.
     /// 0: off (the paper's). renderToFramebuffer fills them too (reading its own framebuffer back
     /// first).
