@@ -290,62 +290,91 @@ struct ReferenceRenderer::RayContext
         return leapTo(k, lo, hi, 1e-4);
     }
 
-    /// The skipping march: the same samples as marchExhaustive less provably transparent ones.
-    void marchSkipping()
+    /// The skipping march's place and the look-ups of the block it is in.
+    struct MarchState
     {
-        const SkipStructure& sk = *skip;
+        long k = 0;
         int cur[3] = {INT_MIN, INT_MIN, INT_MIN};
         std::uint64_t mask = ~std::uint64_t(0);
         int dist = 0;
         const V4* vox = nullptr;
         const std::uint8_t* cellDist = nullptr;
-        float uniform = NAN; // the block's constant value (SkipStructure::uniformValue), if any
-        long k = kBegin;
-        while (k < kEnd) {
-            const double px = a[0] + double(k) * s[0], py = a[1] + double(k) * s[1],
-                         pz = a[2] + double(k) * s[2];
-            const int i = floorToInt(px), j = floorToInt(py), l = floorToInt(pz);
-            const int b[3] = {i >> 3, j >> 3, l >> 3};
-            if (b[0] != cur[0] || b[1] != cur[1] || b[2] != cur[2]) {
-                cur[0] = b[0], cur[1] = b[1], cur[2] = b[2];
-                const long bi = sk.blockIndex(b[0], b[1], b[2]);
-                const int slot = bi < 0 ? -1 : sk.slot(bi);
-                mask = bi < 0 ? ~std::uint64_t(0) : sk.mask(bi);
-                dist = bi < 0 ? 0 : sk.distance(bi);
-                vox = slot < 0 ? nullptr : sk.store().voxels(slot);
-                cellDist = slot < 0 ? nullptr : sk.store().distances(slot);
-                uniform = bi < 0 ? NAN : sk.uniformValue(bi); // NaN for stored (leaf) blocks
-            }
-            if (mask == 0) {
-                k = leapBlocks(k, b, dist);
-                ++leaps;
-                continue;
-            }
-            ++cellTests;
-            const int lx = i & 7, ly = j & 7, lz = l & 7;
-            if (vox) {
-                const int cd = cellDist[BlockStore::cellIndex(lx, ly, lz)];
-                if (cd == 0) {
-                    const V4 v = BlockStore::sample(vox, lx, ly, lz, float(px - double(i)),
-                                                    float(py - double(j)), float(pz - double(l)));
-                    if (composite(k, v[0], [&] { return v; })) return;
-                } else { // cd >= 1: this cell (and any within cd - 1) is transparent
-                    const int c[3] = {i, j, l};
-                    k = leapCells(k, c, cd);
-                    ++leaps;
-                    continue;
-                }
-            } else if ((mask >> SkipStructure::brickBit(lx >> 1, ly >> 1, lz >> 1)) & 1) {
-                if (uniform == uniform) { // the tree path's density and its exactly zero gradient
-                    const V4 v = {uniform, 0.0f, 0.0f, 0.0f};
-                    if (composite(k, uniform, [&] { return v; })) return;
-                } else {
-                    const V4 v = treeSample(px, py, pz, false);
-                    if (composite(k, v[0], [&] { return treeSample(px, py, pz, true); })) return;
-                }
-            }
-            ++k;
+        float uniform = NAN; ///< the block's constant value (SkipStructure::uniformValue), if any
+    };
+
+    /// One step of the skipping march from st.k: a leap or one lattice sample. False once the
+    /// ray is done (past kEnd, or terminated).
+    VDBSLAB_ALWAYS_INLINE bool stepSkipping(MarchState& st)
+    {
+        if (st.k >= kEnd) return false;
+        const SkipStructure& sk = *skip;
+        const long k = st.k;
+        const double px = a[0] + double(k) * s[0], py = a[1] + double(k) * s[1], pz = a[2] + double(k) * s[2];
+        const int i = floorToInt(px), j = floorToInt(py), l = floorToInt(pz);
+        const int b[3] = {i >> 3, j >> 3, l >> 3};
+        if (b[0] != st.cur[0] || b[1] != st.cur[1] || b[2] != st.cur[2]) {
+            st.cur[0] = b[0], st.cur[1] = b[1], st.cur[2] = b[2];
+            const long bi = sk.blockIndex(b[0], b[1], b[2]);
+            const int slot = bi < 0 ? -1 : sk.slot(bi);
+            st.mask = bi < 0 ? ~std::uint64_t(0) : sk.mask(bi);
+            st.dist = bi < 0 ? 0 : sk.distance(bi);
+            st.vox = slot < 0 ? nullptr : sk.store().voxels(slot);
+            st.cellDist = slot < 0 ? nullptr : sk.store().distances(slot);
+            st.uniform = bi < 0 ? NAN : sk.uniformValue(bi); // NaN for stored (leaf) blocks
         }
+        if (st.mask == 0) {
+            st.k = leapBlocks(k, b, st.dist);
+            ++leaps;
+            return true;
+        }
+        ++cellTests;
+        const int lx = i & 7, ly = j & 7, lz = l & 7;
+        if (st.vox) {
+            const int cd = st.cellDist[BlockStore::cellIndex(lx, ly, lz)];
+            if (cd == 0) {
+                const V4 v = BlockStore::sample(st.vox, lx, ly, lz, float(px - double(i)),
+                                                float(py - double(j)), float(pz - double(l)));
+                if (composite(k, v[0], [&] { return v; })) return false;
+            } else { // cd >= 1: this cell (and any within cd - 1) is transparent
+                const int c[3] = {i, j, l};
+                st.k = leapCells(k, c, cd);
+                ++leaps;
+                return true;
+            }
+        } else if ((st.mask >> SkipStructure::brickBit(lx >> 1, ly >> 1, lz >> 1)) & 1) {
+            if (st.uniform == st.uniform) { // the tree path's density and its exactly zero gradient
+                const V4 v = {st.uniform, 0.0f, 0.0f, 0.0f};
+                if (composite(k, st.uniform, [&] { return v; })) return false;
+            } else {
+                const V4 v = treeSample(px, py, pz, false);
+                if (composite(k, v[0], [&] { return treeSample(px, py, pz, true); })) return false;
+            }
+        }
+        st.k = k + 1;
+        return true;
+    }
+
+    /// The skipping march: the same samples as marchExhaustive less provably transparent ones.
+    void marchSkipping()
+    {
+        MarchState st;
+        st.k = kBegin;
+        while (stepSkipping(st)) {
+        }
+    }
+
+    /// The skipping marches of two rays, step by step in turn. Each step waits on its own ray's
+    /// previous one (the sample position, the block and cell look-ups, the opacity the
+    /// termination tests), and one ray's march leaves the core mostly waiting; two independent
+    /// chains side by side fill it. Each ray's own operations and their order are unchanged.
+    static void marchSkippingPair(RayContext& r0, RayContext& r1)
+    {
+        MarchState s0, s1;
+        s0.k = r0.kBegin, s1.k = r1.kBegin;
+        bool on0 = true, on1 = true;
+        while (on0 && on1) on0 = r0.stepSkipping(s0), on1 = r1.stepSkipping(s1);
+        while (on0) on0 = r0.stepSkipping(s0);
+        while (on1) on1 = r1.stepSkipping(s1);
     }
 };
 

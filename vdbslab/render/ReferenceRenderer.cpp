@@ -227,40 +227,66 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
                 r.tFirst = r.tNear + double(r.kBegin) * step;
             }
             if (beams) refine(refine, 0, 0, kPacket, x1 - px, y1 - py, -INFINITY);
-            for (int y = py, k = 0; y < y1; ++y)
-                for (int x = px; x < x1; ++x, ++k) { // k: the ray's column in the arrays above
-                    const PacketRay& r = pr[(y - py) * kPacket + (x - px)];
-                    RayContext rc(*this, sampler, skip, r.o, r.d, r.ray.direction, r.tNear, step, r.ray.tMin,
+            // The march: rays in the arrays' order (k), two at a time where both are inside and
+            // skipping (RayContext::marchSkippingPair); each ray's result is its own.
+            auto context = [&](int k) {
+                const PacketRay& r = pr[slot[k]];
+                return RayContext(*this, sampler, skip, r.o, r.d, r.ray.direction, r.tNear, step, r.ray.tMin,
                                   stepRatio, opt.terminationAlpha, opt.shading);
-                    rc.normals = opt.normals;
-                    ++stats.rays;
-                    if (r.inside) {
-                        rc.tClip0 = r.t0;
-                        for (int a = 0; a < 3; ++a)
-                            rc.a[a] = LA[a][k], rc.s[a] = LS[a][k], rc.invS[a] = LI[a][k];
-                        rc.kBegin = r.kBegin;
-                        rc.kEnd = r.kEnd;
-                        // One sample before the beam's end as well: its rounding never skips one.
-                        if (r.tBeam > r.tFirst)
-                            rc.kBegin = std::max(rc.kBegin,
-                                                 render_detail::ceilToLong((r.tBeam - rc.tNear) / step) - 1);
-                        if (skip)
-                            rc.marchSkipping();
-                        else
-                            rc.marchExhaustive();
-                        rc.lightPending();
-                    }
-                    float* out = image.pixel(x, y);
-                    out[0] = rc.rgb[0], out[1] = rc.rgb[1], out[2] = rc.rgb[2], out[3] = rc.alpha;
-                    image.depth[image.index(x, y)] = rc.depth;
-                    if (opt.normals)
-                        std::copy(rc.nsum, rc.nsum + 3, image.normal.data() + 3 * image.index(x, y));
-                    stats.samples += rc.samples;
-                    stats.shadedSamples += rc.shaded;
-                    stats.terminatedRays += rc.terminated ? 1 : 0;
-                    stats.leaps += rc.leaps;
-                    stats.cellTests += rc.cellTests;
+            };
+            auto place = [&](RayContext& rc, int k) {
+                const PacketRay& r = pr[slot[k]];
+                rc.normals = opt.normals;
+                rc.tClip0 = r.t0;
+                for (int a = 0; a < 3; ++a) rc.a[a] = LA[a][k], rc.s[a] = LS[a][k], rc.invS[a] = LI[a][k];
+                rc.kBegin = r.kBegin;
+                rc.kEnd = r.kEnd;
+                // One sample before the beam's end as well: its rounding never skips one.
+                if (r.tBeam > r.tFirst)
+                    rc.kBegin =
+                        std::max(rc.kBegin, render_detail::ceilToLong((r.tBeam - rc.tNear) / step) - 1);
+            };
+            auto finish = [&](RayContext& rc, int k) {
+                rc.lightPending();
+                const int x = px + slot[k] % kPacket, y = py + slot[k] / kPacket;
+                float* out = image.pixel(x, y);
+                out[0] = rc.rgb[0], out[1] = rc.rgb[1], out[2] = rc.rgb[2], out[3] = rc.alpha;
+                image.depth[image.index(x, y)] = rc.depth;
+                if (opt.normals) std::copy(rc.nsum, rc.nsum + 3, image.normal.data() + 3 * image.index(x, y));
+                ++stats.rays;
+                stats.samples += rc.samples;
+                stats.shadedSamples += rc.shaded;
+                stats.terminatedRays += rc.terminated ? 1 : 0;
+                stats.leaps += rc.leaps;
+                stats.cellTests += rc.cellTests;
+            };
+            int waiting = -1; // an inside ray waiting for a second one
+            for (int k = 0; k < n; ++k) {
+                RayContext rc = context(k);
+                if (!pr[slot[k]].inside) { // nothing to march: the empty pixel
+                    finish(rc, k);
+                    continue;
                 }
+                place(rc, k);
+                if (!skip) {
+                    rc.marchExhaustive();
+                    finish(rc, k);
+                } else if (waiting < 0) {
+                    waiting = k;
+                } else {
+                    RayContext first = context(waiting);
+                    place(first, waiting);
+                    RayContext::marchSkippingPair(first, rc);
+                    finish(first, waiting), finish(rc, k);
+                    waiting = -1;
+                }
+            }
+            if (waiting >= 0) {
+                RayContext rc = context(waiting);
+                place(rc, waiting);
+                rc.marchSkipping();
+                finish(rc, waiting);
+            }
         }
     }
 }
