@@ -39,8 +39,8 @@ struct ReferenceRenderer::RayContext
     double tNear, step, tClip0;
     float stepRatio, termination;
     bool shading;
-    double a[3], s[3],
-        invS[3]; ///< set before a march: a = o + tNear d, s = step d, invS = 1 / s (0 where s = 0)
+    /// Set before a march: a = o + tNear d, s = step d, invS = 1 / s (0 where s = 0).
+    double a[3], s[3], invS[3];
 
     // A constructor rather than aggregate initialisation: that zeroes the whole struct first
     // (a rep stos per ray, 2 % of a frame), while these members are all set here or before use.
