@@ -202,9 +202,9 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
                         // Bitwise, not short-circuit: every comparison is made, so the loop has
                         // no branches to keep it from vectorizing.
                         const bool flat = d == 0.0;
-                        miss[k] = flat & ((o < lo) | (o > hi)) ? 1.0 : miss[k];
-                        T0[k] = !flat & (T0[k] < tIn) ? tIn : T0[k];   // std::max(t0, tIn)
-                        T1[k] = !flat & (tOut < T1[k]) ? tOut : T1[k]; // std::min(t1, tOut)
+                        miss[k] = (flat & ((o < lo) | (o > hi))) ? 1.0 : miss[k];
+                        T0[k] = (!flat & (T0[k] < tIn)) ? tIn : T0[k];   // std::max(t0, tIn)
+                        T1[k] = (!flat & (tOut < T1[k])) ? tOut : T1[k]; // std::min(t1, tOut)
                     }
                 }
             alignas(16) double QB[kRays], QE[kRays];
