@@ -107,11 +107,14 @@ them). Keeps caches between frames: one renderer per thread.)")
                  o.diskCachePath = diskCache;
                  o.diskCacheBytes = diskCacheBytes;
                  o.meshPlanarToleranceVoxels = meshMerge;
-                 // None: the default blend, or none when a fade is asked for (its alternative).
-                 o.switchBlendDegrees = !switchBlendDegrees.is_none() ? switchBlendDegrees.cast<double>()
-                                        : switchFadeFrames > 0        ? 0.0
-                                                                      : o.switchBlendDegrees;
-                 o.switchFadeFrames = switchFadeFrames;
+                 // None: the default blend, which gives way to a fade (its alternative); both given
+                 // and non-zero, the renderer refuses them.
+                 if (switchBlendDegrees.is_none()) {
+                     o = o.withSwitchFade(switchFadeFrames);
+                 } else {
+                     o.switchBlendDegrees = switchBlendDegrees.cast<double>();
+                     o.switchFadeFrames = switchFadeFrames;
+                 }
                  o.deferredShading = deferredShading;
                  o.holeFillAlpha = holeFill;
                  auto r = std::make_unique<PySlabRenderer>();

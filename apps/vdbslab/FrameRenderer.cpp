@@ -26,8 +26,8 @@ FrameRenderer::FrameRenderer(const RenderArgs& a, const Asset& asset, Interrupte
     o.compositor = parseCompositor(a.compositor);
     o.toleranceDeg = a.tolerance;
     o.meshPlanarToleranceVoxels = a.meshMerge;
-    o.switchBlendDegrees = a.switchFade > 0 ? 0.0 : a.switchBlend; // the fade in place of the default blend
-    o.switchFadeFrames = a.switchFade;
+    o.switchBlendDegrees = a.switchBlend; // --switch-fade excludes --switch-blend: the default then
+    o = o.withSwitchFade(a.switchFade);   // gives way to the fade
     o.deferredShading = a.deferredShading;
     o.holeFillAlpha = a.holeFill;
     o.stepVoxels = a.step;

@@ -423,6 +423,13 @@ TEST(SlabRenderer, SetSwitchCrossFades)
     both.switchFadeFrames = 3;
     both.switchBlendDegrees = SlabRenderOptions{}.switchBlendDegrees;
     EXPECT_THROW(makeRenderer(both), Error) << "alternatives: the default blend would hide the fade";
+    const SlabRenderOptions faded = SlabRenderOptions{}.withSwitchFade(3),
+                            unfaded = SlabRenderOptions{}.withSwitchFade(0);
+    EXPECT_EQ(faded.switchFadeFrames, 3);
+    EXPECT_EQ(faded.switchBlendDegrees, 0.0) << "the fade in place of the default blend";
+    EXPECT_EQ(unfaded.switchBlendDegrees, SlabRenderOptions{}.switchBlendDegrees)
+        << "no fade: the blend stays";
+    EXPECT_NO_THROW(makeRenderer(cpuOptions(WarpMode::Mesh).withSwitchFade(3)));
     int switchFrame = -1;
     std::vector<float> weights;
     for (std::size_t f = 0; f < turn.size(); ++f) {

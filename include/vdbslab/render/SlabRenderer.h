@@ -158,6 +158,17 @@ struct SlabRenderOptions
         o.switchBlendDegrees = 0.0;
         return o;
     }
+
+    /// These options with set switches cross-faded over `frames` frames (switchFadeFrames) in place
+    /// of the blend, its alternative: the blend is turned off when `frames` > 0 (the CLI's
+    /// `--switch-fade`, Python's switch_fade_frames without switch_blend_degrees).
+    SlabRenderOptions withSwitchFade(int frames) const
+    {
+        SlabRenderOptions o = *this;
+        o.switchFadeFrames = frames;
+        if (frames > 0) o.switchBlendDegrees = 0.0;
+        return o;
+    }
 };
 
 /// What one frame did (all times in milliseconds).
