@@ -242,15 +242,20 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
         deferred.name = "slab mesh, CPU compositor, deferred shading";
         deferred.slab.deferredShading = true;
         c.push_back(deferred);
+        // The renderer's defaults, one at a time, then both (the last row: the defaults).
+        const SlabRenderOptions defaults;
+        std::ostringstream holesName, blendName;
+        holesName << ", holes below opacity " << defaults.holeFillAlpha << " cast exactly";
+        blendName << ", sets blended within " << defaults.switchBlendDegrees << " deg of a set boundary";
         BenchConfig holes = deferred; // the pixels no slab covered, cast exactly
-        holes.name += ", holes below opacity 0.5 cast exactly";
-        holes.slab.holeFillAlpha = 0.5f;
-        deferred.name += ", sets blended within 10 deg of a set boundary"; // the least popping
-        deferred.slab.switchBlendDegrees = 10.0;
+        holes.name += holesName.str();
+        holes.slab.holeFillAlpha = defaults.holeFillAlpha;
+        deferred.name += blendName.str(); // the least popping
+        deferred.slab.switchBlendDegrees = defaults.switchBlendDegrees;
         c.push_back(deferred);
         c.push_back(holes);
-        holes.name = deferred.name + ", holes below opacity 0.5 cast exactly";
-        holes.slab.switchBlendDegrees = 10.0; // the renderer's defaults
+        holes.name = deferred.name + holesName.str();
+        holes.slab.switchBlendDegrees = defaults.switchBlendDegrees;
         c.push_back(holes);
     } else {
         std::string known;
