@@ -61,10 +61,11 @@ void writeSpeedErrorPlot(const BenchReport& rep, const std::string& path)
     constexpr int W = 1200, left = 80, right = 400, top = 50, bottom = 70;
     // Legend entries "n  name", wrapped to the column right of the plot.
     std::vector<std::vector<std::string>> legend;
+    std::vector<int> indent; // the name's lines start right of "n  "
     int legendHeight = 0;
     for (std::size_t i = 0; i < rep.results.size(); ++i) {
-        const int indent = textWidth(std::to_string(i + 1) + "  ", kLegendFont);
-        legend.push_back(wrapToWidth(rep.results[i].name, right - 24 - indent, kLegendFont));
+        indent.push_back(textWidth(std::to_string(i + 1) + "  ", kLegendFont));
+        legend.push_back(wrapToWidth(rep.results[i].name, right - 24 - indent.back(), kLegendFont));
         legendHeight += kLegendLine * int(legend.back().size()) + kLegendGap;
     }
     const int H = std::max(640, top + 10 + legendHeight + 40); // the legend fits
@@ -144,11 +145,10 @@ void writeSpeedErrorPlot(const BenchReport& rep, const std::string& path)
         OIIO_NS::ImageBufAlgo::render_box(img, x - 4, y - 4, x + 4, y + 4, onFront ? red : blue, true);
         const std::string label = std::to_string(i + 1);
         OIIO_NS::ImageBufAlgo::render_text(img, x + 7, y - 6, label, 13, "DejaVuSans", black);
-        const int indent = textWidth(label + "  ", kLegendFont);
         OIIO_NS::ImageBufAlgo::render_text(img, W - right + 12, legendY, label, kLegendFont, "DejaVuSans",
                                            onFront ? red : black);
         for (const std::string& line : legend[i]) {
-            OIIO_NS::ImageBufAlgo::render_text(img, W - right + 12 + indent, legendY, line, kLegendFont,
+            OIIO_NS::ImageBufAlgo::render_text(img, W - right + 12 + indent[i], legendY, line, kLegendFont,
                                                "DejaVuSans", onFront ? red : black);
             legendY += kLegendLine;
         }
