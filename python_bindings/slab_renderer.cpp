@@ -178,10 +178,10 @@ returns how many (the paper's future work; frames are the same with or without i
     m.def(
         "bench",
         [](std::shared_ptr<PyAsset> asset, int frames, int width, int height, double fov,
-           const std::string& sweep) {
+           const std::string& sweep, const std::string& preset) {
             if (!asset) throw py::type_error("bench: asset must be a vdbslab.Asset");
             BenchOptions o;
-            o.frames = frames, o.width = width, o.height = height, o.fovDeg = fov;
+            o.frames = frames, o.width = width, o.height = height, o.fovDeg = fov, o.preset = preset;
             o.configs = benchSweep(sweep);
             PyInterrupter intr;
             o.interrupter = &intr;
@@ -190,12 +190,13 @@ returns how many (the paper's future work; frames are the same with or without i
             return py::module_::import("json").attr("loads")(benchJson(rep));
         },
         py::arg("asset"), py::arg("frames") = 300, py::arg("width") = 512, py::arg("height") = 512,
-        py::arg("fov") = 60.0, py::arg("sweep") = "default",
+        py::arg("fov") = 60.0, py::arg("sweep") = "default", py::arg("preset") = BenchOptions{}.preset,
         R"(The fly-through benchmark (`vdbslab bench`): every frame along the centerline by the exact
 reference and by each configuration of the sweep families in `sweep` (comma-separated: default,
-thickness, tolerance, step, grid, switch, pitch, prefetch, disk, warm, shading, or all; as `vdbslab bench --sweep`).
+thickness, tolerance, step, grid, switch, pitch, prefetch, disk, warm, shading, or all; as `vdbslab bench --sweep`),
+all with the transfer function `preset` ('ctc' or 'soft-tissue', as `--preset`).
 Returns the bench.json dictionary:
-{'reference_median_ms', 'frames', 'configs': [{'config', 'median_ms', 'fps', 'psnr_median_db'
+{'reference_median_ms', 'frames', 'preset', 'configs': [{'config', 'median_ms', 'fps', 'psnr_median_db'
 (None when identical to the reference), 'ssim_median', ..., 'per_frame': [{'ms', 'psnr_db',
 'ssim', 'change', 'event', 'slabs_cast'}]}]}.
 The GIL is released while it runs; Ctrl-C raises KeyboardInterrupt.)");

@@ -6,6 +6,7 @@
 #include <vdbslab/asset/Asset.h>
 #include <vdbslab/bench/FlythroughBench.h>
 #include <vdbslab/phantom/Phantom.h>
+#include <vdbslab/render/TransferFunction.h>
 #include <vdbslab/segment/LumenSegmentation.h>
 #include <vdbslab/util/AtomicFile.h>
 
@@ -28,6 +29,7 @@ struct BenchArgs
     std::string outDir = "bench";
     int cpus = 0;
     std::string sweep = "default";
+    std::string preset = BenchOptions{}.preset;
     int peers = 3;
 };
 
@@ -61,6 +63,7 @@ int runBench(const BenchArgs& a, const Context& ctx)
     o.configs = std::move(configs);
     o.frames = a.frames;
     o.fovDeg = a.fov;
+    o.preset = a.preset;
     Progress interrupt(ctx);
     o.interrupter = &interrupt;
     const bool bar = !ctx.quiet && errIsTerminal();
@@ -124,6 +127,9 @@ void addBenchCommand(CLI::App& app, Context& ctx)
     sub->add_option("--res", a->res, "Image size WxH")->capture_default_str();
     sub->add_option("--fov", a->fov, "Vertical field of view, degrees")
         ->check(finiteRange(1.0, 170.0))
+        ->capture_default_str();
+    sub->add_option("--preset", a->preset, "Transfer function of every configuration and the reference")
+        ->check(CLI::IsMember(TransferFunction::presetNames()))
         ->capture_default_str();
     sub->add_option("-o,--output", a->outDir,
                     "Output folder (bench.csv, bench.json, bench.md, speed-vs-error.png)")

@@ -247,6 +247,7 @@ TEST(Cli, SlabRenderFlythroughAndBench)
     }
     EXPECT_EQ(countFilesContaining(dir, ".f32"), 0) << "the peers' scratch volume is removed";
     EXPECT_EQ(runCli("-q bench " + quote(vdb) + " --sweep warp -o " + quote(dir)).exitCode, 2);
+    EXPECT_EQ(runCli("-q bench " + quote(vdb) + " --preset bone -o " + quote(dir)).exitCode, 2);
     // Bad input: neither asset nor --phantom, and a missing asset.
     EXPECT_EQ(runCli("-q bench -o " + quote(dir)).exitCode, 2);
     EXPECT_EQ(runCli("-q bench /nonexistent.vdb -o " + quote(dir)).exitCode, 3);

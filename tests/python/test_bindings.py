@@ -298,9 +298,11 @@ def test_bench_report(asset):
     assert exhaustive["psnr_worst_db"] is None  # identical to the reference: infinite PSNR
     assert exhaustive["pop_worst"] == 0 and len(rep["reference_change"]) == 2
     assert exhaustive["pop_ordinary_p99"] == 0 and "pop_switch_local_worst" in exhaustive
-    swept = vdbslab.bench(asset, frames=2, width=24, height=24, sweep="tolerance")
+    assert rep["preset"] == "ctc"
+    swept = vdbslab.bench(asset, frames=2, width=24, height=24, sweep="tolerance", preset="soft-tissue")
     assert [c["config"] for c in swept["configs"]] == [
         "slab mesh, tolerance %d deg" % d for d in (2, 5, 10)]
+    assert swept["preset"] == "soft-tissue"
     with pytest.raises(vdbslab.Error, match="unknown sweep"):
         vdbslab.bench(asset, frames=2, sweep="warp")
 

@@ -89,6 +89,8 @@ TEST(FlythroughBench, MeasuresEveryConfigurationAgainstTheReference)
 
     const BenchReport rep = runFlythroughBench(asset, sets, cl.paths.at(0), o);
     EXPECT_EQ(calls, 4u * 4u); // reference + three configurations, four frames
+    EXPECT_EQ(rep.preset, "ctc");
+    EXPECT_NE(benchMarkdown(rep).find("preset ctc"), std::string::npos);
     ASSERT_EQ(rep.results.size(), 3u);
     EXPECT_TRUE(std::isinf(rep.results[0].psnrWorst)) << "exhaustive must equal skipping bit for bit";
     EXPECT_TRUE(std::isinf(rep.results[1].psnrWorst)) << "exact layers reproduce the reference";
@@ -325,6 +327,11 @@ TEST(FlythroughBench, RejectsBadInput)
 {
     Asset empty;
     EXPECT_THROW(runFlythroughBench(empty, nullptr, {}, {}), Error);
+    const BenchScene sc(64);
+    BenchOptions o;
+    o.frames = 2, o.width = o.height = 16;
+    o.preset = "no-such-preset";
+    EXPECT_THROW(runFlythroughBench(sc.asset, sc.sets, sc.cl.paths.at(0), o), Error);
 }
 
 TEST(FlythroughBench, TemporalStabilityFigures)

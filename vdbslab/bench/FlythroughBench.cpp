@@ -377,6 +377,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     BenchReport report;
     report.frames = int(poses.size());
     report.width = o.width, report.height = o.height;
+    report.preset = o.preset;
     report.results.resize(o.configs.size());
     std::vector<double> refMs;
     std::vector<std::vector<SlabFrameStats>> stats(o.configs.size());
@@ -619,6 +620,7 @@ std::string benchJson(const BenchReport& rep)
     j["frames"] = rep.frames;
     j["width"] = rep.width;
     j["height"] = rep.height;
+    j["preset"] = rep.preset;
     j["reference_median_ms"] = rep.referenceMedianMs;
     j["peak_rss_bytes"] = rep.peakRssBytes;
     j["reference_change"] = rep.referenceChange;
@@ -692,8 +694,8 @@ std::string benchMarkdown(const BenchReport& rep)
     std::ostringstream s;
     s << std::fixed << std::setprecision(1);
     s << "Fly-through of " << rep.source << ": " << rep.frames << " frames " << rep.width << "x" << rep.height
-      << ", exact reference (skipping) median " << rep.referenceMedianMs << " ms/frame; peak RSS "
-      << double(rep.peakRssBytes) / double(1 << 20) << " MiB.\n\n";
+      << ", preset " << rep.preset << ", exact reference (skipping) median " << rep.referenceMedianMs
+      << " ms/frame; peak RSS " << double(rep.peakRssBytes) / double(1 << 20) << " MiB.\n\n";
     s << "| configuration | median ms | p95 ms | fps | × reference | PSNR dB median / worst | SSIM median / "
          "worst "
          "| % px > 4/255 (median) | slabs visible / cast | L2 / L1 hit rate | triangles |\n";

@@ -139,6 +139,7 @@ struct BenchReport
 {
     std::string source;
     int frames = 0, width = 0, height = 0;
+    std::string preset;                  ///< the transfer function (BenchOptions::preset)
     double referenceMedianMs = 0;        ///< the reference with skipping, the speedup's unit
     std::vector<double> referenceChange; ///< per frame, as BenchResult::change
     std::uint64_t peakRssBytes = 0;      ///< the whole run's
