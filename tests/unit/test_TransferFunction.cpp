@@ -7,7 +7,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
+#include <vector>
 
 using namespace vdbslab;
 
@@ -104,4 +107,69 @@ TEST(TransferFunction, IsTransparentImpliesZeroOpacity)
     EXPECT_FALSE(ctc.isTransparent(std::nextafter(-700.0f, 0.0f)));
     // The half-step correction is the square root (1 - (1 - h)^2 = a).
     EXPECT_EQ(TransferFunction::correctOpacity(0.36f, 0.5f), 1.0f - std::sqrt(1.0f - 0.36f));
+}
+
+namespace {
+
+/// The definition classify() and evaluate() share: linear search, interpolation as written.
+openvdb::math::Vec4<float> evaluateByDefinition(const TransferFunction& tf, float hu)
+{
+    const auto& p = tf.points();
+    if (!(hu == hu)) return openvdb::math::Vec4<float>(0.0f);
+    auto rgba = [](const TransferPoint& q) { return openvdb::math::Vec4<float>(q.r, q.g, q.b, q.a); };
+    if (hu <= p.front().hu) return rgba(p.front());
+    if (hu >= p.back().hu) return rgba(p.back());
+    std::size_t i = 1;
+    while (hu > p[i].hu) ++i;
+    const TransferPoint &lo = p[i - 1], &hi = p[i];
+    const float w = (hu - lo.hu) / (hi.hu - lo.hu);
+    return openvdb::math::Vec4<float>(lo.r + w * (hi.r - lo.r), lo.g + w * (hi.g - lo.g),
+                                      lo.b + w * (hi.b - lo.b), lo.a + w * (hi.a - lo.a));
+}
+
+std::uint32_t bitsOf(float v)
+{
+    std::uint32_t u;
+    std::memcpy(&u, &v, sizeof(u));
+    return u;
+}
+
+} // namespace
+
+TEST(TransferFunction, ClassifyIsEvaluateWithPositiveOpacity)
+{
+    // classify() is the march's one test of a sample: true exactly when evaluate() gives opacity
+    // > 0, and then evaluate()'s bits; both are the piecewise-linear definition bit for bit. The
+    // HU probed: a sweep, every point and its float neighbours, the infinities and NaN.
+    const float inf = std::numeric_limits<float>::infinity();
+    std::vector<TransferFunction> tfs;
+    for (const std::string& name : TransferFunction::presetNames())
+        tfs.push_back(TransferFunction::preset(name));
+    tfs.push_back(TransferFunction({{-10.0f, 0.2f, 0.3f, 0.4f, 0.0f},
+                                    {0.0f, 1.0f, 0.0f, 0.0f, 0.7f},
+                                    {10.0f, 0.0f, 1.0f, 0.0f, 0.0f},
+                                    {20.0f, 0.0f, 0.0f, 1.0f, 0.3f}},
+                                   "zero point between opaque ones"));
+    tfs.push_back(TransferFunction({{5.0f, 0.5f, 0.5f, 0.5f, 0.4f}}, "one point"));
+    tfs.push_back(TransferFunction({{0.0f, 0, 0, 0, 0.0f}, {1e-3f, 1, 1, 1, 1e-30f}}, "tiny opacity"));
+    for (const TransferFunction& tf : tfs) {
+        std::vector<float> hus = {-inf, inf, std::numeric_limits<float>::quiet_NaN(), -3e38f, 3e38f};
+        for (float hu = -1500.0f; hu <= 2000.0f; hu += 0.37f) hus.push_back(hu);
+        for (const TransferPoint& p : tf.points())
+            for (float h : {p.hu, std::nextafter(p.hu, -inf), std::nextafter(p.hu, inf)}) hus.push_back(h);
+        int opaque = 0;
+        for (float hu : hus) {
+            const auto def = evaluateByDefinition(tf, hu), e = tf.evaluate(hu);
+            openvdb::math::Vec4<float> c(-1.0f);
+            const bool hit = tf.classify(hu, c);
+            EXPECT_EQ(hit, def[3] > 0.0f) << tf.name() << " " << hu;
+            for (int k = 0; k < 4; ++k) {
+                EXPECT_EQ(bitsOf(e[k]), bitsOf(def[k])) << tf.name() << " " << hu;
+                if (hit) EXPECT_EQ(bitsOf(c[k]), bitsOf(def[k])) << tf.name() << " " << hu;
+            }
+            opaque += hit ? 1 : 0;
+        }
+        EXPECT_GT(opaque, 0) << tf.name();
+        EXPECT_LT(opaque, int(hus.size())) << tf.name();
+    }
 }

@@ -53,6 +53,19 @@ struct ReferenceRenderer::RayContext
           termination(terminationAlpha), shading(shade)
     {
     }
+    /// The skipping march's place and the look-ups of the block it is in.
+    struct MarchState
+    {
+        long k = 0;
+        int cur[3] = {INT_MIN, INT_MIN, INT_MIN};
+        std::uint64_t mask = ~std::uint64_t(0);
+        int dist = 0;
+        const V4* vox = nullptr;
+        const std::uint8_t* cellDist = nullptr;
+        float uniform = NAN; ///< the block's constant value (SkipStructure::uniformValue), if any
+    };
+    /// The skipping march in progress (null otherwise): densityAt() reuses its block's look-ups.
+    const MarchState* march = nullptr;
     long kBegin = 0, kEnd = 0;
     float rgb[3] = {0, 0, 0}, alpha = 0;
     float depth = Image::kNoHit;
@@ -105,6 +118,10 @@ struct ReferenceRenderer::RayContext
     {
         if (skip) {
             const int i = floorToInt(px), j = floorToInt(py), l = floorToInt(pz);
+            if (march && march->vox && (i >> 3) == march->cur[0] && (j >> 3) == march->cur[1] &&
+                (l >> 3) == march->cur[2])
+                return BlockStore::sample(march->vox, i & 7, j & 7, l & 7, float(px - double(i)),
+                                          float(py - double(j)), float(pz - double(l)))[0];
             const long b = skip->blockIndex(i >> 3, j >> 3, l >> 3);
             const int slot = b < 0 ? -1 : skip->slot(b);
             if (slot >= 0)
@@ -118,7 +135,11 @@ struct ReferenceRenderer::RayContext
     }
 
     /// Non-zero opacity at density v (exactly opacity(v) > 0, cheaply for zero-interval values).
-    bool opaqueAt(float v) const { return !r.mTf.isTransparent(v) && r.mTf.opacity(v) > 0.0f; }
+    bool opaqueAt(float v) const
+    {
+        openvdb::math::Vec4<float> c;
+        return r.mTf.classify(v, c);
+    }
 
     /// First point of the ray with non-zero opacity before lattice sample k (depth tHi, density
     /// `vHi`, opaque): in (t_{k-1}, tHi], or (tClip0, tHi] when sample k - 1 lies before the
@@ -176,7 +197,7 @@ struct ReferenceRenderer::RayContext
     {
         ++samples;
         openvdb::math::Vec4<float> c;
-        if (r.mTf.isTransparent(v) || !((c = r.mTf.evaluate(v))[3] > 0.0f)) {
+        if (!r.mTf.classify(v, c)) {
             lastK = k, lastV = v;
             return false;
         }
@@ -290,18 +311,6 @@ struct ReferenceRenderer::RayContext
         return leapTo(k, lo, hi, 1e-4);
     }
 
-    /// The skipping march's place and the look-ups of the block it is in.
-    struct MarchState
-    {
-        long k = 0;
-        int cur[3] = {INT_MIN, INT_MIN, INT_MIN};
-        std::uint64_t mask = ~std::uint64_t(0);
-        int dist = 0;
-        const V4* vox = nullptr;
-        const std::uint8_t* cellDist = nullptr;
-        float uniform = NAN; ///< the block's constant value (SkipStructure::uniformValue), if any
-    };
-
     /// One step of the skipping march from st.k: a leap or one lattice sample. False once the
     /// ray is done (past kEnd, or terminated).
     VDBSLAB_ALWAYS_INLINE bool stepSkipping(MarchState& st)
@@ -359,8 +368,10 @@ struct ReferenceRenderer::RayContext
     {
         MarchState st;
         st.k = kBegin;
+        march = &st;
         while (stepSkipping(st)) {
         }
+        march = nullptr;
     }
 
     /// The skipping marches of two rays, step by step in turn. Each step waits on its own ray's
@@ -371,10 +382,12 @@ struct ReferenceRenderer::RayContext
     {
         MarchState s0, s1;
         s0.k = r0.kBegin, s1.k = r1.kBegin;
+        r0.march = &s0, r1.march = &s1;
         bool on0 = true, on1 = true;
         while (on0 && on1) on0 = r0.stepSkipping(s0), on1 = r1.stepSkipping(s1);
         while (on0) on0 = r0.stepSkipping(s0);
         while (on1) on1 = r1.stepSkipping(s1);
+        r0.march = r1.march = nullptr;
     }
 };
 

@@ -30,11 +30,29 @@ TransferFunction::TransferFunction(std::vector<TransferPoint> points, std::strin
         if (mPoints[i].hu == mPoints[i - 1].hu)
             mPoints[i].hu = std::nextafter(mPoints[i - 1].hu, std::numeric_limits<float>::infinity());
 
+    const std::size_t n = mPoints.size();
+    auto rgba = [&](std::size_t i) {
+        const TransferPoint& p = mPoints[i];
+        return openvdb::math::Vec4<float>(p.r, p.g, p.b, p.a);
+    };
+    for (const TransferPoint& p : mPoints) mHu.push_back(p.hu);
+    mSegments.resize(n + 1);
+    mSegments[0].lo = rgba(0), mSegments[0].transparent = mPoints[0].a == 0.0f;
+    mSegments[n].lo = rgba(n - 1), mSegments[n].transparent = mPoints[n - 1].a == 0.0f;
+    for (std::size_t i = 1; i < n; ++i) {
+        Segment& g = mSegments[i];
+        const TransferPoint &lo = mPoints[i - 1], &hi = mPoints[i];
+        g.constant = false;
+        g.hu0 = lo.hu, g.den = hi.hu - lo.hu;
+        g.lo = rgba(i - 1);
+        g.delta = openvdb::math::Vec4<float>(hi.r - lo.r, hi.g - lo.g, hi.b - lo.b, hi.a - lo.a);
+        g.transparent = lo.a == 0.0f && hi.a == 0.0f; // then lo.a + w * 0 = 0 for every w in (0, 1]
+    }
+
     // Zero-opacity set of a piecewise-linear function with values >= 0: between two points the
     // opacity is zero everywhere iff both ends are zero; a single zero end contributes only
     // that point. Build the closed intervals by walking the points.
     const float inf = std::numeric_limits<float>::infinity();
-    const std::size_t n = mPoints.size();
     auto zeroAt = [&](std::size_t i) { return mPoints[i].a == 0.0f; };
     std::vector<std::pair<float, float>> z;
     if (zeroAt(0)) z.push_back({-inf, mPoints[0].hu});

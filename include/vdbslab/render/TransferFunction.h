@@ -55,18 +55,20 @@ public:
     VDBSLAB_ALWAYS_INLINE openvdb::math::Vec4<float> evaluate(float hu) const
     {
         if (!(hu == hu)) return openvdb::math::Vec4<float>(0.0f);
-        const TransferPoint* p = mPoints.data();
-        const std::size_t n = mPoints.size();
-        if (hu <= p[0].hu) return openvdb::math::Vec4<float>(p[0].r, p[0].g, p[0].b, p[0].a);
-        if (hu >= p[n - 1].hu)
-            return openvdb::math::Vec4<float>(p[n - 1].r, p[n - 1].g, p[n - 1].b, p[n - 1].a);
-        std::size_t i = 1;
-        while (hu > p[i].hu) ++i; // presets have < 10 points: linear search beats bisection
-        const TransferPoint& lo = p[i - 1];
-        const TransferPoint& hi = p[i];
-        const float w = (hu - lo.hu) / (hi.hu - lo.hu);
-        return openvdb::math::Vec4<float>(lo.r + w * (hi.r - lo.r), lo.g + w * (hi.g - lo.g),
-                                          lo.b + w * (hi.b - lo.b), lo.a + w * (hi.a - lo.a));
+        const Segment& g = mSegments[segment(hu)];
+        return g.at(hu);
+    }
+
+    /// evaluate(hu) into `out` when its opacity is > 0, else false (`out` unspecified): the
+    /// classification of one sample, exactly `evaluate(hu)[3] > 0`, with the interpolation
+    /// skipped where a segment is transparent throughout.
+    VDBSLAB_ALWAYS_INLINE bool classify(float hu, openvdb::math::Vec4<float>& out) const
+    {
+        if (!(hu == hu)) return false;
+        const Segment& g = mSegments[segment(hu)];
+        if (g.transparent) return false;
+        out = g.at(hu);
+        return out[3] > 0.0f;
     }
 
     float opacity(float hu) const { return evaluate(hu)[3]; }
@@ -107,7 +109,39 @@ public:
     }
 
 private:
+    /// The piece of the function over (hu0, hu1] of points p, q: c = lo + w (hi - lo) with
+    /// w = (hu - hu0) / (hu1 - hu0), its differences stored (the same floats as computed each
+    /// time); the constant ends are pieces with w = 0.
+    struct Segment
+    {
+        float hu0 = 0.0f, den = 1.0f;
+        openvdb::math::Vec4<float> lo{0.0f}, delta{0.0f};
+        bool constant = true;    ///< an end: lo everywhere
+        bool transparent = true; ///< opacity exactly 0 throughout (both ends 0)
+        openvdb::math::Vec4<float> at(float hu) const
+        {
+            if (constant) return lo;
+            const float w = (hu - hu0) / den;
+            return openvdb::math::Vec4<float>(lo[0] + w * delta[0], lo[1] + w * delta[1],
+                                              lo[2] + w * delta[2], lo[3] + w * delta[3]);
+        }
+    };
+    /// Index into mSegments of finite `hu`: 0 at or below the first point, n at or above the last,
+    /// else i with p[i - 1].hu < hu <= p[i].hu (linear search: presets have < 10 points).
+    std::size_t segment(float hu) const
+    {
+        const float* h = mHu.data();
+        const std::size_t n = mHu.size();
+        if (hu <= h[0]) return 0;
+        if (hu >= h[n - 1]) return n;
+        std::size_t i = 1;
+        while (hu > h[i]) ++i;
+        return i;
+    }
+
     std::vector<TransferPoint> mPoints;
+    std::vector<float> mHu;         ///< the points' HU
+    std::vector<Segment> mSegments; ///< n + 1 pieces, see segment()
     std::string mName;
     double mReferenceStep = 1.0;
     std::vector<std::pair<float, float>> mZero;
