@@ -59,6 +59,33 @@ std::string vecText(const Vec3d& v)
     return s.str();
 }
 
+/// Medians of two option sets rendered alternately frame by frame (the same load for both), and
+/// whether every frame is the bits of `expected`.
+struct Alternated
+{
+    double msA = 0, msB = 0;
+    bool sameBits = true;
+};
+
+Alternated alternate(const ReferenceRenderer& renderer, const Camera& cam, const ReferenceRenderOptions& a,
+                     const ReferenceRenderOptions& b, int frames, const Image& expected)
+{
+    std::vector<double> ta, tb;
+    Alternated out;
+    for (int f = 0; f < frames; ++f)
+        for (int k = 0; k < 2; ++k) {
+            const bool first = (f + k) % 2 == 0;
+            const double t0 = nowMs();
+            const Image img = renderer.render(cam, first ? a : b);
+            (first ? ta : tb).push_back(nowMs() - t0);
+            out.sameBits = out.sameBits && img.rgba == expected.rgba && img.depth == expected.depth;
+        }
+    std::sort(ta.begin(), ta.end());
+    std::sort(tb.begin(), tb.end());
+    out.msA = ta[ta.size() / 2], out.msB = tb[tb.size() / 2];
+    return out;
+}
+
 /// Beams on and off alternated frame by frame over `frames` cameras spread along the stored
 /// centerline (docs/reference-renderer.md, "Beams"): ms per frame, leaps and cell tests per ray,
 /// and whether every frame is the same bits.
@@ -182,26 +209,19 @@ try {
     const double oursCpuMs = (cpuMs() - cpu0) / frames;
     std::sort(times.begin(), times.end());
     const double oursMs = times[times.size() / 2]; // median
-    // The packets' beams (ReferenceRenderOptions::beamSkipping) against rays alone, alternated
-    // frame by frame so that both see the same load.
-    ReferenceRenderOptions rayOpt = opt;
+    // The packets' beams (ReferenceRenderOptions::beamSkipping) against rays alone, and the march
+    // built for this CPU (cpuDispatch) against the baseline build, each pair alternated frame by
+    // frame so that both see the same load.
+    ReferenceRenderOptions rayOpt = opt, baselineOpt = opt;
     rayOpt.beamSkipping = false;
-    std::vector<double> beamTimes, rayTimes;
-    bool sameBits = true;
-    for (int f = 0; f < frames; ++f)
-        for (int k = 0; k < 2; ++k) {
-            const bool beam = (f + k) % 2 == 0;
-            t0 = nowMs();
-            const Image img = renderer.render(cam, beam ? opt : rayOpt);
-            (beam ? beamTimes : rayTimes).push_back(nowMs() - t0);
-            sameBits = sameBits && img.rgba == ours.rgba && img.depth == ours.depth;
-        }
-    std::sort(beamTimes.begin(), beamTimes.end());
-    std::sort(rayTimes.begin(), rayTimes.end());
-    std::printf("  beams: median %.1f ms with, %.1f ms without (%.2fx), %s\n",
-                beamTimes[beamTimes.size() / 2], rayTimes[rayTimes.size() / 2],
-                rayTimes[rayTimes.size() / 2] / beamTimes[beamTimes.size() / 2],
-                sameBits ? "the same bits" : "IMAGES DIFFER");
+    baselineOpt.cpuDispatch = false;
+    const Alternated beams = alternate(renderer, cam, opt, rayOpt, frames, ours);
+    std::printf("  beams: median %.1f ms with, %.1f ms without (%.2fx), %s\n", beams.msA, beams.msB,
+                beams.msB / beams.msA, beams.sameBits ? "the same bits" : "IMAGES DIFFER");
+    const Alternated march = alternate(renderer, cam, opt, baselineOpt, frames, ours);
+    std::printf("  march: %s, median %.1f ms; the baseline build %.1f ms (%.2fx), %s\n",
+                ReferenceRenderer::marchInstructionSet(), march.msA, march.msB, march.msB / march.msA,
+                march.sameBits ? "the same bits" : "IMAGES DIFFER");
     const double rays = double(std::max<std::uint64_t>(stats.rays, 1));
     std::printf("  ours: median %.1f ms, best %.1f ms of %d, cpu %.1f ms/frame (all threads); per ray %.2f "
                 "samples, %.2f shaded, %.2f leaps, %.2f cell tests; "

@@ -4,7 +4,8 @@
 // entries and exits, the lattice range by std::ceil, and a = o + tNear d, s = step d, 1 / s.
 #include <vdbslab/render/ReferenceRenderer.h>
 
-#include "../../vdbslab/render/RayPacket.h" // internal
+#include "../../vdbslab/render/InstructionSet.h" // internal
+#include "../../vdbslab/render/RayPacket.h"      // internal
 
 #include <gtest/gtest.h>
 
@@ -16,7 +17,7 @@
 
 using namespace vdbslab;
 using openvdb::math::Vec3d;
-using render_detail::RayPacket;
+using RayPacket = render_detail::RayPacket<render_detail::BaselineIsa>;
 
 namespace {
 

@@ -16,6 +16,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <functional>
 #include <random>
@@ -152,6 +153,41 @@ TEST(ReferenceRenderer, DeterministicForAnyThreadingAndTiles)
             o.threaded = threaded;
             EXPECT_TRUE(bitIdentical(ref, r.render(cam, o))) << tile << " " << threaded;
         }
+    }
+}
+
+TEST(ReferenceRenderer, Avx2MarchIsTheBaselineBitForBit)
+{
+    // cpuDispatch runs the march built for AVX2 where the CPU has it (ReferenceTileAvx2.cpp):
+    // the same source without FMA, so every output and statistic must be the baseline march's
+    // bits. Anisotropic noisy walls, both presets, normals on, pinhole and orthographic rays
+    // (a partial packet at the 70x50 image's edge), skipping with and without beams, exhaustive.
+    std::printf("[march] this CPU runs the %s march\n", ReferenceRenderer::marchInstructionSet());
+    const TubeScene s = makeTube(Vec3d(0.7, 1.0, 1.3), 30.0);
+    for (const char* preset : {"ctc", "soft-tissue"}) {
+        const ReferenceRenderer r(s.grid, TransferFunction::preset(preset));
+        Camera ortho = Camera::lookAt(Vec3d(0, 0, -20), Vec3d(0.2, 0.1, 10), Vec3d(0, 1, 0), 60, 70, 50);
+        ortho.orthographic = true;
+        ortho.orthoHeightMm = 30.0;
+        for (const Camera& cam :
+             {Camera::lookAt(Vec3d(0, 0, -20), Vec3d(1, 1, 10), Vec3d(0, 1, 0), 60, 70, 50), ortho})
+            for (int mode = 0; mode < 3; ++mode) {
+                ReferenceRenderOptions o;
+                o.normals = true;
+                o.exhaustive = mode == 2;
+                o.beamSkipping = mode == 0;
+                ReferenceRenderStats sa, sb;
+                const Image a = r.render(cam, o, &sa);
+                o.cpuDispatch = false;
+                const Image b = r.render(cam, o, &sb);
+                EXPECT_TRUE(bitIdentical(a, b)) << preset << " mode " << mode;
+                EXPECT_EQ(std::memcmp(a.normal.data(), b.normal.data(), a.normal.size() * sizeof(float)), 0);
+                EXPECT_EQ(sa.samples, sb.samples);
+                EXPECT_EQ(sa.shadedSamples, sb.shadedSamples);
+                EXPECT_EQ(sa.leaps, sb.leaps);
+                EXPECT_EQ(sa.cellTests, sb.cellTests);
+                EXPECT_GT(sa.shadedSamples, 0u);
+            }
     }
 }
 

@@ -30,7 +30,7 @@ using render_detail::V4;
 /// Everything one ray needs: its index-space line, the sample lattice and the accumulators.
 /// Sample k lies at t_k = tNear + k * step (depth) and at index position p_k = a + k * s with
 /// a = o + tNear * d and s = step * d (o, d: the index-space image of the world ray).
-struct ReferenceRenderer::RayContext
+template <class Isa> struct ReferenceRenderer::RayContext
 {
     const ReferenceRenderer& r;
     TrilinearSampler& sampler;

@@ -22,7 +22,8 @@
 
 namespace vdbslab::render_detail {
 
-struct RayPacket
+/// Isa: the instruction set this copy is built for (InstructionSet.h).
+template <class Isa> struct RayPacket
 {
     static constexpr int kSide = 8, kLeaf = 4, kRays = kSide * kSide;
 

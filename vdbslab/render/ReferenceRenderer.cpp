@@ -10,8 +10,7 @@
 #include <vdbslab/render/ReferenceRenderer.h>
 
 #include "render/FrameCheck.h"
-#include "render/RayContext.h"
-#include "render/RayPacket.h"
+#include "render/ReferenceTile.h"
 #include "render/SkipStructure.h"
 #include "render/Upsample.h"
 
@@ -45,7 +44,36 @@ private:
     RayGenerator mGen;
 };
 
+/// True where this build has the AVX2 march and the CPU (and the OS, for the AVX state) supports
+/// AVX2.
+bool avx2Tiles()
+{
+#if defined(VDBSLAB_HAVE_AVX2_TILES)
+    static const bool has = [] {
+        __builtin_cpu_init();
+        return __builtin_cpu_supports("avx2") != 0;
+    }();
+    return has;
+#else
+    return false;
+#endif
+}
+
 } // namespace
+
+#if defined(VDBSLAB_HAVE_AVX2_TILES)
+// Instantiated in ReferenceTileAvx2.cpp only (under its AVX2 target), never here.
+extern template void ReferenceRenderer::renderTile<render_detail::Avx2Isa>(const RaySource&,
+                                                                           const ReferenceRenderOptions&,
+                                                                           const SkipStructure*, int, int,
+                                                                           int, int, Image&,
+                                                                           ReferenceRenderStats&) const;
+#endif
+
+const char* ReferenceRenderer::marchInstructionSet()
+{
+    return avx2Tiles() ? "avx2" : "baseline";
+}
 
 ReferenceRenderer::ReferenceRenderer(openvdb::FloatGrid::ConstPtr density, TransferFunction transferFunction,
                                      ShadingParameters shading)
@@ -100,90 +128,6 @@ std::size_t ReferenceRenderer::accelerationBytes() const
     return skipStructure().bytes();
 }
 
-void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderOptions& opt,
-                                   const SkipStructure* skip, int tx0, int ty0, int tx1, int ty1,
-                                   Image& image, ReferenceRenderStats& stats) const
-{
-    TrilinearSampler sampler(mGrid->tree());
-    const double step = opt.stepVoxels * mVoxelMm;
-    const float stepRatio = float(opt.stepVoxels / mTf.referenceStepVoxels());
-    const bool beams = skip && opt.beamSkipping;
-    // One packet of 8 x 8 rays at a time (RayPacket.h): set up, given a common start by its
-    // beams, then each ray marched on its own from its leaf's start.
-    using render_detail::RayPacket;
-    RayPacket packet;
-    for (int py = ty0; py < ty1; py += RayPacket::kSide) {
-        for (int px = tx0; px < tx1; px += RayPacket::kSide) {
-            packet.setUp(rays, px, py, std::min(tx1, px + RayPacket::kSide),
-                         std::min(ty1, py + RayPacket::kSide), mWorldToIndex, mIndexBounds, step);
-            const int n = packet.n;
-            if (beams) packet.startFromBeams(*skip);
-            // The march: rays in the arrays' order (k), two at a time where both are inside and
-            // skipping (RayContext::marchSkippingPair); each ray's result is its own.
-            auto context = [&](int k) {
-                const RayPacket::Ray& r = packet.at(k);
-                return RayContext(*this, sampler, skip, r.o, r.d, r.ray.direction, r.tNear, step, r.ray.tMin,
-                                  stepRatio, opt.terminationAlpha, opt.shading);
-            };
-            auto place = [&](RayContext& rc, int k) {
-                const RayPacket::Ray& r = packet.at(k);
-                rc.normals = opt.normals;
-                rc.tClip0 = r.t0;
-                for (int a = 0; a < 3; ++a)
-                    rc.a[a] = packet.la[a][k], rc.s[a] = packet.ls[a][k], rc.invS[a] = packet.li[a][k];
-                rc.kBegin = r.kBegin;
-                rc.kEnd = r.kEnd;
-                // One sample before the beam's end as well: its rounding never skips one.
-                if (r.tBeam > r.tFirst)
-                    rc.kBegin =
-                        std::max(rc.kBegin, render_detail::ceilToLong((r.tBeam - rc.tNear) / step) - 1);
-            };
-            auto finish = [&](RayContext& rc, int k) {
-                rc.lightPending();
-                const int x = px + packet.slot[k] % RayPacket::kSide,
-                          y = py + packet.slot[k] / RayPacket::kSide;
-                float* out = image.pixel(x, y);
-                out[0] = rc.rgb[0], out[1] = rc.rgb[1], out[2] = rc.rgb[2], out[3] = rc.alpha;
-                image.depth[image.index(x, y)] = rc.depth;
-                if (opt.normals) std::copy(rc.nsum, rc.nsum + 3, image.normal.data() + 3 * image.index(x, y));
-                ++stats.rays;
-                stats.samples += rc.samples;
-                stats.shadedSamples += rc.shaded;
-                stats.terminatedRays += rc.terminated ? 1 : 0;
-                stats.leaps += rc.leaps;
-                stats.cellTests += rc.cellTests;
-            };
-            int waiting = -1; // an inside ray waiting for a second one
-            for (int k = 0; k < n; ++k) {
-                RayContext rc = context(k);
-                if (!packet.at(k).inside) { // nothing to march: the empty pixel
-                    finish(rc, k);
-                    continue;
-                }
-                place(rc, k);
-                if (!skip) {
-                    rc.marchExhaustive();
-                    finish(rc, k);
-                } else if (waiting < 0) {
-                    waiting = k;
-                } else {
-                    RayContext first = context(waiting);
-                    place(first, waiting);
-                    RayContext::marchSkippingPair(first, rc);
-                    finish(first, waiting), finish(rc, k);
-                    waiting = -1;
-                }
-            }
-            if (waiting >= 0) {
-                RayContext rc = context(waiting);
-                place(rc, waiting);
-                rc.marchSkipping();
-                finish(rc, waiting);
-            }
-        }
-    }
-}
-
 void ReferenceRenderOptions::validate() const
 {
     if (!(stepVoxels > 0.0) || !std::isfinite(stepVoxels) || stepVoxels > 1e3)
@@ -221,6 +165,10 @@ Image ReferenceRenderer::renderRays(int width, int height, const RaySource& rays
 
     Image image(width, height);
     if (opt.normals) image.normal.assign(std::size_t(width) * std::size_t(height) * 3, 0.0f);
+    auto tileRenderer = &ReferenceRenderer::renderTile<render_detail::BaselineIsa>;
+#if defined(VDBSLAB_HAVE_AVX2_TILES)
+    if (opt.cpuDispatch && avx2Tiles()) tileRenderer = &ReferenceRenderer::renderTile<render_detail::Avx2Isa>;
+#endif
     const int ts = opt.tileSize;
     const int ntx = (width + ts - 1) / ts, nty = (height + ts - 1) / ts;
     const int ntiles = ntx * nty;
@@ -233,8 +181,8 @@ Image ReferenceRenderer::renderRays(int width, int height, const RaySource& rays
             checkInterrupt(opt.interrupter);
         }
         const int tx = tile % ntx, ty = tile / ntx;
-        renderTile(rays, opt, skip, tx * ts, ty * ts, std::min(width, (tx + 1) * ts),
-                   std::min(height, (ty + 1) * ts), image, tileStats[std::size_t(tile)]);
+        (this->*tileRenderer)(rays, opt, skip, tx * ts, ty * ts, std::min(width, (tx + 1) * ts),
+                              std::min(height, (ty + 1) * ts), image, tileStats[std::size_t(tile)]);
     };
     if (opt.threaded) {
         tbb::parallel_for(tbb::blocked_range<int>(0, ntiles, 1), [&](const tbb::blocked_range<int>& r) {

@@ -52,6 +52,10 @@ struct ReferenceRenderOptions
     /// another view direction (the slab renderer's deferred shading). Changes no other output.
     bool normals = false;
     bool threaded = true;
+    /// Run the march built for AVX2 where the library has it and the CPU supports it
+    /// (ReferenceRenderer::marchInstructionSet()); false: the baseline build. The same bits either
+    /// way; off only to test or measure that.
+    bool cpuDispatch = true;
     int tileSize = 32;              ///< square tiles of pixels, one TBB task each
     float terminationAlpha = 0.99f; ///< early ray termination threshold (1 = never)
     /// render(): one ray per pixelPitch x pixelPitch pixels of the same image plane, upsampled
@@ -132,6 +136,10 @@ public:
     Image renderRays(int width, int height, const RaySource& rays, const ReferenceRenderOptions& options = {},
                      ReferenceRenderStats* stats = nullptr) const;
 
+    /// The instruction set of the march that renders with cpuDispatch use here: "avx2" (GCC
+    /// builds for x86-64, on CPUs with AVX2) or "baseline".
+    static const char* marchInstructionSet();
+
     const openvdb::FloatGrid& grid() const { return *mGrid; }
     const TransferFunction& transferFunction() const { return mTf; }
     const ShadingParameters& shading() const { return mShading; }
@@ -150,7 +158,9 @@ public:
     std::size_t accelerationBytes() const;
 
 private:
-    struct RayContext;
+    /// One ray's march, and the renderer of one tile, for instruction set Isa (render/InstructionSet.h).
+    template <class Isa> struct RayContext;
+    template <class Isa>
     void renderTile(const RaySource& rays, const ReferenceRenderOptions& options, const SkipStructure* skip,
                     int tx0, int ty0, int tx1, int ty1, Image& image, ReferenceRenderStats& stats) const;
 

@@ -1,0 +1,104 @@
+// vdbslab (internal): the reference ray caster's tile renderer, a template on the instruction set
+// (InstructionSet.h): ReferenceRenderer.cpp instantiates it for the baseline and, in GCC builds
+// for x86-64, ReferenceTileAvx2.cpp for AVX2, which renderRays runs on CPUs that have it. The same
+// source and the same IEEE operations (no FMA, no contraction in either), so the same bits.
+#pragma once
+
+#include <vdbslab/render/ReferenceRenderer.h>
+
+#include "render/InstructionSet.h"
+#include "render/RayContext.h"
+#include "render/RayPacket.h"
+#include "render/SkipStructure.h"
+
+#include <algorithm>
+
+namespace vdbslab {
+
+template <class Isa>
+void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderOptions& opt,
+                                   const SkipStructure* skip, int tx0, int ty0, int tx1, int ty1,
+                                   Image& image, ReferenceRenderStats& stats) const
+{
+    TrilinearSampler sampler(mGrid->tree());
+    const double step = opt.stepVoxels * mVoxelMm;
+    const float stepRatio = float(opt.stepVoxels / mTf.referenceStepVoxels());
+    const bool beams = skip && opt.beamSkipping;
+    // One packet of 8 x 8 rays at a time (RayPacket.h): set up, given a common start by its
+    // beams, then each ray marched on its own from its leaf's start.
+    using RayPacket = render_detail::RayPacket<Isa>;
+    using RayContext = ReferenceRenderer::RayContext<Isa>;
+    RayPacket packet;
+    for (int py = ty0; py < ty1; py += RayPacket::kSide) {
+        for (int px = tx0; px < tx1; px += RayPacket::kSide) {
+            packet.setUp(rays, px, py, std::min(tx1, px + RayPacket::kSide),
+                         std::min(ty1, py + RayPacket::kSide), mWorldToIndex, mIndexBounds, step);
+            const int n = packet.n;
+            if (beams) packet.startFromBeams(*skip);
+            // The march: rays in the arrays' order (k), two at a time where both are inside and
+            // skipping (RayContext::marchSkippingPair); each ray's result is its own.
+            auto context = [&](int k) {
+                const typename RayPacket::Ray& r = packet.at(k);
+                return RayContext(*this, sampler, skip, r.o, r.d, r.ray.direction, r.tNear, step, r.ray.tMin,
+                                  stepRatio, opt.terminationAlpha, opt.shading);
+            };
+            auto place = [&](RayContext& rc, int k) {
+                const typename RayPacket::Ray& r = packet.at(k);
+                rc.normals = opt.normals;
+                rc.tClip0 = r.t0;
+                for (int a = 0; a < 3; ++a)
+                    rc.a[a] = packet.la[a][k], rc.s[a] = packet.ls[a][k], rc.invS[a] = packet.li[a][k];
+                rc.kBegin = r.kBegin;
+                rc.kEnd = r.kEnd;
+                // One sample before the beam's end as well: its rounding never skips one.
+                if (r.tBeam > r.tFirst)
+                    rc.kBegin =
+                        std::max(rc.kBegin, render_detail::ceilToLong((r.tBeam - rc.tNear) / step) - 1);
+            };
+            auto finish = [&](RayContext& rc, int k) {
+                rc.lightPending();
+                const int x = px + packet.slot[k] % RayPacket::kSide,
+                          y = py + packet.slot[k] / RayPacket::kSide;
+                float* out = image.pixel(x, y);
+                out[0] = rc.rgb[0], out[1] = rc.rgb[1], out[2] = rc.rgb[2], out[3] = rc.alpha;
+                image.depth[image.index(x, y)] = rc.depth;
+                if (opt.normals) std::copy(rc.nsum, rc.nsum + 3, image.normal.data() + 3 * image.index(x, y));
+                ++stats.rays;
+                stats.samples += rc.samples;
+                stats.shadedSamples += rc.shaded;
+                stats.terminatedRays += rc.terminated ? 1 : 0;
+                stats.leaps += rc.leaps;
+                stats.cellTests += rc.cellTests;
+            };
+            int waiting = -1; // an inside ray waiting for a second one
+            for (int k = 0; k < n; ++k) {
+                RayContext rc = context(k);
+                if (!packet.at(k).inside) { // nothing to march: the empty pixel
+                    finish(rc, k);
+                    continue;
+                }
+                place(rc, k);
+                if (!skip) {
+                    rc.marchExhaustive();
+                    finish(rc, k);
+                } else if (waiting < 0) {
+                    waiting = k;
+                } else {
+                    RayContext first = context(waiting);
+                    place(first, waiting);
+                    RayContext::marchSkippingPair(first, rc);
+                    finish(first, waiting), finish(rc, k);
+                    waiting = -1;
+                }
+            }
+            if (waiting >= 0) {
+                RayContext rc = context(waiting);
+                place(rc, waiting);
+                rc.marchSkipping();
+                finish(rc, waiting);
+            }
+        }
+    }
+}
+
+} // namespace vdbslab
