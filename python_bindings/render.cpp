@@ -152,15 +152,16 @@ orthographic window width in mm (its height is frame * height / width). Image ro
     py::class_<PyRenderer>(m, "ReferenceRenderer", R"(The exact reference ray caster of an asset's density.
 
 ReferenceRenderer(asset, step=0.5, preset='ctc', exhaustive=False, shading=True, tile=32,
-termination_alpha=0.99, threaded=True, pixel_pitch=1, refine_threshold=0, beams=True). step: sample distance in voxels of the smallest spacing;
+termination_alpha=0.99, threaded=True, pixel_pitch=1, refine_threshold=0, beams=True, cpu_dispatch=True). step: sample distance in voxels of the smallest spacing;
 preset: transfer function ('ctc' endoluminal, 'soft-tissue'); exhaustive: no empty-space skipping
 (same bits, slower); beams: packets of 8x8 rays cross the air as one beam (same bits, faster; off
-to measure them); pixel_pitch: one ray per pitch x pitch pixels, upsampled (a preview speed);
+to measure them); cpu_dispatch: run the march built for AVX2 where the CPU has it (same bits;
+march_instruction_set() says which runs; off to measure it); pixel_pitch: one ray per pitch x pitch pixels, upsampled (a preview speed);
 refine_threshold: with pixel_pitch > 1, adaptive refinement: rays are cast level by level where
 the coarser image bends by more than this (premultiplied RGBA, 0..1).)")
         .def(py::init([](std::shared_ptr<PyAsset> asset, double step, const std::string& preset,
                          bool exhaustive, bool shading, int tile, float terminationAlpha, bool threaded,
-                         int pixelPitch, float refineThreshold, bool beams) {
+                         int pixelPitch, float refineThreshold, bool beams, bool cpuDispatch) {
                  if (!asset) throw py::type_error("ReferenceRenderer: asset must be a vdbslab.Asset");
                  auto r = std::make_unique<PyRenderer>();
                  r->asset = asset;
@@ -176,13 +177,17 @@ the coarser image bends by more than this (premultiplied RGBA, 0..1).)")
                  r->options.pixelPitch = pixelPitch;
                  r->options.refineThreshold = refineThreshold;
                  r->options.beamSkipping = beams;
+                 r->options.cpuDispatch = cpuDispatch;
                  r->options.validate(); // here, not at the first render
                  return r;
              }),
              py::arg("asset"), py::arg("step") = 0.5, py::arg("preset") = "ctc",
              py::arg("exhaustive") = false, py::arg("shading") = true, py::arg("tile") = 32,
              py::arg("termination_alpha") = 0.99f, py::arg("threaded") = true, py::arg("pixel_pitch") = 1,
-             py::arg("refine_threshold") = 0.0f, py::arg("beams") = true)
+             py::arg("refine_threshold") = 0.0f, py::arg("beams") = true, py::arg("cpu_dispatch") = true)
+        .def_static("march_instruction_set", &ReferenceRenderer::marchInstructionSet,
+                    "The march renders with cpu_dispatch run: 'avx2' (GCC builds for x86-64, CPUs with AVX2) "
+                    "or 'baseline'.")
         .def(
             "render",
             [](PyRenderer& self, const Camera& camera, bool withDepth) -> py::object {

@@ -188,6 +188,9 @@ def test_render_small_frame(asset):
     alone = vdbslab.ReferenceRenderer(asset, beams=False)
     assert np.array_equal(alone.render(cam), img)
     assert alone.stats["samples"] == st["samples"]
+    # And the baseline build of the march, where the AVX2 one runs by default.
+    assert vdbslab.ReferenceRenderer.march_instruction_set() in ("avx2", "baseline")
+    assert np.array_equal(vdbslab.ReferenceRenderer(asset, cpu_dispatch=False).render(cam), img)
     # One ray per 2x2 pixels, upsampled: a quarter of the rays, the same frame size, close to it.
     coarse = vdbslab.ReferenceRenderer(asset, pixel_pitch=2)
     low = coarse.render(cam)
