@@ -165,7 +165,9 @@ TEST(TransferFunction, ClassifyIsEvaluateWithPositiveOpacity)
             EXPECT_EQ(hit, def[3] > 0.0f) << tf.name() << " " << hu;
             for (int k = 0; k < 4; ++k) {
                 EXPECT_EQ(bitsOf(e[k]), bitsOf(def[k])) << tf.name() << " " << hu;
-                if (hit) EXPECT_EQ(bitsOf(c[k]), bitsOf(def[k])) << tf.name() << " " << hu;
+                if (hit) {
+                    EXPECT_EQ(bitsOf(c[k]), bitsOf(def[k])) << tf.name() << " " << hu;
+                }
             }
             opaque += hit ? 1 : 0;
         }
