@@ -121,9 +121,9 @@ TEST(RayPacket, SetUpIsEachRaySetUpAloneBitForBit)
             for (int px = 0; px < width; px += RayPacket::kSide) {
                 packet.setUp(source, px, py, std::min(width, px + RayPacket::kSide),
                              std::min(height, py + RayPacket::kSide), worldToIndex, bounds, step);
-                ASSERT_EQ(packet.n, (std::min(width, px + RayPacket::kSide) - px) *
-                                        (std::min(height, py + RayPacket::kSide) - py));
-                for (int k = 0; k < packet.n; ++k) {
+                ASSERT_EQ(packet.count(), (std::min(width, px + RayPacket::kSide) - px) *
+                                              (std::min(height, py + RayPacket::kSide) - py));
+                for (int k = 0; k < packet.count(); ++k) {
                     const RayPacket::Ray& r = packet.at(k);
                     const int x = px + packet.slot[k] % RayPacket::kSide,
                               y = py + packet.slot[k] / RayPacket::kSide;

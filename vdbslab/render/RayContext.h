@@ -118,18 +118,23 @@ template <class Isa> struct ReferenceRenderer::RayContext
     {
         if (skip) {
             const int i = floorToInt(px), j = floorToInt(py), l = floorToInt(pz);
+            const V4* vox = nullptr;
             if (march && march->vox && (i >> 3) == march->cur[0] && (j >> 3) == march->cur[1] &&
-                (l >> 3) == march->cur[2])
-                return BlockStore::sample(march->vox, i & 7, j & 7, l & 7, float(px - double(i)),
+                (l >> 3) == march->cur[2]) {
+                vox = march->vox;
+            } else {
+                const long b = skip->blockIndex(i >> 3, j >> 3, l >> 3);
+                const int slot = b < 0 ? -1 : skip->slot(b);
+                if (slot >= 0) {
+                    vox = skip->store().voxels(slot);
+                } else {
+                    const float u = b < 0 ? NAN : skip->uniformValue(b);
+                    if (u == u) return u; // the tree's value there, exactly
+                }
+            }
+            if (vox)
+                return BlockStore::sample(vox, i & 7, j & 7, l & 7, float(px - double(i)),
                                           float(py - double(j)), float(pz - double(l)))[0];
-            const long b = skip->blockIndex(i >> 3, j >> 3, l >> 3);
-            const int slot = b < 0 ? -1 : skip->slot(b);
-            if (slot >= 0)
-                return BlockStore::sample(skip->store().voxels(slot), i & 7, j & 7, l & 7,
-                                          float(px - double(i)), float(py - double(j)),
-                                          float(pz - double(l)))[0];
-            const float u = b < 0 ? NAN : skip->uniformValue(b);
-            if (u == u) return u; // the tree's value there, exactly
         }
         return sampler.sample(px, py, pz);
     }

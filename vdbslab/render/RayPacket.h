@@ -39,20 +39,22 @@ template <class Isa> struct RayPacket
     };
 
     int x0 = 0, y0 = 0, w = 0, h = 0; ///< the packet's pixels [x0, x0 + w) x [y0, y0 + h)
-    int n = 0;                        ///< rays, w * h
     Ray ray[kRays];                   ///< by slot (y - y0) * kSide + (x - x0)
     int slot[kRays];                  ///< the slot of the k-th ray, rows top to bottom
     /// Per k: RayContext's lattice a = o + tNear d, s = step d and invS = 1 / s (0 where s = 0).
     alignas(16) double la[3][kRays], ls[3][kRays], li[3][kRays];
 
-    /// The k-th ray (k < n).
+    /// The rays, w * h.
+    int count() const { return w * h; }
+    /// The k-th ray (k < count()).
     const Ray& at(int k) const { return ray[slot[k]]; }
 
     /// Sets up the rays of pixels [px, x1) x [py, y1) (at most kSide each way).
     void setUp(const ReferenceRenderer::RaySource& rays, int px, int py, int x1, int y1,
                const openvdb::math::Mat4d& worldToIndex, const openvdb::BBoxd& indexBounds, double step)
     {
-        x0 = px, y0 = py, w = x1 - px, h = y1 - py, n = 0;
+        x0 = px, y0 = py, w = x1 - px, h = y1 - py;
+        int n = 0;
         alignas(16) double O[3][kRays], W[3][kRays], D[3][kRays], T0[kRays], T1[kRays], TN[kRays],
             miss[kRays];
         for (int y = py; y < y1; ++y) {

@@ -4,9 +4,10 @@
 // per-ray march, exact empty-space skipping by proximity-cloud leaps (Cohen & Sheffer 1994) and
 // cell occupancy bits is in RayContext.h, the acceleration structure in SkipStructure.h, the
 // 8x8 ray packets' set-up and common start (a beam through the air, Reshetov et al. 2005) in
-// RayPacket.h and RayBeam.h. Why it
-// is exact: skipping only decides which lattice samples to evaluate; every skipped sample is
-// provably classified zero, so the composited sums are the same floats as `exhaustive`.
+// RayPacket.h and RayBeam.h, a tile's rays in ReferenceTile.h (built twice: here for the
+// baseline, in ReferenceTileAvx2.cpp for AVX2, picked at run time). Why it is exact: skipping only decides
+// which lattice samples to evaluate; every skipped sample is provably classified zero, so the composited sums
+// are the same floats as `exhaustive`.
 #include <vdbslab/render/ReferenceRenderer.h>
 
 #include "render/FrameCheck.h"

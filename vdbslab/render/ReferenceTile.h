@@ -33,7 +33,7 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
         for (int px = tx0; px < tx1; px += RayPacket::kSide) {
             packet.setUp(rays, px, py, std::min(tx1, px + RayPacket::kSide),
                          std::min(ty1, py + RayPacket::kSide), mWorldToIndex, mIndexBounds, step);
-            const int n = packet.n;
+            const int n = packet.count();
             if (beams) packet.startFromBeams(*skip);
             // The march: rays in the arrays' order (k), two at a time where both are inside and
             // skipping (RayContext::marchSkippingPair); each ray's result is its own.

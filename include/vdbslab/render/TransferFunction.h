@@ -50,8 +50,6 @@ public:
     double referenceStepVoxels() const { return mReferenceStep; }
 
     /// Colour (rgb, not premultiplied) and uncorrected opacity at `hu`. NaN -> all zero.
-    /// (Always inlined where the compiler allows: the ray caster calls it for every shaded
-    /// sample, and GCC otherwise keeps it out of line in the large march loop, a call each time.)
     VDBSLAB_ALWAYS_INLINE openvdb::math::Vec4<float> evaluate(float hu) const
     {
         if (!(hu == hu)) return openvdb::math::Vec4<float>(0.0f);
@@ -61,7 +59,9 @@ public:
 
     /// evaluate(hu) into `out` when its opacity is > 0, else false (`out` unspecified): the
     /// classification of one sample, exactly `evaluate(hu)[3] > 0`, with the interpolation
-    /// skipped where a segment is transparent throughout.
+    /// skipped where a segment is transparent throughout. (Always inlined where the compiler
+    /// allows: the ray caster calls it for every sample, and GCC otherwise keeps it out of line
+    /// in the large march loop, a call each time.)
     VDBSLAB_ALWAYS_INLINE bool classify(float hu, openvdb::math::Vec4<float>& out) const
     {
         if (!(hu == hu)) return false;
@@ -74,8 +74,8 @@ public:
     float opacity(float hu) const { return evaluate(hu)[3]; }
 
     /// True when `hu` lies in a zero-opacity interval (or is NaN); then opacity(hu) == 0 exactly.
-    /// The converse holds except where float rounding of evaluate() yields 0 next to an interval,
-    /// so `isTransparent(hu) || !(opacity(hu) > 0)` is the exact, cheap test of a zero sample.
+    /// The converse holds except where float rounding of evaluate() yields 0 next to an interval;
+    /// the exact test of a zero sample is `!classify(hu, c)`.
     bool isTransparent(float hu) const
     {
         if (!(hu == hu)) return true;
@@ -140,7 +140,7 @@ private:
     }
 
     std::vector<TransferPoint> mPoints;
-    std::vector<float> mHu;         ///< the points' HU
+    std::vector<float> mHu;         ///< the points' HU again, contiguous for segment()'s search
     std::vector<Segment> mSegments; ///< n + 1 pieces, see segment()
     std::string mName;
     double mReferenceStep = 1.0;
