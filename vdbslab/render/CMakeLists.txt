@@ -8,13 +8,16 @@ target_link_libraries(vdbslab PRIVATE OpenImageIO::OpenImageIO OpenMeshTools Ope
 # The block store and the tree path of the reference ray caster must round identically (skipping
 # bit-identical to exhaustive): no fused multiply-add contraction in these files.
 # (Source properties set here must name the target's folder to reach the target.)
+# -fno-math-errno: std::sqrt (never of a negative here; errno is never read) then vectorizes,
+# for the lighting (LightingBatch.h) and the camera rays (Camera.cpp); the roundings are the same.
 set_source_files_properties(ReferenceRenderer.cpp SkipStructure.cpp TARGET_DIRECTORY vdbslab
-  PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+  PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno")
+set_source_files_properties(Camera.cpp TARGET_DIRECTORY vdbslab PROPERTIES COMPILE_OPTIONS -fno-math-errno)
 # The march again, built for AVX2 and run where the CPU has it: the same bits, 3-4 % less time
 # (ReferenceTileAvx2.cpp says how baseline callers stay free of AVX2 code). GCC for x86-64 only
 # (its target pragma); other builds have the baseline march alone.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
   target_sources(vdbslab PRIVATE ReferenceTileAvx2.cpp)
-  set_source_files_properties(ReferenceTileAvx2.cpp TARGET_DIRECTORY vdbslab PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+  set_source_files_properties(ReferenceTileAvx2.cpp TARGET_DIRECTORY vdbslab PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno")
   target_compile_definitions(vdbslab PRIVATE VDBSLAB_HAVE_AVX2_TILES=1)
 endif()

@@ -12,8 +12,8 @@
 #include <vdbslab/render/ReferenceRenderer.h>
 
 #include "BlockStore.h"
+#include "LightingBatch.h"
 #include "SkipStructure.h"
-#include "SpecularPower.h"
 #include "TrilinearSampler.h"
 
 #include <algorithm>
@@ -70,23 +70,18 @@ template <class Isa> struct ReferenceRenderer::RayContext
     float rgb[3] = {0, 0, 0}, alpha = 0;
     float depth = Image::kNoHit;
     bool terminated = false;
-    bool normals = false;      ///< accumulate nsum (ReferenceRenderOptions::normals)
-    float nsum[3] = {0, 0, 0}; ///< sum of w_k N_k / |N_k| (world space)
+    bool normals = false; ///< sum the weighted normals too (ReferenceRenderOptions::normals)
     /// The last transparent lattice sample evaluated and its density: the first hit's lower
     /// bracket end when it is the sample just before the hit (both marches evaluate it at the
     /// same position, so reusing it keeps skipping and exhaustive equal bit for bit).
     long lastK = LONG_MIN;
     float lastV = NAN;
     std::uint64_t samples = 0, shaded = 0, leaps = 0, cellTests = 0;
-    /// Shaded samples waiting for their lighting (with `shading` or `normals`). composite() adds
-    /// each sample's opacity at once, since the march's termination needs it, but lights the
-    /// samples kBatch at a time in lightPending(): their lighting (a double square root and
-    /// division, the specular power) has long dependency chains that then overlap in one
-    /// branch-free loop instead of each waiting behind the march's branches. rgb and nsum are
-    /// still summed in sample order with the same operations, so the bits are the same.
-    static constexpr int kBatch = 8;
-    int pending = 0;
-    float pw[kBatch], pc[3][kBatch], pg[3][kBatch]; ///< weight w, unlit colour, gradient
+    /// Where shaded samples go for their lighting (with `shading` or `normals`; LightingBatch.h)
+    /// and this ray's index there. composite() adds each sample's opacity at once, since the
+    /// march's termination needs it; rgb then stays 0 and the batch holds the ray's colour.
+    render_detail::LightingBatch<Isa>* lighting = nullptr;
+    int lightingRay = 0;
 
     /// Interpolated {density, gx, gy, gz} from the tree (the definition the store reproduces):
     /// density by TrilinearSampler, gradient by interpolating the per-voxel central differences.
@@ -212,63 +207,13 @@ template <class Isa> struct ReferenceRenderer::RayContext
         if (depth == Image::kNoHit) depth = float(refineHit(k, t, v));
         const float w = (1.0f - alpha) * alphaK;
         if (shading || normals) {
-            const V4 g = gradient();
-            pw[pending] = w;
-            for (int i = 0; i < 3; ++i) pc[i][pending] = c[i], pg[i][pending] = g[i + 1];
-            if (++pending == kBatch) lightPending();
+            lighting->add(lightingRay, w, c, gradient());
         } else {
             rgb[0] += w * c[0], rgb[1] += w * c[1], rgb[2] += w * c[2];
         }
         alpha += w;
         if (alpha >= termination) terminated = true;
         return terminated;
-    }
-
-    /// Lights the pending samples and adds them to rgb (and nsum) in sample order. Called when
-    /// the batch is full and once after the march.
-    void lightPending()
-    {
-        const int n = pending;
-        pending = 0;
-        if (n == 0) return;
-        const openvdb::math::Mat3d& m = r.mGradientToWorld;
-        const ShadingParameters& sp = r.mShading;
-        double nx[kBatch], ny[kBatch], nz[kBatch], len[kBatch];
-        bool oriented[kBatch];
-        float ndlf[kBatch];
-        for (int s = 0; s < n; ++s) {
-            nx[s] = m(0, 0) * pg[0][s] + m(0, 1) * pg[1][s] + m(0, 2) * pg[2][s];
-            ny[s] = m(1, 0) * pg[0][s] + m(1, 1) * pg[1][s] + m(1, 2) * pg[2][s];
-            nz[s] = m(2, 0) * pg[0][s] + m(2, 1) * pg[1][s] + m(2, 2) * pg[2][s];
-            len[s] = std::sqrt(nx[s] * nx[s] + ny[s] * ny[s] + nz[s] * nz[s]);
-            oriented[s] = len[s] > 1e-20 && std::isfinite(len[s]);
-            // Headlight: light and view both along -ray; two-sided (|N.L|) since the camera sits
-            // inside the lumen. A vanishing or non-finite gradient (flat or non-finite data) is
-            // lit as if facing the light: never a NaN.
-            const double ndl = oriented[s]
-                                   ? std::min(1.0, std::abs(nx[s] * dirWorld[0] + ny[s] * dirWorld[1] +
-                                                            nz[s] * dirWorld[2]) /
-                                                       len[s])
-                                   : 1.0;
-            ndlf[s] = float(ndl);
-        }
-        const bool integral = render_detail::integralShininess(sp.shininess);
-        for (int s = 0; s < n; ++s) { // in sample order: the sums' order is the march's
-            float lit[3] = {pc[0][s], pc[1][s], pc[2][s]};
-            if (shading) {
-                const float diffuse = sp.ambient + sp.diffuse * ndlf[s];
-                const float spec =
-                    sp.specular * (integral
-                                       ? render_detail::binaryPower(ndlf[s], unsigned(sp.shininess), 1.0f)
-                                       : std::pow(ndlf[s], sp.shininess));
-                for (float& l : lit) l = std::min(1.0f, l * diffuse + spec);
-            }
-            if (normals && oriented[s]) {
-                const double k = double(pw[s]) / len[s];
-                nsum[0] += float(k * nx[s]), nsum[1] += float(k * ny[s]), nsum[2] += float(k * nz[s]);
-            }
-            rgb[0] += pw[s] * lit[0], rgb[1] += pw[s] * lit[1], rgb[2] += pw[s] * lit[2];
-        }
     }
 
     /// Every lattice sample from the tree (the exactness baseline).

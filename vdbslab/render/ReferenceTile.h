@@ -7,6 +7,7 @@
 #include <vdbslab/render/ReferenceRenderer.h>
 
 #include "render/InstructionSet.h"
+#include "render/LightingBatch.h"
 #include "render/RayContext.h"
 #include "render/RayPacket.h"
 #include "render/SkipStructure.h"
@@ -29,22 +30,29 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
     using RayPacket = render_detail::RayPacket<Isa>;
     using RayContext = ReferenceRenderer::RayContext<Isa>;
     RayPacket packet;
+    // Shaded samples are lit per packet, all rays together (LightingBatch.h).
+    const bool deferred = opt.shading || opt.normals;
+    render_detail::LightingBatch<Isa> lighting(mGradientToWorld, mShading, opt.shading, opt.normals);
     for (int py = ty0; py < ty1; py += RayPacket::kSide) {
         for (int px = tx0; px < tx1; px += RayPacket::kSide) {
             packet.setUp(rays, px, py, std::min(tx1, px + RayPacket::kSide),
                          std::min(ty1, py + RayPacket::kSide), mWorldToIndex, mIndexBounds, step);
             const int n = packet.count();
             if (beams) packet.startFromBeams(*skip);
+            if (deferred) lighting.reset();
             // The march: rays in the arrays' order (k), two at a time where both are inside and
             // skipping (RayContext::marchSkippingPair); each ray's result is its own.
             auto context = [&](int k) {
                 const typename RayPacket::Ray& r = packet.at(k);
-                return RayContext(*this, sampler, skip, r.o, r.d, r.ray.direction, r.tNear, step, r.ray.tMin,
-                                  stepRatio, opt.terminationAlpha, opt.shading);
+                RayContext rc(*this, sampler, skip, r.o, r.d, r.ray.direction, r.tNear, step, r.ray.tMin,
+                              stepRatio, opt.terminationAlpha, opt.shading);
+                rc.lighting = &lighting, rc.lightingRay = k;
+                return rc;
             };
             auto place = [&](RayContext& rc, int k) {
                 const typename RayPacket::Ray& r = packet.at(k);
                 rc.normals = opt.normals;
+                if (deferred) lighting.direction(k, r.ray.direction);
                 rc.tClip0 = r.t0;
                 for (int a = 0; a < 3; ++a)
                     rc.a[a] = packet.la[a][k], rc.s[a] = packet.ls[a][k], rc.invS[a] = packet.li[a][k];
@@ -55,14 +63,15 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
                     rc.kBegin =
                         std::max(rc.kBegin, render_detail::ceilToLong((r.tBeam - rc.tNear) / step) - 1);
             };
+            auto pixel = [&](int k) {
+                return image.index(px + packet.slot[k] % RayPacket::kSide,
+                                   py + packet.slot[k] / RayPacket::kSide);
+            };
             auto finish = [&](RayContext& rc, int k) {
-                rc.lightPending();
-                const int x = px + packet.slot[k] % RayPacket::kSide,
-                          y = py + packet.slot[k] / RayPacket::kSide;
-                float* out = image.pixel(x, y);
+                const std::size_t i = pixel(k);
+                float* out = image.rgba.data() + 4 * i;
                 out[0] = rc.rgb[0], out[1] = rc.rgb[1], out[2] = rc.rgb[2], out[3] = rc.alpha;
-                image.depth[image.index(x, y)] = rc.depth;
-                if (opt.normals) std::copy(rc.nsum, rc.nsum + 3, image.normal.data() + 3 * image.index(x, y));
+                image.depth[i] = rc.depth;
                 ++stats.rays;
                 stats.samples += rc.samples;
                 stats.shadedSamples += rc.shaded;
@@ -96,6 +105,15 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
                 place(rc, waiting);
                 rc.marchSkipping();
                 finish(rc, waiting);
+            }
+            if (deferred) { // the colours (rgb was 0) and normals of the packet's rays
+                lighting.flush();
+                for (int k = 0; k < n; ++k) {
+                    const std::size_t i = pixel(k);
+                    std::copy(lighting.rgb(k), lighting.rgb(k) + 3, image.rgba.data() + 4 * i);
+                    if (opt.normals)
+                        std::copy(lighting.normal(k), lighting.normal(k) + 3, image.normal.data() + 3 * i);
+                }
             }
         }
     }
