@@ -64,11 +64,27 @@ template <class Isa> struct ReferenceRenderer::RayContext
         const std::uint8_t* cellDist = nullptr;
         float uniform = NAN; ///< the block's constant value (SkipStructure::uniformValue), if any
     };
-    /// The skipping march in progress (null otherwise): densityAt() reuses its block's look-ups.
+    /// The skipping march's state, kept after it ends (null before it starts): densityAt()
+    /// reuses the look-ups of the block it is in.
+    MarchState state;
     const MarchState* march = nullptr;
     long kBegin = 0, kEnd = 0;
     float rgb[3] = {0, 0, 0}, alpha = 0;
-    float depth = Image::kNoHit;
+    float depth = Image::kNoHit; ///< set by the refinement after the march
+    /// The first shaded sample and the march's last transparent one then, which refineBegin()
+    /// reads after the march.
+    long hitK = -1;
+    float hitV = NAN;
+    long hitLastK = LONG_MIN;
+    float hitLastV = NAN;
+    /// A refinement between its stages: the bracket, the regula falsi position and its density.
+    struct Refinement
+    {
+        double tLo, tHi, tm;
+        float vLo, vHi, edge, vm;
+        bool pending;
+    };
+    Refinement refine{0, 0, 0, 0, 0, 0, 0, false};
     bool terminated = false;
     bool normals = false; ///< sum the weighted normals too (ReferenceRenderOptions::normals)
     /// The last transparent lattice sample evaluated and its density: the first hit's lower
@@ -141,45 +157,50 @@ template <class Isa> struct ReferenceRenderer::RayContext
         return r.mTf.classify(v, c);
     }
 
-    /// First point of the ray with non-zero opacity before lattice sample k (depth tHi, density
-    /// `vHi`, opaque): in (t_{k-1}, tHi], or (tClip0, tHi] when sample k - 1 lies before the
-    /// clipped range. Along a bracket of one step the interpolated density is close to linear,
-    /// so one regula falsi step on it against the edge of the zero-opacity interval that holds
-    /// the lower end's density, then the secant on the narrowed bracket, finds the edge within
-    /// 0.002 mm on average (docs/reference-renderer.md); that costs 1-2 density samples (the
-    /// lower end is usually the march's previous sample) instead of bisection's 6. Bisection (5
-    /// halvings: step / 32) remains for the cases without such an edge (a NaN end, an end
-    /// classified zero only by rounding).
-    double refineHit(long k, double tHi, float vHi)
+    /// The first hit's depth: the first point of the ray with non-zero opacity before its first
+    /// shaded lattice sample k (depth tHi, density vHi): in (t_{k-1}, tHi], or (tClip0, tHi] when
+    /// sample k - 1 lies before the clipped range. Along a bracket of one step the interpolated
+    /// density is close to linear, so one regula falsi step on it against the edge of the
+    /// zero-opacity interval that holds the lower end's density, then the secant on the narrowed
+    /// bracket, finds the edge within 0.002 mm on average (docs/reference-renderer.md); that
+    /// costs 1-2 density samples (the lower end is usually the march's previous sample) instead
+    /// of bisection's 6. Bisection (5 halvings: step / 32) remains for the cases without such an
+    /// edge (a NaN end, an end classified zero only by rounding).
+    ///
+    /// In three stages, refineBegin(), refineSample() and refineEnd(), so that a packet's rays
+    /// run each stage in turn (ReferenceTile.h): one ray's refinement is a chain of dependent
+    /// operations (secant, density sample, classification, secant) that waits on itself, while
+    /// the rays' chains of one stage are independent and overlap. Each ray's operations are the
+    /// same in the same order as refining it alone.
+
+    /// Up to the regula falsi step's position (or the whole refinement where it needs none).
+    void refineBegin()
     {
-        double tLo = tNear + double(k - 1) * step;
+        if (hitK < 0) return;
+        const long k = hitK;
+        double tLo = tNear + double(k - 1) * step, tHi = tNear + double(k) * step;
         float vLo;
+        const float vHi = hitV;
         if (tLo < tClip0)
             tLo = tClip0, vLo = densityAt(tLo);
-        else if (lastK == k - 1)
-            vLo = lastV;
+        else if (hitLastK == k - 1)
+            vLo = hitLastV;
         else
             vLo = densityAt(a[0] + double(k - 1) * s[0], a[1] + double(k - 1) * s[1],
                             a[2] + double(k - 1) * s[2]);
-        if (opaqueAt(vLo)) return tLo;
+        if (opaqueAt(vLo)) {
+            depth = float(tLo);
+            return;
+        }
         float edge = NAN;
         if (std::isfinite(vLo) && std::isfinite(vHi))
             for (const auto& z : r.mTf.zeroOpacityIntervals())
                 if (vLo >= z.first && vLo <= z.second)
                     edge = vHi > z.second ? z.second : (vHi < z.first ? z.first : NAN);
         if (std::isfinite(edge)) {
-            // Non-finite densities met on the way (NaN, +-inf voxels) fall back to halving.
-            auto secant = [&](double lo, double hi) {
-                const double f = double(edge - vLo) / double(vHi - vLo);
-                return std::isfinite(f) ? std::clamp(f, lo, hi) : 0.5;
-            };
-            const double tm = tLo + (tHi - tLo) * secant(0.01, 0.99);
-            const float vm = densityAt(tm);
-            if (opaqueAt(vm))
-                tHi = tm, vHi = vm;
-            else
-                tLo = tm, vLo = vm;
-            return tLo + (tHi - tLo) * secant(0.0, 1.0);
+            const double tm = tLo + (tHi - tLo) * secant(edge, vLo, vHi, 0.01, 0.99);
+            refine = Refinement{tLo, tHi, tm, vLo, vHi, edge, NAN, true};
+            return;
         }
         for (int i = 0; i < 5; ++i) {
             const double tm = 0.5 * (tLo + tHi);
@@ -188,7 +209,31 @@ template <class Isa> struct ReferenceRenderer::RayContext
             else
                 tLo = tm;
         }
-        return tHi;
+        depth = float(tHi);
+    }
+    /// The density at the regula falsi step's position.
+    void refineSample()
+    {
+        if (refine.pending) refine.vm = densityAt(refine.tm);
+    }
+    /// The narrowed bracket and the secant on it.
+    void refineEnd()
+    {
+        if (!refine.pending) return;
+        Refinement& h = refine;
+        h.pending = false;
+        if (opaqueAt(h.vm))
+            h.tHi = h.tm, h.vHi = h.vm;
+        else
+            h.tLo = h.tm, h.vLo = h.vm;
+        depth = float(h.tLo + (h.tHi - h.tLo) * secant(h.edge, h.vLo, h.vHi, 0.0, 1.0));
+    }
+    /// Where the line through densities vLo, vHi (bracket ends 0, 1) meets `edge`, clamped to
+    /// [lo, hi]; the midpoint where that is not finite (non-finite densities met on the way).
+    static double secant(float edge, float vLo, float vHi, double lo, double hi)
+    {
+        const double f = double(edge - vLo) / double(vHi - vLo);
+        return std::isfinite(f) ? std::clamp(f, lo, hi) : 0.5;
     }
 
     /// Classifies, shades and composites sample k of density `v`; `gradient()` yields the
@@ -203,8 +248,7 @@ template <class Isa> struct ReferenceRenderer::RayContext
         }
         ++shaded;
         const float alphaK = TransferFunction::correctOpacity(c[3], stepRatio);
-        const double t = tNear + double(k) * step;
-        if (depth == Image::kNoHit) depth = float(refineHit(k, t, v));
+        if (hitK < 0) hitK = k, hitV = v, hitLastK = lastK, hitLastV = lastV;
         const float w = (1.0f - alpha) * alphaK;
         if (shading || normals) {
             lighting->add(lightingRay, w, c, gradient());
@@ -316,12 +360,10 @@ template <class Isa> struct ReferenceRenderer::RayContext
     /// The skipping march: the same samples as marchExhaustive less provably transparent ones.
     void marchSkipping()
     {
-        MarchState st;
-        st.k = kBegin;
-        march = &st;
-        while (stepSkipping(st)) {
+        state.k = kBegin;
+        march = &state;
+        while (stepSkipping(state)) {
         }
-        march = nullptr;
     }
 
     /// The skipping marches of two rays, step by step in turn. Each step waits on its own ray's
@@ -330,14 +372,13 @@ template <class Isa> struct ReferenceRenderer::RayContext
     /// chains side by side fill it. Each ray's own operations and their order are unchanged.
     static void marchSkippingPair(RayContext& r0, RayContext& r1)
     {
-        MarchState s0, s1;
+        MarchState &s0 = r0.state, &s1 = r1.state;
         s0.k = r0.kBegin, s1.k = r1.kBegin;
         r0.march = &s0, r1.march = &s1;
         bool on0 = true, on1 = true;
         while (on0 && on1) on0 = r0.stepSkipping(s0), on1 = r1.stepSkipping(s1);
         while (on0) on0 = r0.stepSkipping(s0);
         while (on1) on1 = r1.stepSkipping(s1);
-        r0.march = r1.march = nullptr;
     }
 };
 

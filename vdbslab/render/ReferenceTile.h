@@ -13,6 +13,8 @@
 #include "render/SkipStructure.h"
 
 #include <algorithm>
+#include <new>
+#include <type_traits>
 
 namespace vdbslab {
 
@@ -30,6 +32,8 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
     using RayPacket = render_detail::RayPacket<Isa>;
     using RayContext = ReferenceRenderer::RayContext<Isa>;
     RayPacket packet;
+    static_assert(std::is_trivially_destructible_v<RayContext>, "contexts are reused undestroyed");
+    alignas(RayContext) unsigned char contexts[RayPacket::kRays * sizeof(RayContext)];
     // Shaded samples are lit per packet, all rays together (LightingBatch.h).
     const bool deferred = opt.shading || opt.normals;
     render_detail::LightingBatch<Isa> lighting(mGradientToWorld, mShading, opt.shading, opt.normals);
@@ -79,33 +83,29 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
                 stats.leaps += rc.leaps;
                 stats.cellTests += rc.cellTests;
             };
+            // Every ray's context lives until the packet is done: after all marches the hits are
+            // refined, stage by stage over the rays (RayContext::refineBegin), and the pixels
+            // written.
+            RayContext* ctx = reinterpret_cast<RayContext*>(contexts);
             int waiting = -1; // an inside ray waiting for a second one
             for (int k = 0; k < n; ++k) {
-                RayContext rc = context(k);
-                if (!packet.at(k).inside) { // nothing to march: the empty pixel
-                    finish(rc, k);
-                    continue;
-                }
+                RayContext& rc = *new (&ctx[k]) RayContext(context(k));
+                if (!packet.at(k).inside) continue; // nothing to march: the empty pixel
                 place(rc, k);
                 if (!skip) {
                     rc.marchExhaustive();
-                    finish(rc, k);
                 } else if (waiting < 0) {
                     waiting = k;
                 } else {
-                    RayContext first = context(waiting);
-                    place(first, waiting);
-                    RayContext::marchSkippingPair(first, rc);
-                    finish(first, waiting), finish(rc, k);
+                    RayContext::marchSkippingPair(ctx[waiting], rc);
                     waiting = -1;
                 }
             }
-            if (waiting >= 0) {
-                RayContext rc = context(waiting);
-                place(rc, waiting);
-                rc.marchSkipping();
-                finish(rc, waiting);
-            }
+            if (waiting >= 0) ctx[waiting].marchSkipping();
+            for (int k = 0; k < n; ++k) ctx[k].refineBegin();
+            for (int k = 0; k < n; ++k) ctx[k].refineSample();
+            for (int k = 0; k < n; ++k) ctx[k].refineEnd();
+            for (int k = 0; k < n; ++k) finish(ctx[k], k);
             if (deferred) { // the colours (rgb was 0) and normals of the packet's rays
                 lighting.flush();
                 for (int k = 0; k < n; ++k) {
