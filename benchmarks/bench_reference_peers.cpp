@@ -72,11 +72,12 @@ Alternated alternate(const ReferenceRenderer& renderer, const Camera& cam, const
 {
     std::vector<double> ta, tb;
     Alternated out;
+    Image img;
     for (int f = 0; f < frames; ++f)
         for (int k = 0; k < 2; ++k) {
             const bool first = (f + k) % 2 == 0;
             const double t0 = nowMs();
-            const Image img = renderer.render(cam, first ? a : b);
+            renderer.renderInto(cam, first ? a : b, img);
             (first ? ta : tb).push_back(nowMs() - t0);
             out.sameBits = out.sameBits && img.rgba == expected.rgba && img.depth == expected.depth;
         }
@@ -203,7 +204,7 @@ try {
     const double cpu0 = cpuMs();
     for (int f = 0; f < frames; ++f) {
         t0 = nowMs();
-        ours = renderer.render(cam, opt);
+        renderer.renderInto(cam, opt, ours); // a viewer's reused frame buffer
         times.push_back(nowMs() - t0);
     }
     const double oursCpuMs = (cpuMs() - cpu0) / frames;

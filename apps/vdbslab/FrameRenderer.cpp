@@ -45,7 +45,7 @@ void FrameRenderer::render(const Camera& camera, Image& out)
     if (mSlab)
         mSlab->render(camera, out, &mSlabStats);
     else
-        out = mReference->render(camera, mReferenceOptions, &mReferenceStats);
+        mReference->renderInto(camera, mReferenceOptions, out, &mReferenceStats);
 }
 
 std::size_t FrameRenderer::prefetch(const std::vector<Camera>& upcoming, std::size_t maxImages)

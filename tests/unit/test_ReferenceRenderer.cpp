@@ -191,6 +191,44 @@ TEST(ReferenceRenderer, Avx2MarchIsTheBaselineBitForBit)
     }
 }
 
+TEST(ReferenceRenderer, RenderIntoIsRenderBitForBit)
+{
+    // A frame reused across cameras, sizes, presets and options (a viewer's frame buffer) must
+    // hold exactly render()'s image each time: every value overwritten, including after a frame
+    // full of NaN, and normals emptied or written as asked. A pitch above 1 assigns render()'s.
+    const TubeScene s = makeTube(Vec3d(0.7, 1.0, 1.3), 30.0);
+    Image frame(70, 50);
+    std::fill(frame.rgba.begin(), frame.rgba.end(), NAN);
+    std::fill(frame.depth.begin(), frame.depth.end(), NAN);
+    int frames = 0;
+    for (const char* preset : {"ctc", "soft-tissue"}) {
+        const ReferenceRenderer r(s.grid, TransferFunction::preset(preset));
+        for (int i = 0; i < 6; ++i) {
+            const int w = i == 3 ? 41 : 70, h = i == 3 ? 33 : 50;
+            const Camera cam =
+                Camera::lookAt(Vec3d(0.5 * i, 0, -20), Vec3d(1, 1 - 0.3 * i, 10), Vec3d(0, 1, 0), 60, w, h);
+            ReferenceRenderOptions o;
+            o.normals = i == 1 || i == 3;
+            o.shading = i != 4;
+            o.exhaustive = i == 2;
+            o.pixelPitch = i == 5 ? 2 : 1;
+            ReferenceRenderStats sa, sb;
+            const Image want = r.render(cam, o, &sa);
+            r.renderInto(cam, o, frame, &sb);
+            EXPECT_EQ(frame.width, w);
+            EXPECT_EQ(frame.height, h);
+            EXPECT_TRUE(bitIdentical(frame, want)) << preset << " " << i;
+            ASSERT_EQ(frame.normal.size(), want.normal.size()) << preset << " " << i;
+            EXPECT_EQ(
+                std::memcmp(frame.normal.data(), want.normal.data(), want.normal.size() * sizeof(float)), 0);
+            EXPECT_EQ(sa.samples, sb.samples);
+            EXPECT_TRUE(isValidFrame(frame));
+            ++frames;
+        }
+    }
+    EXPECT_EQ(frames, 12);
+}
+
 TEST(ReferenceRenderer, NormalsAreTheWallsAndChangeNothingElse)
 {
     // Per pixel the opacity-weighted sum of unit world normals (the slab renderer's deferred

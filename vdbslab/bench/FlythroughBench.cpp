@@ -390,9 +390,9 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     const std::size_t total = poses.size() * (o.configs.size() + 1 + warmRows);
     std::size_t done = 0;
     // Temporal stability: each configuration's previous frame, slab set and eye layer.
-    Image previousRef;
+    Image previousRef, spareRef; // the reference frame before, and a frame buffer to reuse
     std::vector<Image> previous(o.configs.size());
-    // Slab frames render into recycled images, as a viewer's would.
+    // Frames render into recycled images, as a viewer's would.
     std::vector<Image> spare(o.configs.size());
     std::vector<int> previousAxis(o.configs.size(), -1);
     std::vector<std::int64_t> previousLayer(o.configs.size(), 0);
@@ -423,7 +423,8 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
         const CameraPathPoint& p = poses[f];
         const Camera cam = cameraAt(f);
         auto t0 = Clock::now();
-        Image ref = reference.render(cam);
+        Image ref = std::move(spareRef);
+        reference.renderInto(cam, {}, ref);
         refMs.push_back(ms(t0));
         report.referenceChange.push_back(previousRef.width ? meanAbsDifference(ref, previousRef) : 0.0);
         const openvdb::Vec3d eyeIndex = asset.lumen->transform().worldToIndex(p.position);
@@ -443,7 +444,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
                 ro.pixelPitch = bc.pixelPitch;
                 ro.refineThreshold = bc.refineThreshold;
                 ReferenceRenderStats rs;
-                img = reference.render(cam, ro, &rs);
+                reference.renderInto(cam, ro, img, &rs);
                 r.raysPerPixel += double(rs.rays) / (double(o.width) * o.height);
             } else {
                 slab[c]->render(cam, img, &st);
@@ -476,6 +477,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
             stats[c].push_back(st);
             if (o.progress) o.progress(++done, total);
         }
+        spareRef = std::move(previousRef);
         previousRef = std::move(ref);
         runPeak = std::max(runPeak, peakRss());
     }
@@ -488,11 +490,12 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
         const int n = std::min<int>(o.peerFrames, int(poses.size()));
         std::vector<Camera> cams;
         std::vector<double> ours;
+        Image frame;
         auto timeOurs = [&] {
             for (const Camera& cam : cams) {
                 checkInterrupt(o.interrupter);
                 const auto t = Clock::now();
-                (void)reference.render(cam);
+                reference.renderInto(cam, {}, frame);
                 ours.push_back(ms(t));
             }
         };

@@ -155,8 +155,29 @@ Image ReferenceRenderer::render(const Camera& camera, const ReferenceRenderOptio
         [&gen](double px, double py) { return gen.generate(px, py); }, opt, stats);
 }
 
+void ReferenceRenderer::renderInto(const Camera& camera, const ReferenceRenderOptions& opt, Image& frame,
+                                   ReferenceRenderStats* stats) const
+{
+    camera.validate();
+    opt.validate();
+    if (opt.pixelPitch != 1) {
+        frame = render(camera, opt, stats);
+        return;
+    }
+    renderRaysInto(camera.width, camera.height, CameraRays(camera), opt, stats, frame);
+}
+
 Image ReferenceRenderer::renderRays(int width, int height, const RaySource& rays,
                                     const ReferenceRenderOptions& opt, ReferenceRenderStats* stats) const
+{
+    Image image;
+    renderRaysInto(width, height, rays, opt, stats, image);
+    return image;
+}
+
+void ReferenceRenderer::renderRaysInto(int width, int height, const RaySource& rays,
+                                       const ReferenceRenderOptions& opt, ReferenceRenderStats* stats,
+                                       Image& image) const
 {
     if (width < 1 || height < 1 || width > 65536 || height > 65536)
         throw Error("reference renderer: image size must be in 1..65536");
@@ -164,8 +185,16 @@ Image ReferenceRenderer::renderRays(int width, int height, const RaySource& rays
     const SkipStructure* skip = opt.exhaustive || mIndexBounds.empty() ? nullptr : &skipStructure();
     checkInterrupt(opt.interrupter);
 
-    Image image(width, height);
-    if (opt.normals) image.normal.assign(std::size_t(width) * std::size_t(height) * 3, 0.0f);
+    // Every pixel's rgba and depth (and normal) is written by its tile: a reused image needs no
+    // clearing.
+    const std::size_t pixels = std::size_t(width) * std::size_t(height);
+    if (image.width != width || image.height != height || image.rgba.size() != 4 * pixels ||
+        image.depth.size() != pixels)
+        image = Image(width, height);
+    if (opt.normals)
+        image.normal.resize(3 * pixels);
+    else
+        image.normal.clear();
     auto tileRenderer = &ReferenceRenderer::renderTile<render_detail::BaselineIsa>;
 #if defined(VDBSLAB_HAVE_AVX2_TILES)
     if (opt.cpuDispatch && avx2Tiles()) tileRenderer = &ReferenceRenderer::renderTile<render_detail::Avx2Isa>;
@@ -197,7 +226,6 @@ Image ReferenceRenderer::renderRays(int width, int height, const RaySource& rays
         for (const ReferenceRenderStats& s : tileStats) *stats += s;
     }
     render_detail::checkFrame(image, "reference renderer");
-    return image;
 }
 
 } // namespace vdbslab

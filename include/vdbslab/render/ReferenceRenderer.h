@@ -117,6 +117,13 @@ public:
     /// called from several threads at once on one renderer (tests/unit/test_Concurrency.cpp).
     Image render(const Camera& camera, const ReferenceRenderOptions& options = {},
                  ReferenceRenderStats* stats = nullptr) const;
+    /// render() into `frame`, the same bits, reusing its buffers where its size is the camera's
+    /// (a viewer's frame buffer: no allocation and no clearing per frame, which at 512^2 cost a
+    /// serial 0.5 ms); every value is overwritten, and `normal` is emptied without
+    /// options.normals. At a pixel pitch above 1 it assigns render()'s image. On an exception
+    /// `frame` holds no valid image.
+    void renderInto(const Camera& camera, const ReferenceRenderOptions& options, Image& frame,
+                    ReferenceRenderStats* stats = nullptr) const;
 
     /// One world ray per pixel, from any projection (the slab renderer's oblique parallel
     /// projections onto slab faces). `ray` must be thread-safe; directions must be unit length.
@@ -160,6 +167,9 @@ public:
 private:
     /// One ray's march, and the renderer of one tile, for instruction set Isa (render/InstructionSet.h).
     template <class Isa> struct RayContext;
+    /// renderRays() into `image` (reused where its size is width x height).
+    void renderRaysInto(int width, int height, const RaySource& rays, const ReferenceRenderOptions& options,
+                        ReferenceRenderStats* stats, Image& image) const;
     template <class Isa>
     void renderTile(const RaySource& rays, const ReferenceRenderOptions& options, const SkipStructure* skip,
                     int tx0, int ty0, int tx1, int ty1, Image& image, ReferenceRenderStats& stats) const;
