@@ -86,10 +86,10 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
             // Every ray's context lives until the packet is done: after all marches the hits are
             // refined, stage by stage over the rays (RayContext::refineBegin), and the pixels
             // written.
-            RayContext* ctx = reinterpret_cast<RayContext*>(contexts);
-            int waiting = -1; // an inside ray waiting for a second one
+            RayContext* ctx[RayPacket::kRays]; // the objects placed in `contexts`
+            int waiting = -1;                  // an inside ray waiting for a second one
             for (int k = 0; k < n; ++k) {
-                RayContext& rc = *new (&ctx[k]) RayContext(context(k));
+                RayContext& rc = *(ctx[k] = new (contexts + k * sizeof(RayContext)) RayContext(context(k)));
                 if (!packet.at(k).inside) continue; // nothing to march: the empty pixel
                 place(rc, k);
                 if (!skip) {
@@ -97,15 +97,15 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
                 } else if (waiting < 0) {
                     waiting = k;
                 } else {
-                    RayContext::marchSkippingPair(ctx[waiting], rc);
+                    RayContext::marchSkippingPair(*ctx[waiting], rc);
                     waiting = -1;
                 }
             }
-            if (waiting >= 0) ctx[waiting].marchSkipping();
-            for (int k = 0; k < n; ++k) ctx[k].refineBegin();
-            for (int k = 0; k < n; ++k) ctx[k].refineSample();
-            for (int k = 0; k < n; ++k) ctx[k].refineEnd();
-            for (int k = 0; k < n; ++k) finish(ctx[k], k);
+            if (waiting >= 0) ctx[waiting]->marchSkipping();
+            for (int k = 0; k < n; ++k) ctx[k]->refineBegin();
+            for (int k = 0; k < n; ++k) ctx[k]->refineSample();
+            for (int k = 0; k < n; ++k) ctx[k]->refineEnd();
+            for (int k = 0; k < n; ++k) finish(*ctx[k], k);
             if (deferred) { // the colours (rgb was 0) and normals of the packet's rays
                 lighting.flush();
                 for (int k = 0; k < n; ++k) {
