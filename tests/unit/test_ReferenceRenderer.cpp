@@ -219,8 +219,11 @@ TEST(ReferenceRenderer, RenderIntoIsRenderBitForBit)
             EXPECT_EQ(frame.height, h);
             EXPECT_TRUE(bitIdentical(frame, want)) << preset << " " << i;
             ASSERT_EQ(frame.normal.size(), want.normal.size()) << preset << " " << i;
-            EXPECT_EQ(
-                std::memcmp(frame.normal.data(), want.normal.data(), want.normal.size() * sizeof(float)), 0);
+            if (!want.normal.empty()) { // memcmp must not see the null data() of empty vectors
+                EXPECT_EQ(
+                    std::memcmp(frame.normal.data(), want.normal.data(), want.normal.size() * sizeof(float)),
+                    0);
+            }
             EXPECT_EQ(sa.samples, sb.samples);
             EXPECT_TRUE(isValidFrame(frame));
             ++frames;
