@@ -68,7 +68,7 @@ public:
         mCount = 0;
         if (n == 0) return;
         for (int s = n; s < ((n + 3) & ~3); ++s) { // zero lanes, lit as facing the light, not summed
-            mRay[s] = 0;
+            mRay[s] = mRay[n - 1];                 // a ray whose direction is set
             for (int i = 0; i < 3; ++i) mC[i][s] = 0.0f, mG[i][s] = 0.0f;
         }
         const openvdb::math::Mat3d& m = mM;

@@ -35,10 +35,9 @@ template <class Isa> struct ReferenceRenderer::RayContext
     const ReferenceRenderer& r;
     TrilinearSampler& sampler;
     const SkipStructure* skip; ///< null: exhaustive march from the tree only
-    openvdb::Vec3d o, d, dirWorld;
+    openvdb::Vec3d o, d;
     double tNear, step, tClip0;
     float stepRatio, termination;
-    bool shading;
     /// Set before a march: a = o + tNear d, s = step d, invS = 1 / s (0 where s = 0).
     double a[3], s[3], invS[3];
 
@@ -46,11 +45,10 @@ template <class Isa> struct ReferenceRenderer::RayContext
     // (a rep stos per ray, 2 % of a frame), while these members are all set here or before use.
     RayContext(const ReferenceRenderer& renderer, TrilinearSampler& trilinear,
                const SkipStructure* skipStructure, const openvdb::Vec3d& origin,
-               const openvdb::Vec3d& direction, const openvdb::Vec3d& worldDirection, double latticeOrigin,
-               double stepMm, double clip0, float stepRatioK, float terminationAlpha, bool shade)
-        : r(renderer), sampler(trilinear), skip(skipStructure), o(origin), d(direction),
-          dirWorld(worldDirection), tNear(latticeOrigin), step(stepMm), tClip0(clip0), stepRatio(stepRatioK),
-          termination(terminationAlpha), shading(shade)
+               const openvdb::Vec3d& direction, double latticeOrigin, double stepMm, double clip0,
+               float stepRatioK, float terminationAlpha)
+        : r(renderer), sampler(trilinear), skip(skipStructure), o(origin), d(direction), tNear(latticeOrigin),
+          step(stepMm), tClip0(clip0), stepRatio(stepRatioK), termination(terminationAlpha)
     {
     }
     /// The skipping march's place and the look-ups of the block it is in.
@@ -86,16 +84,16 @@ template <class Isa> struct ReferenceRenderer::RayContext
     };
     Refinement refine{0, 0, 0, 0, 0, 0, 0, false};
     bool terminated = false;
-    bool normals = false; ///< sum the weighted normals too (ReferenceRenderOptions::normals)
     /// The last transparent lattice sample evaluated and its density: the first hit's lower
     /// bracket end when it is the sample just before the hit (both marches evaluate it at the
     /// same position, so reusing it keeps skipping and exhaustive equal bit for bit).
     long lastK = LONG_MIN;
     float lastV = NAN;
     std::uint64_t samples = 0, shaded = 0, leaps = 0, cellTests = 0;
-    /// Where shaded samples go for their lighting (with `shading` or `normals`; LightingBatch.h)
-    /// and this ray's index there. composite() adds each sample's opacity at once, since the
-    /// march's termination needs it; rgb then stays 0 and the batch holds the ray's colour.
+    /// Where shaded samples go for their lighting (LightingBatch.h; null without shading and
+    /// normals: rgb sums the unlit colours) and this ray's index there. composite() adds each
+    /// sample's opacity at once, since the march's termination needs it; with a batch rgb stays
+    /// 0 and the batch holds the ray's colour.
     render_detail::LightingBatch<Isa>* lighting = nullptr;
     int lightingRay = 0;
 
@@ -250,7 +248,7 @@ template <class Isa> struct ReferenceRenderer::RayContext
         const float alphaK = TransferFunction::correctOpacity(c[3], stepRatio);
         if (hitK < 0) hitK = k, hitV = v, hitLastK = lastK, hitLastV = lastV;
         const float w = (1.0f - alpha) * alphaK;
-        if (shading || normals) {
+        if (lighting) {
             lighting->add(lightingRay, w, c, gradient());
         } else {
             rgb[0] += w * c[0], rgb[1] += w * c[1], rgb[2] += w * c[2];

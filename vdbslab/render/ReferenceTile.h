@@ -37,6 +37,7 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
     // Shaded samples are lit per packet, all rays together (LightingBatch.h).
     const bool deferred = opt.shading || opt.normals;
     render_detail::LightingBatch<Isa> lighting(mGradientToWorld, mShading, opt.shading, opt.normals);
+    static_assert(decltype(lighting)::kRays == RayPacket::kRays, "a batch holds one packet's rays");
     for (int py = ty0; py < ty1; py += RayPacket::kSide) {
         for (int px = tx0; px < tx1; px += RayPacket::kSide) {
             packet.setUp(rays, px, py, std::min(tx1, px + RayPacket::kSide),
@@ -48,14 +49,13 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
             // skipping (RayContext::marchSkippingPair); each ray's result is its own.
             auto context = [&](int k) {
                 const typename RayPacket::Ray& r = packet.at(k);
-                RayContext rc(*this, sampler, skip, r.o, r.d, r.ray.direction, r.tNear, step, r.ray.tMin,
-                              stepRatio, opt.terminationAlpha, opt.shading);
-                rc.lighting = &lighting, rc.lightingRay = k;
+                RayContext rc(*this, sampler, skip, r.o, r.d, r.tNear, step, r.ray.tMin, stepRatio,
+                              opt.terminationAlpha);
+                rc.lighting = deferred ? &lighting : nullptr, rc.lightingRay = k;
                 return rc;
             };
             auto place = [&](RayContext& rc, int k) {
                 const typename RayPacket::Ray& r = packet.at(k);
-                rc.normals = opt.normals;
                 if (deferred) lighting.direction(k, r.ray.direction);
                 rc.tClip0 = r.t0;
                 for (int a = 0; a < 3; ++a)
