@@ -44,8 +44,12 @@ if [ "$what" = address ] || [ "$what" = all ]; then
   export ASAN_OPTIONS="log_path=$reports/asan:detect_stack_use_after_return=1:strict_string_checks=1:check_initialization_order=1"
   export UBSAN_OPTIONS="log_path=$reports/ubsan:print_stacktrace=1:halt_on_error=1:suppressions=$root/tests/sanitizer/ubsan.supp"
   # Python (no instrumented module) and the installed-package test are covered by the main build.
-  ctest --test-dir build-asan --output-on-failure -j"$jobs" --timeout 1800 -E '^(python_interop|embedding_package)$'
-  check_reports "$reports" "ASan + UBSan (unit, CLI and fuzz smoke tests)"
+  # A report fails its test after the test's own output says it passed (the report is written at
+  # exit, to a file): print the reports before giving ctest's failure.
+  status=0
+  ctest --test-dir build-asan --output-on-failure -j"$jobs" --timeout 1800 -E '^(python_interop|embedding_package)$' || status=$?
+  check_reports "$reports" "ASan + UBSan (unit, CLI and fuzz smoke tests)" || status=1
+  [ "$status" -eq 0 ] || exit "$status"
   echo "sanitize: address build and tests took $((SECONDS - start)) s" >&2
 fi
 
@@ -55,8 +59,10 @@ if [ "$what" = thread ] || [ "$what" = all ]; then
   cmake --build build-tsan -j"$jobs" --target test_concurrency
   reports=$root/build-tsan/sanitizer-reports
   rm -rf "$reports" && mkdir -p "$reports"
+  status=0
   TSAN_OPTIONS="log_path=$reports/tsan:halt_on_error=1:second_deadlock_stack=1:suppressions=$root/tests/sanitizer/tsan.supp" \
-    build-tsan/tests/test_concurrency
-  check_reports "$reports" "TSan (concurrency tests)"
+    build-tsan/tests/test_concurrency || status=$?
+  check_reports "$reports" "TSan (concurrency tests)" || status=1
+  [ "$status" -eq 0 ] || exit "$status"
   echo "sanitize: thread build and tests took $((SECONDS - start)) s" >&2
 fi
