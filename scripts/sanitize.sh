@@ -24,6 +24,20 @@ configure() { # configure <build dir> <sanitizer> [cmake args...]
     -DVDBSLAB_SANITIZE="$san" -DVDBSLAB_BUILD_BENCHMARKS=OFF -DVDBSLAB_BUILD_PYTHON=OFF "$@" >/dev/null
 }
 
+# LeakSanitizer's stop-the-world tracer itself sometimes crashes at a process's exit ("Tracer caught
+# signal 11 ... LeakSanitizer has encountered a fatal error", google/sanitizers#1353), after the
+# test has passed and before any leak was looked for: a flake of the tool, not a finding. True when
+# every report is that and nothing else (a leak, ASan or UBSan report always says "ERROR:" or
+# "runtime error").
+only_tracer_crashes() { # only_tracer_crashes <report dir>
+  compgen -G "$1/*" >/dev/null || return 1
+  local f
+  for f in "$1"/*; do
+    grep -q "LeakSanitizer has encountered a fatal error" "$f" || return 1
+    ! grep -q "ERROR:\|runtime error" "$f" || return 1
+  done
+}
+
 check_reports() { # check_reports <report dir> <what>
   if compgen -G "$1/*" >/dev/null; then
     echo "sanitize: $2 reported errors:" >&2
@@ -48,6 +62,13 @@ if [ "$what" = address ] || [ "$what" = all ]; then
   # exit, to a file): print the reports before giving ctest's failure.
   status=0
   ctest --test-dir build-asan --output-on-failure -j"$jobs" --timeout 1800 -E '^(python_interop|embedding_package)$' || status=$?
+  if [ "$status" -ne 0 ] && only_tracer_crashes "$reports"; then
+    echo "sanitize: LeakSanitizer's tracer crashed at exit (a tool flake, no report); the failed tests once more:" >&2
+    cat "$reports"/* >&2
+    rm -rf "$reports" && mkdir -p "$reports"
+    status=0
+    ctest --test-dir build-asan --output-on-failure --timeout 1800 --rerun-failed || status=$?
+  fi
   check_reports "$reports" "ASan + UBSan (unit, CLI and fuzz smoke tests)" || status=1
   [ "$status" -eq 0 ] || exit "$status"
   echo "sanitize: address build and tests took $((SECONDS - start)) s" >&2
