@@ -186,8 +186,8 @@ the coarser image bends by more than this (premultiplied RGBA, 0..1).)")
              py::arg("termination_alpha") = 0.99f, py::arg("threaded") = true, py::arg("pixel_pitch") = 1,
              py::arg("refine_threshold") = 0.0f, py::arg("beams") = true, py::arg("cpu_dispatch") = true)
         .def_static("march_instruction_set", &ReferenceRenderer::marchInstructionSet,
-                    "The march renders with cpu_dispatch run: 'avx2' (GCC builds for x86-64, CPUs with AVX2) "
-                    "or 'baseline'.")
+                    "The march renders with cpu_dispatch run: 'avx2' (GCC and Clang builds for x86-64, CPUs "
+                    "with AVX2) or 'baseline'.")
         .def(
             "render",
             [](PyRenderer& self, const Camera& camera, bool withDepth) -> py::object {

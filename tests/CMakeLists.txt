@@ -67,9 +67,9 @@ add_test(NAME embedding_package
     -P ${CMAKE_CURRENT_SOURCE_DIR}/embedding/run_embedding_test.cmake)
 set_tests_properties(embedding_package PROPERTIES TIMEOUT 900)
 
-# The AVX2 copy of the reference caster's march (GCC on x86-64 only) must not leak AVX2 code into
-# baseline functions of the library (tests/check-avx2-isolation.sh, vdbslab/render/ReferenceTileAvx2.cpp).
-if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+# The AVX2 copy of the reference caster's march (GCC or Clang on x86-64) must not leak AVX2 code
+# into baseline functions of the library (tests/check-avx2-isolation.sh, vdbslab/render/ReferenceTileAvx2.cpp).
+if(CMAKE_CXX_COMPILER_ID MATCHES "^(GNU|Clang)$" AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
   add_test(NAME avx2_march_isolated COMMAND sh "${CMAKE_CURRENT_SOURCE_DIR}/check-avx2-isolation.sh" "$<TARGET_FILE:vdbslab>")
 endif()
 

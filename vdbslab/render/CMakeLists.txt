@@ -13,11 +13,14 @@ target_link_libraries(vdbslab PRIVATE OpenImageIO::OpenImageIO OpenMeshTools Ope
 set_source_files_properties(ReferenceRenderer.cpp SkipStructure.cpp TARGET_DIRECTORY vdbslab
   PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno")
 set_source_files_properties(Camera.cpp TARGET_DIRECTORY vdbslab PROPERTIES COMPILE_OPTIONS -fno-math-errno)
-# The march again, built for AVX2 and run where the CPU has it: the same bits, 3-4 % less time
-# (ReferenceTileAvx2.cpp says how baseline callers stay free of AVX2 code). GCC for x86-64 only
-# (its target pragma); other builds have the baseline march alone.
-if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+# The march again, built for AVX2 and run where the CPU has it: the same bits, about 10 % less time
+# (ReferenceTileAvx2.cpp says how baseline callers stay free of AVX2 code). GCC or Clang for x86-64
+# (their target pragmas); other builds have the baseline march alone.
+if(CMAKE_CXX_COMPILER_ID MATCHES "^(GNU|Clang)$" AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
   target_sources(vdbslab PRIVATE ReferenceTileAvx2.cpp)
-  set_source_files_properties(ReferenceTileAvx2.cpp TARGET_DIRECTORY vdbslab PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno")
+  # Its own translation unit in unity builds too: batched after a file that had already included
+  # the march's templates, its target pragma would enclose no definition.
+  set_source_files_properties(ReferenceTileAvx2.cpp TARGET_DIRECTORY vdbslab PROPERTIES
+    COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno" SKIP_UNITY_BUILD_INCLUSION ON)
   target_compile_definitions(vdbslab PRIVATE VDBSLAB_HAVE_AVX2_TILES=1)
 endif()

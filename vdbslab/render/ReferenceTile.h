@@ -1,6 +1,6 @@
 // vdbslab (internal): the reference ray caster's tile renderer, a template on the instruction set
-// (InstructionSet.h): ReferenceRenderer.cpp instantiates it for the baseline and, in GCC builds
-// for x86-64, ReferenceTileAvx2.cpp for AVX2, which renderRays runs on CPUs that have it. The same
+// (InstructionSet.h): ReferenceRenderer.cpp instantiates it for the baseline and, in GCC and Clang
+// builds for x86-64, ReferenceTileAvx2.cpp for AVX2, which renderRays runs on CPUs that have it. The same
 // source and the same IEEE operations (no FMA, no contraction in either), so the same bits.
 #pragma once
 

@@ -1,5 +1,5 @@
 // vdbslab: the reference ray caster's march built for AVX2 (render/ReferenceTile.h,
-// render/InstructionSet.h). CMake compiles this file with GCC for x86-64 only.
+// render/InstructionSet.h). CMake compiles this file for x86-64 with GCC or Clang.
 //
 // Everything the march uses that is not templated on the instruction set is included first, for
 // the baseline target; only the march's templates (RayContext, RayPacket, renderTile) are then
@@ -24,8 +24,14 @@
 #include <cmath>
 #include <cstring>
 
+// The templates below, and every function declared in their headers, for AVX2: GCC's target
+// pragma, or Clang's attribute pragma (which Clang applies to each function declared inside).
+#if defined(__clang__)
+#pragma clang attribute push(__attribute__((target("avx2"))), apply_to = function)
+#else
 #pragma GCC push_options
 #pragma GCC target("avx2")
+#endif
 #include "render/ReferenceTile.h"
 
 namespace vdbslab {
@@ -36,4 +42,8 @@ template void ReferenceRenderer::renderTile<render_detail::Avx2Isa>(const RaySou
                                                                     Image&, ReferenceRenderStats&) const;
 
 } // namespace vdbslab
+#if defined(__clang__)
+#pragma clang attribute pop
+#else
 #pragma GCC pop_options
+#endif

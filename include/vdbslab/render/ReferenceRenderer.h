@@ -144,7 +144,7 @@ public:
                      ReferenceRenderStats* stats = nullptr) const;
 
     /// The instruction set of the march that renders with cpuDispatch use here: "avx2" (GCC
-    /// builds for x86-64, on CPUs with AVX2) or "baseline".
+    /// and Clang builds for x86-64, on CPUs with AVX2) or "baseline".
     static const char* marchInstructionSet();
 
     const openvdb::FloatGrid& grid() const { return *mGrid; }
