@@ -21,6 +21,10 @@
 #include <functional>
 #include <random>
 
+#if defined(__unix__)
+#include <pthread.h>
+#endif
+
 using namespace vdbslab;
 using namespace vdbslab::test_scenes;
 using openvdb::math::Vec3d;
@@ -190,6 +194,46 @@ TEST(ReferenceRenderer, Avx2MarchIsTheBaselineBitForBit)
             }
     }
 }
+
+#if defined(__unix__)
+TEST(ReferenceRenderer, RendersUnthreadedOnASmallStack)
+{
+    // An embedder's thread with a small stack (musl's default is 128 KB) renders unthreaded, so
+    // the tile renderer runs on it: its working set (the packet, 64 ray contexts and the lighting
+    // batch, about 120 KB) must not be on the stack. 96 KB: the whole render fits with room to
+    // spare, the old on-stack tile frame alone (101 KB) did not.
+    const TubeScene s = makeTube(Vec3d(0.7, 1.0, 1.3), 30.0);
+    const ReferenceRenderer r(s.grid, TransferFunction::preset("ctc"));
+    const Camera cam = Camera::lookAt(Vec3d(0, 0, -20), Vec3d(1, 1, 10), Vec3d(0, 1, 0), 60, 70, 50);
+    ReferenceRenderOptions o;
+    o.normals = true;
+    const Image expected = r.render(cam, o);
+    o.threaded = false;
+    struct Job
+    {
+        const ReferenceRenderer* r;
+        const Camera* cam;
+        const ReferenceRenderOptions* o;
+        Image image;
+    } job{&r, &cam, &o, {}};
+    pthread_attr_t attr;
+    ASSERT_EQ(pthread_attr_init(&attr), 0);
+    ASSERT_EQ(pthread_attr_setstacksize(&attr, 96 * 1024), 0);
+    pthread_t thread;
+    ASSERT_EQ(pthread_create(
+                  &thread, &attr,
+                  [](void* p) -> void* {
+                      Job& j = *static_cast<Job*>(p);
+                      j.image = j.r->render(*j.cam, *j.o);
+                      return nullptr;
+                  },
+                  &job),
+              0);
+    ASSERT_EQ(pthread_join(thread, nullptr), 0);
+    pthread_attr_destroy(&attr);
+    EXPECT_TRUE(bitIdentical(job.image, expected));
+}
+#endif
 
 TEST(ReferenceRenderer, RenderIntoIsRenderBitForBit)
 {

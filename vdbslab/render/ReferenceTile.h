@@ -13,7 +13,9 @@
 #include "render/SkipStructure.h"
 
 #include <algorithm>
+#include <memory>
 #include <new>
+#include <optional>
 #include <type_traits>
 
 namespace vdbslab {
@@ -31,13 +33,41 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
     // beams, then each ray marched on its own from its leaf's start.
     using RayPacket = render_detail::RayPacket<Isa>;
     using RayContext = ReferenceRenderer::RayContext<Isa>;
-    RayPacket packet;
     static_assert(std::is_trivially_destructible_v<RayContext>, "contexts are reused undestroyed");
-    alignas(RayContext) unsigned char contexts[RayPacket::kRays * sizeof(RayContext)];
+    // The packet, its 64 ray contexts and its lighting batch (about 120 KB) live on the heap, one
+    // set per thread and reused by its tiles: on the stack they would overflow small-stack
+    // threads (musl's default is 128 KB) that call render unthreaded. A tile that starts while
+    // its thread's set is in use (never, unless a caller re-enters the renderer from inside a
+    // tile) takes a set of its own.
+    struct Scratch
+    {
+        alignas(RayPacket) unsigned char packet[sizeof(RayPacket)];
+        alignas(RayContext) unsigned char contexts[RayPacket::kRays * sizeof(RayContext)];
+        std::optional<render_detail::LightingBatch<Isa>> lighting;
+        bool inUse = false;
+    };
+    static thread_local std::unique_ptr<Scratch> threadScratch;
+    std::unique_ptr<Scratch> ownScratch;
+    if (!threadScratch) threadScratch = std::make_unique<Scratch>();
+    Scratch* scratch = threadScratch.get();
+    if (scratch->inUse) scratch = (ownScratch = std::make_unique<Scratch>()).get();
+    scratch->inUse = true;
+    struct Release
+    {
+        Scratch* s;
+        ~Release() { s->inUse = false; }
+    } release{scratch};
+    // Made anew for each tile, as on the stack: it keeps the last ray origin's index-space image,
+    // which another renderer's transform must not see.
+    static_assert(std::is_trivially_destructible_v<RayPacket>, "packets are replaced undestroyed");
+    RayPacket& packet = *new (scratch->packet) RayPacket;
+    unsigned char* const contexts = scratch->contexts;
     // Shaded samples are lit per packet, all rays together (LightingBatch.h).
     const bool deferred = opt.shading || opt.normals;
-    render_detail::LightingBatch<Isa> lighting(mGradientToWorld, mShading, opt.shading, opt.normals);
-    static_assert(decltype(lighting)::kRays == RayPacket::kRays, "a batch holds one packet's rays");
+    render_detail::LightingBatch<Isa>& lighting =
+        scratch->lighting.emplace(mGradientToWorld, mShading, opt.shading, opt.normals);
+    static_assert(render_detail::LightingBatch<Isa>::kRays == RayPacket::kRays,
+                  "a batch holds one packet's rays");
     for (int py = ty0; py < ty1; py += RayPacket::kSide) {
         for (int px = tx0; px < tx1; px += RayPacket::kSide) {
             packet.setUp(rays, px, py, std::min(tx1, px + RayPacket::kSide),
