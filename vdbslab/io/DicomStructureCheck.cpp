@@ -26,8 +26,13 @@ std::optional<std::vector<unsigned char>> readIfDicom(const std::string& file)
         std::fclose(f);
         return std::nullopt;
     }
-    unsigned char chunk[65536];
-    for (std::size_t n; (n = std::fread(chunk, 1, sizeof chunk, f)) > 0;) b.insert(b.end(), chunk, chunk + n);
+    // The rest straight into the buffer, 64 KB at a time (not through a chunk on the stack).
+    for (std::size_t n = 1; n > 0;) {
+        const std::size_t at = b.size();
+        b.resize(at + 65536);
+        n = std::fread(b.data() + at, 1, 65536, f);
+        b.resize(at + n);
+    }
     std::fclose(f);
     if (b.size() < (part10 ? 132u + 12u : 16u)) return std::nullopt;
     return b;
