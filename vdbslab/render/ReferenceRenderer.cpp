@@ -16,6 +16,7 @@
 #include "render/Upsample.h"
 
 #include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -64,11 +65,10 @@ bool avx2Tiles()
 
 #if defined(VDBSLAB_HAVE_AVX2_TILES)
 // Instantiated in ReferenceTileAvx2.cpp only (under its AVX2 target), never here.
-extern template void ReferenceRenderer::renderTile<render_detail::Avx2Isa>(const RaySource&,
-                                                                           const ReferenceRenderOptions&,
-                                                                           const SkipStructure*, int, int,
-                                                                           int, int, Image&,
-                                                                           ReferenceRenderStats&) const;
+extern template void
+ReferenceRenderer::renderTile<render_detail::Avx2Isa>(const RaySource&, const ReferenceRenderOptions&,
+                                                      const SkipStructure*, int, int, int, int, Image&,
+                                                      ReferenceRenderStats&, TileScratch&) const;
 #endif
 
 const char* ReferenceRenderer::marchInstructionSet()
@@ -205,6 +205,7 @@ void ReferenceRenderer::renderRaysInto(int width, int height, const RaySource& r
     // Per-tile statistics summed in tile order afterwards: nothing depends on scheduling.
     std::vector<ReferenceRenderStats> tileStats(static_cast<std::size_t>(ntiles));
     std::mutex interruptMutex;
+    tbb::enumerable_thread_specific<TileScratch> scratch; // one per thread of this call
     auto body = [&](int tile) {
         if (opt.interrupter) {
             std::lock_guard<std::mutex> lock(interruptMutex); // interrupters need not be thread-safe
@@ -212,7 +213,8 @@ void ReferenceRenderer::renderRaysInto(int width, int height, const RaySource& r
         }
         const int tx = tile % ntx, ty = tile / ntx;
         (this->*tileRenderer)(rays, opt, skip, tx * ts, ty * ts, std::min(width, (tx + 1) * ts),
-                              std::min(height, (ty + 1) * ts), image, tileStats[std::size_t(tile)]);
+                              std::min(height, (ty + 1) * ts), image, tileStats[std::size_t(tile)],
+                              scratch.local());
     };
     if (opt.threaded) {
         tbb::parallel_for(tbb::blocked_range<int>(0, ntiles, 1), [&](const tbb::blocked_range<int>& r) {

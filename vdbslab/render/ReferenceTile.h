@@ -11,11 +11,10 @@
 #include "render/RayContext.h"
 #include "render/RayPacket.h"
 #include "render/SkipStructure.h"
+#include "render/TileScratch.h"
 
 #include <algorithm>
-#include <memory>
 #include <new>
-#include <optional>
 #include <type_traits>
 
 namespace vdbslab {
@@ -23,7 +22,7 @@ namespace vdbslab {
 template <class Isa>
 void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderOptions& opt,
                                    const SkipStructure* skip, int tx0, int ty0, int tx1, int ty1,
-                                   Image& image, ReferenceRenderStats& stats) const
+                                   Image& image, ReferenceRenderStats& stats, TileScratch& scratch) const
 {
     TrilinearSampler sampler(mGrid->tree());
     const double step = opt.stepVoxels * mVoxelMm;
@@ -34,38 +33,29 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
     using RayPacket = render_detail::RayPacket<Isa>;
     using RayContext = ReferenceRenderer::RayContext<Isa>;
     static_assert(std::is_trivially_destructible_v<RayContext>, "contexts are reused undestroyed");
-    // The packet, its 64 ray contexts and its lighting batch (about 120 KB) live on the heap, one
-    // set per thread and reused by its tiles: on the stack they would overflow small-stack
-    // threads (musl's default is 128 KB) that call render unthreaded. A tile that starts while
-    // its thread's set is in use (never, unless a caller re-enters the renderer from inside a
-    // tile) takes a set of its own.
-    struct Scratch
+    // The packet, its ray contexts and its lighting batch, in the thread's scratch memory (about
+    // 120 KB; on the stack they would overflow small-stack threads that render unthreaded).
+    // Made anew for each tile, as on the stack: the packet keeps the last ray origin's
+    // index-space image, which another renderer's transform must not see.
+    struct Layout
     {
         alignas(RayPacket) unsigned char packet[sizeof(RayPacket)];
         alignas(RayContext) unsigned char contexts[RayPacket::kRays * sizeof(RayContext)];
-        std::optional<render_detail::LightingBatch<Isa>> lighting;
-        bool inUse = false;
+        alignas(render_detail::LightingBatch<Isa>) unsigned char lighting[sizeof(
+            render_detail::LightingBatch<Isa>)];
     };
-    static thread_local std::unique_ptr<Scratch> threadScratch;
-    std::unique_ptr<Scratch> ownScratch;
-    if (!threadScratch) threadScratch = std::make_unique<Scratch>();
-    Scratch* scratch = threadScratch.get();
-    if (scratch->inUse) scratch = (ownScratch = std::make_unique<Scratch>()).get();
-    scratch->inUse = true;
-    struct Release
-    {
-        Scratch* s;
-        ~Release() { s->inUse = false; }
-    } release{scratch};
-    // Made anew for each tile, as on the stack: it keeps the last ray origin's index-space image,
-    // which another renderer's transform must not see.
-    static_assert(std::is_trivially_destructible_v<RayPacket>, "packets are replaced undestroyed");
-    RayPacket& packet = *new (scratch->packet) RayPacket;
-    unsigned char* const contexts = scratch->contexts;
+    static_assert(sizeof(Layout) <= TileScratch::kBytes && alignof(Layout) <= TileScratch::kAlign,
+                  "TileScratch holds a tile's working set");
+    static_assert(std::is_trivially_destructible_v<RayPacket> &&
+                      std::is_trivially_destructible_v<render_detail::LightingBatch<Isa>>,
+                  "the working set is replaced undestroyed");
+    Layout& memory = *new (scratch.memory()) Layout; // raw bytes: nothing initialized
+    RayPacket& packet = *new (memory.packet) RayPacket;
+    unsigned char* const contexts = memory.contexts;
     // Shaded samples are lit per packet, all rays together (LightingBatch.h).
     const bool deferred = opt.shading || opt.normals;
-    render_detail::LightingBatch<Isa>& lighting =
-        scratch->lighting.emplace(mGradientToWorld, mShading, opt.shading, opt.normals);
+    render_detail::LightingBatch<Isa>& lighting = *new (memory.lighting) render_detail::LightingBatch<Isa>(
+        mGradientToWorld, mShading, opt.shading, opt.normals);
     static_assert(render_detail::LightingBatch<Isa>::kRays == RayPacket::kRays,
                   "a batch holds one packet's rays");
     for (int py = ty0; py < ty1; py += RayPacket::kSide) {

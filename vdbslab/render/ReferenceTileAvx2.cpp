@@ -17,6 +17,7 @@
 #include "render/RayBeam.h"
 #include "render/SkipStructure.h"
 #include "render/SpecularPower.h"
+#include "render/TileScratch.h"
 #include "render/TrilinearSampler.h"
 
 #include <algorithm>
@@ -39,7 +40,8 @@ namespace vdbslab {
 template void ReferenceRenderer::renderTile<render_detail::Avx2Isa>(const RaySource&,
                                                                     const ReferenceRenderOptions&,
                                                                     const SkipStructure*, int, int, int, int,
-                                                                    Image&, ReferenceRenderStats&) const;
+                                                                    Image&, ReferenceRenderStats&,
+                                                                    TileScratch&) const;
 
 } // namespace vdbslab
 #if defined(__clang__)

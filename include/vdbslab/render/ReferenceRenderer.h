@@ -170,9 +170,12 @@ private:
     /// renderRays() into `image` (reused where its size is width x height).
     void renderRaysInto(int width, int height, const RaySource& rays, const ReferenceRenderOptions& options,
                         ReferenceRenderStats* stats, Image& image) const;
+    /// Working memory of renderTile (render/ReferenceTile.h), one per thread of a render call.
+    struct TileScratch;
     template <class Isa>
     void renderTile(const RaySource& rays, const ReferenceRenderOptions& options, const SkipStructure* skip,
-                    int tx0, int ty0, int tx1, int ty1, Image& image, ReferenceRenderStats& stats) const;
+                    int tx0, int ty0, int tx1, int ty1, Image& image, ReferenceRenderStats& stats,
+                    TileScratch& scratch) const;
 
     openvdb::FloatGrid::ConstPtr mGrid;
     TransferFunction mTf;
