@@ -27,15 +27,12 @@ configure() { # configure <build dir> <sanitizer> [cmake args...]
 # LeakSanitizer's stop-the-world tracer itself sometimes crashes at a process's exit ("Tracer caught
 # signal 11 ... LeakSanitizer has encountered a fatal error", google/sanitizers#1353), after the
 # test has passed and before any leak was looked for: a flake of the tool, not a finding. True when
-# every report is that and nothing else (a leak, ASan or UBSan report always says "ERROR:" or
-# "runtime error").
+# some report says so and none reports anything (a leak, ASan or UBSan report always says "ERROR:"
+# or "runtime error"; the tracer's own line may be in a file of its own).
 only_tracer_crashes() { # only_tracer_crashes <report dir>
   compgen -G "$1/*" >/dev/null || return 1
-  local f
-  for f in "$1"/*; do
-    grep -q "LeakSanitizer has encountered a fatal error" "$f" || return 1
-    ! grep -q "ERROR:\|runtime error" "$f" || return 1
-  done
+  grep -q "LeakSanitizer has encountered a fatal error" "$1"/* || return 1
+  ! grep -q "ERROR:\|runtime error" "$1"/*
 }
 
 check_reports() { # check_reports <report dir> <what>
