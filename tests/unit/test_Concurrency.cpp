@@ -54,6 +54,9 @@ struct Scene
 /// A 64^3 phantom written to disk (for the reading test) and four cameras along its centerline.
 const Scene& scene()
 {
+    // Held until after the scene is destroyed at exit (statics die in reverse order): the
+    // grids' destructors run parallel loops too (Tree::clear), after every test's own limit.
+    static const std::unique_ptr<tbb::global_control> exitLimit = tbbForSanitizer();
     static const std::unique_ptr<Scene> s = [] {
         openvdb::initialize();
         auto sc = std::make_unique<Scene>();
