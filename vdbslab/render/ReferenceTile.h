@@ -33,10 +33,9 @@ void ReferenceRenderer::renderTile(const RaySource& rays, const ReferenceRenderO
     using RayPacket = render_detail::RayPacket<Isa>;
     using RayContext = ReferenceRenderer::RayContext<Isa>;
     static_assert(std::is_trivially_destructible_v<RayContext>, "contexts are reused undestroyed");
-    // The packet, its ray contexts and its lighting batch, in the thread's scratch memory (about
-    // 120 KB; on the stack they would overflow small-stack threads that render unthreaded).
-    // Made anew for each tile, as on the stack: the packet keeps the last ray origin's
-    // index-space image, which another renderer's transform must not see.
+    // The packet, its ray contexts and its lighting batch, in the thread's scratch memory
+    // (TileScratch.h says why not on the stack). Made anew for each tile: the packet keeps the
+    // last ray origin's index-space image, which another renderer's transform must not see.
     struct Layout
     {
         alignas(RayPacket) unsigned char packet[sizeof(RayPacket)];
