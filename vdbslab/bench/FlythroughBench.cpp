@@ -171,7 +171,7 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
             b.slab.switchFadeFrames = n;
             c.push_back(b);
         }
-        for (int deg : {5, 10}) {
+        for (int deg : {5, 10, 20}) {
             BenchConfig b =
                 mesh("slab mesh, sets blended within " + std::to_string(deg) + " deg of a set boundary");
             b.slab.switchBlendDegrees = deg;
