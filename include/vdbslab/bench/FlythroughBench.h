@@ -60,15 +60,15 @@ std::vector<std::string> benchSweepFamilies();
 /// reference and slab mesh at 1.0 / 0.5 / 0.25 voxel; errors stay against the run's 0.5-voxel
 /// reference, so the reference rows show its own discretisation error), "grid" (mesh vertex
 /// spacing 4, 2, 1 pixels), "switch" (slab-set switches not faded, cross-faded over 4 and 8 frames, and
-/// blended by view angle within 5, 10 and 20 degrees of a set boundary), "pitch" (the reference at one ray per
-/// 2x2, 4x4 and 8x8 pixels, upsampled, and at 4x4 and 8x8 with adaptive refinement at 8/255; slab mesh with 1
-/// and 2 exact layers cast at pitch 2 and 4), "prefetch" (slab mesh casting the next 8 frames' slab images
-/// ahead, at most 2 or 4 per frame), "disk" (slab mesh filling an L3 disk database, and one
-/// reading it: the images the row before wrote), "warm" (slab mesh on a second flight of the
-/// path with every image and mesh cached, CPU and GL compositor, the CPU one on the regular grid,
-/// and both with the paper's method), "shading" (CPU compositor, from the paper's method to the
-/// defaults: deferred shading, then sets blended or holes cast, then both), or "all".
-/// Configurations repeated across families appear once. Throws Error on an unknown family.
+/// blended by view angle within 5, 10 and 20 degrees of a set boundary), "pitch" (the reference at one ray
+/// per 2x2, 4x4 and 8x8 pixels, upsampled, and at 4x4 and 8x8 with adaptive refinement at 8/255; slab mesh
+/// with 1 and 2 exact layers cast at pitch 2 and 4), "prefetch" (slab mesh casting the next 8 frames' slab
+/// images ahead, at most 2 or 4 per frame), "disk" (slab mesh filling an L3 disk database, and one reading
+/// it: the images the row before wrote), "warm" (slab mesh on a second flight of the path with every image
+/// and mesh cached, CPU and GL compositor, the CPU one on the regular grid, and both with the paper's
+/// method), "shading" (CPU compositor, from the paper's method to the defaults: deferred shading, then sets
+/// blended or holes cast, then both), or "all". Configurations repeated across families appear once. Throws
+/// Error on an unknown family.
 std::vector<BenchConfig> benchSweep(const std::string& families);
 
 struct BenchOptions
