@@ -99,7 +99,7 @@ int runCenterline(const CenterlineArgs& a, Context& ctx)
     }
 
     if (!truth.empty()) {
-        const CenterlineComparison c = compareCenterlines(cl, truth, a.toleranceMm);
+        const CenterlineComparison c = compareCenterlines(cl, truth, a.toleranceMm, asset.lumen.get());
         const openvdb::Vec3d vs = asset.lumen->voxelSize();
         const double voxel = std::min({vs.x(), vs.y(), vs.z()});
         auto both = [&](double mm) {
@@ -115,6 +115,10 @@ int runCenterline(const CenterlineArgs& a, Context& ctx)
                   << both(c.maxFromReferenceMm) << "\n"
                   << "    truth covered (within " << a.toleranceMm << " mm): " << 100.0 * c.coveredFraction
                   << " %\n";
+        if (c.apartCount > 0) // which line leaves the centre where they part
+            std::cout << "    where apart (" << c.apartCount << " truth points): wall clearance truth "
+                      << c.apartReferenceClearanceMm << " mm, ours nearest " << c.apartOursClearanceMm
+                      << " mm; ours more central at " << c.apartOursMoreCentral << "\n";
     }
 
     if (!a.json.empty()) {

@@ -212,6 +212,53 @@ TEST(Centerline, AnisotropicVoxels)
     checkAccuracy(tube, cl.paths[0], 0.8, 2.5, "anisotropic");
 }
 
+TEST(Centerline, WallClearanceInAnAnisotropicTube)
+{
+    // A straight tube along x on 0.6 x 0.6 x 2.5 mm voxels: the clearance on the axis is the
+    // radius less the half voxel to the wall voxels' centres, at most one coarse voxel short.
+    const Vec3d spacing(0.6, 0.6, 2.5);
+    const TubeCase tube = makeTube([](double t) { return Vec3d(100 * t, 0, 0); }, 8.0, spacing);
+    const std::vector<Vec3d> points{Vec3d(50, 0, 0),  Vec3d(50, 4, 0),           Vec3d(50, 0, -4),
+                                    Vec3d(50, 0, 30), Vec3d(std::nan(""), 0, 0), Vec3d(1e300, 0, 0)};
+    const std::vector<double> c = wallClearanceMm(*tube.grid, points);
+    ASSERT_EQ(c.size(), points.size());
+    EXPECT_NEAR(c[0], 8.0, 2.5);
+    EXPECT_LE(c[0], 8.0 + 0.6);
+    EXPECT_NEAR(c[1], c[0] - 4.0, 0.7); // across the fine axis
+    EXPECT_NEAR(c[2], c[0] - 4.0, 2.5); // across the coarse axis
+    EXPECT_LT(c[1], c[0]);
+    EXPECT_EQ(c[3], 0.0); // off the lumen
+    EXPECT_EQ(c[4], 0.0); // NaN and far points: no clearance, no crash
+    EXPECT_EQ(c[5], 0.0);
+    EXPECT_TRUE(wallClearanceMm(*makeGrid(spacing), points) == std::vector<double>(points.size(), 0.0));
+}
+
+TEST(Centerline, ClearanceWhereTheLinesPart)
+{
+    // A reference that bulges 6 mm off the axis of an 8 mm tube over its middle third: there the
+    // lines part, and the clearance says the reference is the one off the centre.
+    const TubeCase tube = makeTube([](double t) { return Vec3d(120 * t, 0, 0); }, 8.0);
+    std::vector<Vec3d> reference;
+    for (int i = 0; i <= 120; ++i) {
+        const double x = i, bulge = x > 40 && x < 80 ? 6.0 * std::sin(kPi * (x - 40) / 40) : 0.0;
+        reference.emplace_back(x, bulge, 0);
+    }
+    const Centerline cl = computeCenterline(*tube.grid);
+    ASSERT_EQ(cl.paths.size(), 1u);
+    const CenterlineComparison plain = compareCenterlines(cl, reference, 3.0);
+    EXPECT_EQ(plain.apartCount, 0u); // no lumen, no clearance figures
+    const CenterlineComparison c = compareCenterlines(cl, reference, 3.0, tube.grid.get());
+    EXPECT_EQ(c.coveredFraction, plain.coveredFraction);
+    EXPECT_GT(c.apartCount, 10u);
+    EXPECT_LT(c.apartCount, 32u); // the bulge is over 3 mm at 27 of the 121 points (x = 47 ... 73)
+    std::printf("[bulge] apart %zu, clearance reference %.2f mm, ours %.2f mm\n", c.apartCount,
+                c.apartReferenceClearanceMm, c.apartOursClearanceMm);
+    EXPECT_EQ(c.apartOursMoreCentral, c.apartCount);
+    EXPECT_GT(c.apartOursClearanceMm, 7.0);
+    EXPECT_LT(c.apartReferenceClearanceMm, c.apartOursClearanceMm - 3.0);
+    EXPECT_GT(c.apartReferenceClearanceMm, 0.5);
+}
+
 TEST(Centerline, TwoSegmentsGiveTwoPaths)
 {
     auto grid = makeGrid(Vec3d(1.0));
@@ -330,13 +377,15 @@ TEST(Centerline, RealColonGca60)
     const Centerline cl = computeCenterline(*seg.lumen);
     ASSERT_GE(cl.paths.size(), 1u);
     for (const auto& path : cl.paths) checkPath(*seg.lumen, path, 1.0);
-    const CenterlineComparison c = compareCenterlines(cl, truth, 5.0);
+    const CenterlineComparison c = compareCenterlines(cl, truth, 5.0, seg.lumen.get());
     if (const char* dump = std::getenv("CL_DUMP")) std::ofstream(dump) << centerlineToJson(cl);
     std::printf(
         "[colon-gca60] %zu paths, first %.1f mm: to truth mean %.2f max %.2f mm, from truth mean %.2f max "
-        "%.2f mm, covered %.3f\n",
+        "%.2f mm, covered %.3f; where apart (%zu points) wall clearance truth %.2f mm, ours %.2f mm, ours "
+        "more central at %zu\n",
         cl.paths.size(), cl.paths[0].back().arcLengthMm, c.meanToReferenceMm, c.maxToReferenceMm,
-        c.meanFromReferenceMm, c.maxFromReferenceMm, c.coveredFraction);
+        c.meanFromReferenceMm, c.maxFromReferenceMm, c.coveredFraction, c.apartCount,
+        c.apartReferenceClearanceMm, c.apartOursClearanceMm, c.apartOursMoreCentral);
     // Measured: mean 3.05 mm (median 1.4 mm), covered 87.2 %. The goal (mean <= 2 mm) is
     // not met: the excess is at the caecal end (see docs/centerline.md), where the atlas mid-line
     // runs down to the caecal pole while the farthest point along the lumen (our end) lies in a
@@ -346,6 +395,10 @@ TEST(Centerline, RealColonGca60)
     EXPECT_LE(c.meanFromReferenceMm, 3.2);
     EXPECT_GE(c.coveredFraction, 0.86);
     EXPECT_NEAR(cl.paths[0].back().arcLengthMm, 1181.5, 60.0); // the atlas path's length
+    // Where the lines part, ours is the more central one (measured: 50 of 52 points, clearance
+    // 16.3 mm against the atlas line's 12.2 mm): the excess is not ours leaving the centre.
+    EXPECT_GE(double(c.apartOursMoreCentral), 0.9 * double(c.apartCount));
+    EXPECT_GT(c.apartOursClearanceMm, c.apartReferenceClearanceMm + 2.0);
 }
 
 TEST(Centerline, Phantom)

@@ -28,6 +28,34 @@ using openvdb::Coord;
 using openvdb::CoordBBox;
 using openvdb::Vec3d;
 
+namespace {
+
+/// Throws ResourceError when a dense array over `box` would not be indexable by int32.
+void checkDenseBox(const CoordBBox& box, const char* what)
+{
+    const Coord d = box.dim();
+    const std::uint64_t n = std::uint64_t(d.x()) * std::uint64_t(d.y()) * std::uint64_t(d.z());
+    if (n >= std::uint64_t(std::numeric_limits<std::int32_t>::max()))
+        throw ResourceError(std::string(what) + " bounding box too large (" + std::to_string(n) + " voxels)");
+}
+
+/// The grid's active voxels (tiles included) as a dense mask over `box`.
+DenseMask denseMaskOf(const openvdb::BoolGrid& grid, const CoordBBox& box)
+{
+    DenseMask mask;
+    mask.box = box;
+    mask.on.assign(std::size_t(box.volume()), 0);
+    for (auto it = grid.cbeginValueOn(); it; ++it) {
+        CoordBBox b;
+        it.getBoundingBox(b); // a single voxel or a whole tile
+        b.intersect(box);
+        for (auto c = b.begin(); c; ++c) mask.on[mask.offset(*c)] = 1;
+    }
+    return mask;
+}
+
+} // namespace
+
 ComponentGraph buildGraph(const openvdb::BoolGrid& component, bool threaded, Interrupter* interrupter)
 {
     ComponentGraph g;
@@ -37,21 +65,10 @@ ComponentGraph buildGraph(const openvdb::BoolGrid& component, bool threaded, Int
     g.paddedBox = box;
     g.paddedBox.expand(1);
     g.dims = g.paddedBox.dim();
-    const std::uint64_t padded =
-        std::uint64_t(g.dims.x()) * std::uint64_t(g.dims.y()) * std::uint64_t(g.dims.z());
-    if (padded >= std::uint64_t(std::numeric_limits<std::int32_t>::max()))
-        throw ResourceError("centerline: lumen component bounding box too large (" + std::to_string(padded) +
-                            " voxels)");
+    checkDenseBox(g.paddedBox, "centerline: lumen component");
+    const std::uint64_t padded = std::uint64_t(g.paddedBox.volume());
 
-    DenseMask mask;
-    mask.box = box;
-    mask.on.assign(std::size_t(box.volume()), 0);
-    for (auto it = component.cbeginValueOn(); it; ++it) {
-        CoordBBox b;
-        it.getBoundingBox(b); // a single voxel or a whole tile
-        b.intersect(box);
-        for (auto c = b.begin(); c; ++c) mask.on[mask.offset(*c)] = 1;
-    }
+    const DenseMask mask = denseMaskOf(component, box);
     checkInterrupt(interrupter);
     const std::vector<float> dist = distanceToOff(mask, component.voxelSize(), threaded);
     checkInterrupt(interrupter);
@@ -91,19 +108,10 @@ bool ComponentGraph::insideWorld(const Vec3d& world) const
 
 double ComponentGraph::radiusAtWorld(const Vec3d& world) const
 {
-    const Vec3d ijk = transform->worldToIndex(world);
-    const Coord c0 = Coord::floor(ijk);
-    const Vec3d f = ijk - Vec3d(c0.x(), c0.y(), c0.z());
-    double r = 0.0;
-    for (int n = 0; n < 8; ++n) {
-        const Coord c = c0 + Coord(n & 1, (n >> 1) & 1, (n >> 2) & 1);
-        const std::int32_t node = nodeAt(c);
-        if (node < 0) continue;
-        const double w = ((n & 1) ? f.x() : 1.0 - f.x()) * (((n >> 1) & 1) ? f.y() : 1.0 - f.y()) *
-                         (((n >> 2) & 1) ? f.z() : 1.0 - f.z());
-        r += w * radius[std::size_t(node)];
-    }
-    return r;
+    return trilinear(transform->worldToIndex(world), paddedBox, [&](const Coord& c) {
+        const std::int32_t node = id[offsetOf(c)];
+        return node < 0 ? 0.0f : radius[std::size_t(node)];
+    });
 }
 
 PathTree shortestPathTree(const ComponentGraph& g, std::int32_t source, double centreWeight,
@@ -311,6 +319,21 @@ Centerline computeCenterline(const openvdb::BoolGrid& lumen, const CenterlineOpt
         if (voxels.size() < 2) voxels = {first.farthest, first.farthest};
         out.paths.push_back(finishPath(g, voxels, options, true));
     }
+    return out;
+}
+
+std::vector<double> wallClearanceMm(const openvdb::BoolGrid& lumen, const std::vector<Vec3d>& world,
+                                    bool threaded)
+{
+    std::vector<double> out(world.size(), 0.0);
+    const openvdb::CoordBBox box = lumen.evalActiveVoxelBoundingBox();
+    if (box.empty() || world.empty()) return out;
+    centerline_detail::checkDenseBox(box, "wall clearance: lumen");
+    const DenseMask mask = centerline_detail::denseMaskOf(lumen, box);
+    const std::vector<float> dist = distanceToOff(mask, lumen.voxelSize(), threaded);
+    for (std::size_t k = 0; k < world.size(); ++k)
+        out[k] = centerline_detail::trilinear(lumen.transform().worldToIndex(world[k]), box,
+                                              [&](const Coord& c) { return dist[mask.offset(c)]; });
     return out;
 }
 

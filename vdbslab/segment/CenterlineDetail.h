@@ -12,6 +12,27 @@
 
 namespace vdbslab::centerline_detail {
 
+/// Trilinear interpolation at index point `ijk` between the eight voxel centres around it, of
+/// value(c) for voxels c inside `bounds` (0 outside). Points not near the bounds (also NaN and
+/// huge ones, which would overflow an int) give 0.
+template <class Value>
+double trilinear(const openvdb::Vec3d& ijk, const openvdb::CoordBBox& bounds, const Value& value)
+{
+    for (int a = 0; a < 3; ++a)
+        if (!(ijk[a] > bounds.min()[a] - 1.0 && ijk[a] < bounds.max()[a] + 1.0)) return 0.0;
+    const openvdb::Coord c0 = openvdb::Coord::floor(ijk);
+    const openvdb::Vec3d f = ijk - openvdb::Vec3d(c0.x(), c0.y(), c0.z());
+    double r = 0.0;
+    for (int n = 0; n < 8; ++n) {
+        const openvdb::Coord c = c0 + openvdb::Coord(n & 1, (n >> 1) & 1, (n >> 2) & 1);
+        if (!bounds.isInside(c)) continue;
+        const double w = ((n & 1) ? f.x() : 1.0 - f.x()) * (((n >> 1) & 1) ? f.y() : 1.0 - f.y()) *
+                         (((n >> 2) & 1) ? f.z() : 1.0 - f.z());
+        r += w * double(value(c));
+    }
+    return r;
+}
+
 /// One lumen component as a graph: every lumen voxel is a node, 26-connected. A dense array of
 /// node ids over the component's bounding box (padded by one voxel, so that the 26 neighbours of
 /// a node never fall outside the array) makes neighbour lookup one addition.

@@ -1,6 +1,7 @@
 // Centerline storage (JSON text in the asset's file metadata, see docs/centerline.md) and the
 // comparison with a reference polyline (exact point-to-segment distances, brute force: paths have
-// a few thousand points, so O(N M) is milliseconds and needs no spatial index).
+// a few thousand points, so O(N M) is milliseconds and needs no spatial index; with the lumen, the
+// wall clearance where the lines part).
 #include <vdbslab/asset/Asset.h>
 #include <vdbslab/segment/Centerline.h>
 #include <vdbslab/util/Error.h>
@@ -34,22 +35,31 @@ Vec3d readVec(const json& j)
     return Vec3d(j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>());
 }
 
-double pointSegmentDistance(const Vec3d& p, const Vec3d& a, const Vec3d& b)
+Vec3d nearestOnSegment(const Vec3d& p, const Vec3d& a, const Vec3d& b)
 {
     const Vec3d ab = b - a;
     const double len2 = ab.dot(ab);
     const double t = len2 > 0.0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
-    return (a + ab * t - p).length();
+    return a + ab * t;
 }
 
-/// Distance from p to the nearest of the polylines.
-double distanceToPolylines(const Vec3d& p, const std::vector<std::vector<Vec3d>>& lines)
+struct Nearest
 {
-    double best = std::numeric_limits<double>::infinity();
+    double distance = std::numeric_limits<double>::infinity();
+    Vec3d point;
+};
+
+/// The point of the polylines nearest to p.
+Nearest nearestOnPolylines(const Vec3d& p, const std::vector<std::vector<Vec3d>>& lines)
+{
+    Nearest best;
+    auto consider = [&](const Vec3d& q) {
+        const double d = (q - p).length();
+        if (d < best.distance) best = {d, q};
+    };
     for (const auto& line : lines) {
-        if (line.size() == 1) best = std::min(best, (line[0] - p).length());
-        for (std::size_t i = 1; i < line.size(); ++i)
-            best = std::min(best, pointSegmentDistance(p, line[i - 1], line[i]));
+        if (line.size() == 1) consider(line[0]);
+        for (std::size_t i = 1; i < line.size(); ++i) consider(nearestOnSegment(p, line[i - 1], line[i]));
     }
     return best;
 }
@@ -138,7 +148,7 @@ std::optional<Centerline> loadCenterline(const Asset& asset)
 }
 
 CenterlineComparison compareCenterlines(const Centerline& centerline, const std::vector<Vec3d>& reference,
-                                        double toleranceMm)
+                                        double toleranceMm, const openvdb::BoolGrid* lumen, bool threaded)
 {
     CenterlineComparison r;
     std::vector<std::vector<Vec3d>> ours;
@@ -154,21 +164,38 @@ CenterlineComparison compareCenterlines(const Centerline& centerline, const std:
     const std::vector<std::vector<Vec3d>> ref{reference};
     for (const auto& line : ours)
         for (const Vec3d& p : line) {
-            const double d = distanceToPolylines(p, ref);
+            const double d = nearestOnPolylines(p, ref).distance;
             r.meanToReferenceMm += d;
             r.maxToReferenceMm = std::max(r.maxToReferenceMm, d);
         }
     r.meanToReferenceMm /= double(ourCount);
 
     std::size_t covered = 0;
+    std::vector<Vec3d> apart, apartNearest; // where the lines part, and our nearest points there
     for (const Vec3d& p : reference) {
-        const double d = distanceToPolylines(p, ours);
-        r.meanFromReferenceMm += d;
-        r.maxFromReferenceMm = std::max(r.maxFromReferenceMm, d);
-        if (d <= toleranceMm) ++covered;
+        const Nearest n = nearestOnPolylines(p, ours);
+        r.meanFromReferenceMm += n.distance;
+        r.maxFromReferenceMm = std::max(r.maxFromReferenceMm, n.distance);
+        if (n.distance <= toleranceMm)
+            ++covered;
+        else
+            apart.push_back(p), apartNearest.push_back(n.point);
     }
     r.meanFromReferenceMm /= double(reference.size());
     r.coveredFraction = double(covered) / double(reference.size());
+    if (lumen && !apart.empty()) {
+        r.apartCount = apart.size();
+        apart.insert(apart.end(), apartNearest.begin(), apartNearest.end()); // one transform for both
+        const std::vector<double> clearance = wallClearanceMm(*lumen, apart, threaded);
+        for (std::size_t k = 0; k < r.apartCount; ++k) {
+            const double theirs = clearance[k], mine = clearance[r.apartCount + k];
+            r.apartReferenceClearanceMm += theirs;
+            r.apartOursClearanceMm += mine;
+            if (mine > theirs) ++r.apartOursMoreCentral;
+        }
+        r.apartReferenceClearanceMm /= double(r.apartCount);
+        r.apartOursClearanceMm /= double(r.apartCount);
+    }
     return r;
 }
 

@@ -87,12 +87,29 @@ struct CenterlineComparison
     double meanFromReferenceMm = 0.0; ///< reference points -> our polylines
     double maxFromReferenceMm = 0.0;
     double coveredFraction = 0.0; ///< reference points within toleranceMm of our paths
+    /// With a lumen given: where the two lines part (reference points farther than toleranceMm
+    /// from our paths), the wall clearance at those reference points and at their nearest points
+    /// on our paths. It tells which line leaves the centre there: a reference drawn by hand or
+    /// from a surface model need not follow the lumen's distance ridge.
+    std::size_t apartCount = 0;
+    double apartReferenceClearanceMm = 0.0; ///< mean clearance of the apart reference points
+    double apartOursClearanceMm = 0.0;      ///< mean clearance of their nearest points on our paths
+    std::size_t apartOursMoreCentral = 0;   ///< apart points whose nearest point of ours has more
 };
 
-/// Compares with `reference` (world mm). Point-to-polyline distances, exact per segment.
+/// Compares with `reference` (world mm). Point-to-polyline distances, exact per segment. With
+/// `lumen`, also the clearances where the lines part (wallClearanceMm, one distance transform).
 CenterlineComparison compareCenterlines(const Centerline& centerline,
                                         const std::vector<openvdb::Vec3d>& reference,
-                                        double toleranceMm = 5.0);
+                                        double toleranceMm = 5.0, const openvdb::BoolGrid* lumen = nullptr,
+                                        bool threaded = true);
+
+/// Distance to the wall at world points: to the centre of the nearest non-lumen voxel, in mm,
+/// trilinear between voxel centres, 0 off the lumen (the field behind CameraPathPoint::radiusMm,
+/// over the whole lumen rather than one component). One exact distance transform over the
+/// lumen's bounding box; ResourceError when that box is too large.
+std::vector<double> wallClearanceMm(const openvdb::BoolGrid& lumen, const std::vector<openvdb::Vec3d>& world,
+                                    bool threaded = true);
 
 /// `count` camera poses evenly spaced in arc length along `path` (positions, directions and ups
 /// interpolated linearly, directions and ups renormalised): the frames of a fly-through.
