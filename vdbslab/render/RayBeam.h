@@ -119,9 +119,9 @@ struct RayBeam
 
     /// The transparent cube of cells holding point q (index space), if there is one: the cube of
     /// mask-0 blocks within its block's distance - 1, or in a stored block the cube of clear cells
-    /// within its cell's distance - 1.
-    static bool transparentCube(const ReferenceRenderer::SkipStructure& skip, const double* q, double* lo,
-                                double* hi)
+    /// within its cell's distance - 1. Out of line: see RayContext::leapTo().
+    [[gnu::noinline]] static bool transparentCube(const ReferenceRenderer::SkipStructure& skip,
+                                                  const double* q, double* lo, double* hi)
     {
         const int c[3] = {floorToInt(q[0]), floorToInt(q[1]), floorToInt(q[2])};
         const int b[3] = {c[0] >> 3, c[1] >> 3, c[2] >> 3};

@@ -172,7 +172,7 @@ template <class Isa> struct ReferenceRenderer::RayContext
     /// same in the same order as refining it alone.
 
     /// Up to the regula falsi step's position (or the whole refinement where it needs none).
-    void refineBegin()
+    [[gnu::noinline]] void refineBegin() // out of line: see leapTo()
     {
         if (hitK < 0) return;
         const long k = hitK;
@@ -271,7 +271,10 @@ template <class Isa> struct ReferenceRenderer::RayContext
 
     /// First lattice index at or past the exit of the cube [lo, hi) (index space) that the ray
     /// is inside at sample k, planes moved inward by `shrink` (never before k + 1).
-    long leapTo(long k, const double* lo, const double* hi, double shrink) const
+    // Kept out of line, as refineBegin() and RayBeam's transparentCube(): GCC 12 inlined all
+    // three into the march loops, and the frame is 1.5 % faster without (Clang, which keeps them
+    // out of line, built the caster 3 % faster); the same arithmetic, so the same bits.
+    [[gnu::noinline]] long leapTo(long k, const double* lo, const double* hi, double shrink) const
     {
         double kx = INFINITY;
         for (int i = 0; i < 3; ++i) {
