@@ -77,6 +77,8 @@ endif()
 add_test(NAME cli_reference_current
   COMMAND sh -c "'${PROJECT_SOURCE_DIR}/scripts/cli-reference.sh' '$<TARGET_FILE:vdbslab_cli>' > '${CMAKE_CURRENT_BINARY_DIR}/cli-reference.md' && ${CMAKE_COMMAND} -E compare_files '${CMAKE_CURRENT_BINARY_DIR}/cli-reference.md' '${PROJECT_SOURCE_DIR}/docs/cli-reference.md' || { echo 'docs/cli-reference.md is out of date: run scripts/cli-reference.sh > docs/cli-reference.md'; exit 1; }")
 vdbslab_unit_test(test_flythrough_bench unit/test_FlythroughBench.cpp)
+vdbslab_unit_test(test_bench_memory unit/test_BenchMemory.cpp)
+target_include_directories(test_bench_memory PRIVATE ${PROJECT_SOURCE_DIR}/vdbslab)
 vdbslab_unit_test(test_peer_renderers unit/test_PeerRenderers.cpp)
 vdbslab_unit_test(test_image unit/test_Image.cpp)
 vdbslab_unit_test(test_concurrency unit/test_Concurrency.cpp)

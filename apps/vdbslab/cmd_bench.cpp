@@ -31,6 +31,7 @@ struct BenchArgs
     std::string sweep = "default";
     std::string preset = BenchOptions{}.preset;
     int peers = 3;
+    double memoryMib = 0.0;
 };
 
 int runBench(const BenchArgs& a, const Context& ctx)
@@ -73,6 +74,7 @@ int runBench(const BenchArgs& a, const Context& ctx)
                   << (done == total ? "\n" : "") << std::flush;
     };
     o.peerFrames = a.peers;
+    o.memoryBudgetBytes = std::uint64_t(a.memoryMib * double(1 << 20));
     o.assetPath = a.asset;
     o.peer.workDir = a.outDir;
     o.peer.threads = a.cpus > 0 ? a.cpus : int(std::max(1u, std::thread::hardware_concurrency()));
@@ -146,6 +148,10 @@ void addBenchCommand(CLI::App& app, Context& ctx)
         ->check(CLI::Range(0, 1000))
         ->capture_default_str();
     sub->add_option("--cpus", a->cpus, "Threads (0 = all)")->check(CLI::Range(0, 1024));
+    sub->add_option("--memory-mib", a->memoryMib,
+                    "Cache budgets of the slab rows rendering side by side; rows beyond it run in later "
+                    "passes along the path (0 = three fifths of the memory available)")
+        ->check(CLI::Range(0.0, 1e9));
     sub->callback([a, &ctx] { ctx.exitCode = runBench(*a, ctx); });
 }
 

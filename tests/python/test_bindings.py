@@ -306,8 +306,16 @@ def test_bench_report(asset):
     assert [c["config"] for c in swept["configs"]] == [
         "slab mesh, tolerance %d deg" % d for d in (2, 5, 10)]
     assert swept["preset"] == "soft-tissue"
+    passes = vdbslab.bench(asset, frames=2, width=24, height=24, sweep="tolerance", preset="soft-tissue",
+                           memory_mib=1)  # each slab row in a pass of its own, the same frames
+    assert [c["pass"] for c in passes["configs"]] == [0, 1, 2]
+    assert len(passes["pass_reference_median_ms"]) == 3
+    for a, b in zip(swept["configs"], passes["configs"]):
+        assert [f["psnr_db"] for f in a["per_frame"]] == [f["psnr_db"] for f in b["per_frame"]]
     with pytest.raises(vdbslab.Error, match="unknown sweep"):
         vdbslab.bench(asset, frames=2, sweep="warp")
+    with pytest.raises(ValueError, match="memory_mib"):
+        vdbslab.bench(asset, frames=2, memory_mib=-1)
 
 
 def test_image_files(work):

@@ -241,6 +241,47 @@ TEST(FlythroughBench, DiskRowsReadWhatTheRowBeforeWrote)
         << "the bench removes its database";
 }
 
+TEST(FlythroughBench, PassesGiveTheRowsTheirOneRunFigures)
+{
+    // Rows beyond the memory budget run in later passes along the path; each row's frames, and
+    // so its errors and temporal figures, are those of the run with every row side by side.
+    const BenchScene sc(48);
+    BenchOptions o = plainMeshRun(5);
+    for (const BenchConfig& d : benchSweep("disk")) o.configs.push_back(d); // a reader after its writer
+    BenchConfig ref;
+    ref.name = "reference, 1 ray per 2x2 px";
+    ref.reference = true;
+    ref.pixelPitch = 2;
+    o.configs.insert(o.configs.begin() + 1, ref);
+    for (BenchConfig& c : o.configs) c.slab.compositor = CompositorKind::Cpu;
+    o.memoryBudgetBytes = std::uint64_t(1) << 40;
+    const BenchReport one = runFlythroughBench(sc.asset, sc.sets, sc.cl.paths.at(0), o);
+    o.memoryBudgetBytes = 1; // every slab row alone
+    const BenchReport many = runFlythroughBench(sc.asset, sc.sets, sc.cl.paths.at(0), o);
+    ASSERT_EQ(one.passReferenceMedianMs.size(), 1u);
+    ASSERT_EQ(many.passReferenceMedianMs.size(), 3u); // mesh with the reference row, writer, reader
+    EXPECT_EQ(many.referenceChange, one.referenceChange);
+    ASSERT_EQ(many.results.size(), one.results.size());
+    const int passes[] = {0, 0, 1, 2};
+    for (std::size_t c = 0; c < one.results.size(); ++c) {
+        const BenchResult &a = one.results[c], &b = many.results[c];
+        EXPECT_EQ(a.pass, 0);
+        EXPECT_EQ(b.pass, passes[c]) << b.name;
+        ASSERT_EQ(a.errors.size(), b.errors.size());
+        for (std::size_t f = 0; f < a.errors.size(); ++f) {
+            EXPECT_EQ(a.errors[f].psnrDb, b.errors[f].psnrDb) << b.name << " frame " << f;
+            EXPECT_EQ(a.errors[f].maxAbs, b.errors[f].maxAbs) << b.name << " frame " << f;
+        }
+        EXPECT_EQ(a.change, b.change) << b.name;
+        EXPECT_EQ(a.events, b.events) << b.name;
+        EXPECT_EQ(a.slabsCast, b.slabsCast) << b.name;
+        EXPECT_GT(b.speedup, 0.0);
+    }
+    EXPECT_EQ(many.results[3].slabsRendered, 0.0) << "the reader found every image its writer cast";
+    EXPECT_NE(benchMarkdown(many).find("passes along the path"), std::string::npos);
+    EXPECT_EQ(benchMarkdown(one).find("passes along the path"), std::string::npos);
+}
+
 TEST(FlythroughBench, WarmRowsTimeASecondFlightFromTheCaches)
 {
     const BenchScene sc(48);

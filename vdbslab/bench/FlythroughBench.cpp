@@ -1,12 +1,15 @@
 // vdbslab: the fly-through benchmark (see include/vdbslab/bench/FlythroughBench.h). Per frame the
 // reference is rendered first and every configuration renders the same camera right after it, so
 // all are timed under the same machine load; each slab renderer keeps its caches across frames.
+// Rows whose caches would not fit in memory together fly the path in later passes
+// (bench/BenchMemory.h), each with the reference rendered again.
 #include <vdbslab/bench/FlythroughBench.h>
 
 #include <vdbslab/asset/Asset.h>
 #include <vdbslab/segment/Centerline.h>
 #include <vdbslab/slab/SlabSet.h>
 
+#include "bench/BenchMemory.h"
 #include "render/SkipStructure.h"
 
 #include <nlohmann/json.hpp>
@@ -35,19 +38,9 @@ double quantile(std::vector<double> v, double q)
     return v[std::min(v.size() - 1, std::size_t(q * double(v.size() - 1) + 0.5))];
 }
 
-/// A "VmHWM:" or "VmRSS:" line of /proc/self/status, in bytes (0 where there is none).
-std::uint64_t statusBytes(const char* key)
-{
-    std::ifstream f("/proc/self/status");
-    const std::size_t n = std::strlen(key);
-    for (std::string line; std::getline(f, line);)
-        if (line.compare(0, n, key) == 0) return std::stoull(line.substr(n)) * 1024; // kB
-    return 0;
-}
-
 std::uint64_t peakRss()
 {
-    return statusBytes("VmHWM:");
+    return bench_detail::procBytes("/proc/self/status", "VmHWM:");
 }
 
 /// Resets the kernel's resident-set high-water mark to the current resident set (Linux >= 4.0,
@@ -317,8 +310,10 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     // Slab sets per thickness: the run's own, and one built set per other thickness swept.
     if (!sets) throw Error("bench: no slab sets");
     std::map<int, std::shared_ptr<const SlabSets>> setsOf{{sets->thickness, sets}};
-    std::vector<std::unique_ptr<SlabRenderer>> slab(o.configs.size());
-    std::vector<std::string> nameSuffix(o.configs.size());
+    std::vector<std::unique_ptr<SlabRenderer>> slab(o.configs.size()); // built per pass
+    std::vector<SlabRenderOptions> rowOptions(o.configs.size());
+    std::vector<std::shared_ptr<const SlabSets>> rowSets(o.configs.size());
+    std::vector<std::string> nameSuffix(o.configs.size()), compositorName(o.configs.size(), "-");
     // L3 databases: one temporary folder per label, removed when the run ends (or fails).
     struct TempFolders
     {
@@ -363,23 +358,37 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
                 so.hostCacheBytes = std::max(so.hostCacheBytes, std::size_t(8) << 30);
                 so.textureCacheBytes = std::max(so.textureCacheBytes, std::size_t(4) << 30);
             }
-            try {
-                slab[c] = std::make_unique<SlabRenderer>(asset.density, asset.lumen, s, tf, so);
-            } catch (const Error&) {
-                if (so.compositor != CompositorKind::Gl) throw;
-                // A GL row on a machine without GL: say so in its name and measure the CPU path.
-                so.compositor = CompositorKind::Cpu;
-                nameSuffix[c] += " (no GL here: CPU)";
-                slab[c] = std::make_unique<SlabRenderer>(asset.density, asset.lumen, s, tf, so);
-            }
+            rowOptions[c] = so, rowSets[c] = s;
         }
+    auto buildRenderer = [&](std::size_t c) {
+        try {
+            slab[c] =
+                std::make_unique<SlabRenderer>(asset.density, asset.lumen, rowSets[c], tf, rowOptions[c]);
+        } catch (const Error&) {
+            if (rowOptions[c].compositor != CompositorKind::Gl) throw;
+            // A GL row on a machine without GL: say so in its name and measure the CPU path.
+            rowOptions[c].compositor = CompositorKind::Cpu;
+            nameSuffix[c] += " (no GL here: CPU)";
+            slab[c] =
+                std::make_unique<SlabRenderer>(asset.density, asset.lumen, rowSets[c], tf, rowOptions[c]);
+        }
+        compositorName[c] = slab[c]->compositorName();
+    };
+    // The memory plan: as many rows side by side as the budget holds (BenchMemory.h).
+    const std::uint64_t budget = o.memoryBudgetBytes > 0
+                                     ? o.memoryBudgetBytes
+                                     : bench_detail::procBytes("/proc/meminfo", "MemAvailable:") / 5 * 3;
+    std::vector<std::uint64_t> bounds(o.configs.size(), 0);
+    for (std::size_t c = 0; c < o.configs.size(); ++c)
+        if (!o.configs[c].reference) bounds[c] = bench_detail::cacheBoundBytes(rowOptions[c]);
+    const std::vector<std::vector<std::size_t>> passes = bench_detail::packPasses(bounds, budget);
 
     BenchReport report;
     report.frames = int(poses.size());
     report.width = o.width, report.height = o.height;
     report.preset = o.preset;
     report.results.resize(o.configs.size());
-    std::vector<double> refMs;
+    std::vector<std::vector<double>> passReferenceMs(passes.size()); // per pass, per frame
     std::vector<std::vector<SlabFrameStats>> stats(o.configs.size());
     using Clock = std::chrono::steady_clock;
     auto ms = [](Clock::time_point t0) {
@@ -387,10 +396,9 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     };
     const std::size_t warmRows = std::size_t(
         std::count_if(o.configs.begin(), o.configs.end(), [](const BenchConfig& b) { return b.warm; }));
-    const std::size_t total = poses.size() * (o.configs.size() + 1 + warmRows);
+    const std::size_t total = poses.size() * (o.configs.size() + passes.size() + warmRows);
     std::size_t done = 0;
     // Temporal stability: each configuration's previous frame, slab set and eye layer.
-    Image previousRef, spareRef; // the reference frame before, and a frame buffer to reuse
     std::vector<Image> previous(o.configs.size());
     // Frames render into recycled images, as a viewer's would.
     std::vector<Image> spare(o.configs.size());
@@ -400,7 +408,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     std::uint64_t runPeak = peakRss();
     bool rssWindows = resetPeakRss();
     auto heldBy = [&](std::size_t c, const SlabFrameStats& st) -> std::uint64_t {
-        if (!slab[c]) return reference.skipStructure().bytes();
+        if (o.configs[c].reference) return reference.skipStructure().bytes();
         return slab[c]->caster().skipStructure().bytes() + st.hostCacheBytes + st.meshCacheBytes +
                st.gpuCacheBytes;
     };
@@ -408,84 +416,102 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
         const CameraPathPoint& p = poses[f];
         return Camera::lookAt(p.position, p.position + p.direction, p.up, o.fovDeg, o.width, o.height);
     };
-    // Warm rows fly the path once untimed: the timed pass is a second flight with every slab
-    // image and mesh it needs cached (the frame cost once the caches hold the path).
-    for (std::size_t c = 0; c < o.configs.size(); ++c)
-        if (o.configs[c].warm && slab[c])
-            for (std::size_t f = 0; f < poses.size(); ++f) {
-                checkInterrupt(o.interrupter);
-                slab[c]->render(cameraAt(f));
+    std::vector<double> prefetched(o.configs.size(), 0.0);
+    for (std::size_t pass = 0; pass < passes.size(); ++pass) {
+        const std::vector<std::size_t>& rows = passes[pass];
+        for (std::size_t c : rows)
+            if (!o.configs[c].reference) buildRenderer(c);
+        // Warm rows fly the path once untimed: the timed pass is a second flight with every slab
+        // image and mesh it needs cached (the frame cost once the caches hold the path).
+        for (std::size_t c : rows)
+            if (o.configs[c].warm && slab[c])
+                for (std::size_t f = 0; f < poses.size(); ++f) {
+                    checkInterrupt(o.interrupter);
+                    slab[c]->render(cameraAt(f));
+                    if (o.progress) o.progress(++done, total);
+                }
+        // Each pass renders the reference frames again (the same bits) to compare and time against.
+        Image previousRef, spareRef; // the reference frame before, and a frame buffer to reuse
+        std::vector<double>& refMs = passReferenceMs[pass];
+        for (std::size_t f = 0; f < poses.size(); ++f) {
+            checkInterrupt(o.interrupter);
+            const CameraPathPoint& p = poses[f];
+            const Camera cam = cameraAt(f);
+            auto t0 = Clock::now();
+            Image ref = std::move(spareRef);
+            reference.renderInto(cam, {}, ref);
+            refMs.push_back(ms(t0));
+            if (pass == 0)
+                report.referenceChange.push_back(previousRef.width ? meanAbsDifference(ref, previousRef)
+                                                                   : 0.0);
+            const openvdb::Vec3d eyeIndex = asset.lumen->transform().worldToIndex(p.position);
+            if (o.progress) o.progress(++done, total);
+            for (std::size_t c : rows) {
+                const BenchConfig& bc = o.configs[c];
+                BenchResult& r = report.results[c];
+                Image img = std::move(spare[c]);
+                SlabFrameStats st;
+                if (rssWindows) rssWindows = resetPeakRss();
+                const std::uint64_t rssBefore = bench_detail::procBytes("/proc/self/status", "VmRSS:");
+                t0 = Clock::now();
+                if (bc.reference) {
+                    ReferenceRenderOptions ro;
+                    ro.exhaustive = bc.exhaustive;
+                    ro.stepVoxels = bc.stepVoxels;
+                    ro.pixelPitch = bc.pixelPitch;
+                    ro.refineThreshold = bc.refineThreshold;
+                    ReferenceRenderStats rs;
+                    reference.renderInto(cam, ro, img, &rs);
+                    r.raysPerPixel += double(rs.rays) / (double(o.width) * o.height);
+                } else {
+                    slab[c]->render(cam, img, &st);
+                    if (bc.prefetchFrames > 0) {
+                        const std::vector<Camera> next =
+                            camerasAhead(f, std::size_t(bc.prefetchFrames), poses.size(), cameraAt);
+                        prefetched[c] +=
+                            double(slab[c]->prefetch(next, std::size_t(std::max(0, bc.prefetchBudget)), &st));
+                    }
+                }
+                r.ms.push_back(ms(t0));
+                const std::uint64_t rss = peakRss();
+                runPeak = std::max(runPeak, rss);
+                if (rssWindows && rss > rssBefore)
+                    r.peakTransientBytes = std::max(r.peakTransientBytes, rss - rssBefore);
+                r.heldBytesPeak = std::max(r.heldBytesPeak, heldBy(c, st));
+                r.errors.push_back(compareImages(img, ref));
+                r.change.push_back(previous[c].width ? meanAbsDifference(img, previous[c]) : 0.0);
+                std::uint8_t event = 0;
+                if (!bc.reference && st.axis >= 0) {
+                    const std::int64_t layer = layerOfPosition(eyeIndex[st.axis], thickness[c]);
+                    if (previousAxis[c] >= 0)
+                        event = st.axis != previousAxis[c] ? 2 : (layer != previousLayer[c] ? 1 : 0);
+                    previousAxis[c] = st.axis, previousLayer[c] = layer;
+                }
+                r.events.push_back(event);
+                r.slabsCast.push_back(std::uint32_t(st.slabsRendered));
+                spare[c] = std::move(previous[c]);
+                previous[c] = std::move(img);
+                stats[c].push_back(st);
                 if (o.progress) o.progress(++done, total);
             }
-    std::vector<double> prefetched(o.configs.size(), 0.0);
-    for (std::size_t f = 0; f < poses.size(); ++f) {
-        checkInterrupt(o.interrupter);
-        const CameraPathPoint& p = poses[f];
-        const Camera cam = cameraAt(f);
-        auto t0 = Clock::now();
-        Image ref = std::move(spareRef);
-        reference.renderInto(cam, {}, ref);
-        refMs.push_back(ms(t0));
-        report.referenceChange.push_back(previousRef.width ? meanAbsDifference(ref, previousRef) : 0.0);
-        const openvdb::Vec3d eyeIndex = asset.lumen->transform().worldToIndex(p.position);
-        if (o.progress) o.progress(++done, total);
-        for (std::size_t c = 0; c < o.configs.size(); ++c) {
-            const BenchConfig& bc = o.configs[c];
-            BenchResult& r = report.results[c];
-            Image img = std::move(spare[c]);
-            SlabFrameStats st;
-            if (rssWindows) rssWindows = resetPeakRss();
-            const std::uint64_t rssBefore = statusBytes("VmRSS:");
-            t0 = Clock::now();
-            if (bc.reference) {
-                ReferenceRenderOptions ro;
-                ro.exhaustive = bc.exhaustive;
-                ro.stepVoxels = bc.stepVoxels;
-                ro.pixelPitch = bc.pixelPitch;
-                ro.refineThreshold = bc.refineThreshold;
-                ReferenceRenderStats rs;
-                reference.renderInto(cam, ro, img, &rs);
-                r.raysPerPixel += double(rs.rays) / (double(o.width) * o.height);
-            } else {
-                slab[c]->render(cam, img, &st);
-                if (bc.prefetchFrames > 0) {
-                    const std::vector<Camera> next =
-                        camerasAhead(f, std::size_t(bc.prefetchFrames), poses.size(), cameraAt);
-                    prefetched[c] +=
-                        double(slab[c]->prefetch(next, std::size_t(std::max(0, bc.prefetchBudget)), &st));
-                }
-            }
-            r.ms.push_back(ms(t0));
-            const std::uint64_t rss = peakRss();
-            runPeak = std::max(runPeak, rss);
-            if (rssWindows && rss > rssBefore)
-                r.peakTransientBytes = std::max(r.peakTransientBytes, rss - rssBefore);
-            r.heldBytesPeak = std::max(r.heldBytesPeak, heldBy(c, st));
-            r.errors.push_back(compareImages(img, ref));
-            r.change.push_back(previous[c].width ? meanAbsDifference(img, previous[c]) : 0.0);
-            std::uint8_t event = 0;
-            if (!bc.reference && st.axis >= 0) {
-                const std::int64_t layer = layerOfPosition(eyeIndex[st.axis], thickness[c]);
-                if (previousAxis[c] >= 0)
-                    event = st.axis != previousAxis[c] ? 2 : (layer != previousLayer[c] ? 1 : 0);
-                previousAxis[c] = st.axis, previousLayer[c] = layer;
-            }
-            r.events.push_back(event);
-            r.slabsCast.push_back(std::uint32_t(st.slabsRendered));
-            spare[c] = std::move(previous[c]);
-            previous[c] = std::move(img);
-            stats[c].push_back(st);
-            if (o.progress) o.progress(++done, total);
+            spareRef = std::move(previousRef);
+            previousRef = std::move(ref);
+            runPeak = std::max(runPeak, peakRss());
         }
-        spareRef = std::move(previousRef);
-        previousRef = std::move(ref);
-        runPeak = std::max(runPeak, peakRss());
+        for (std::size_t c : rows) {
+            report.results[c].pass = int(pass);
+            slab[c].reset(); // its caches go before the next pass's rows fill theirs
+            previous[c] = Image(), spare[c] = Image();
+        }
     }
     if (!rssWindows)
         for (BenchResult& r : report.results) r.peakTransientBytes = 0; // some windows were not reset
 
-    report.referenceMedianMs =
-        quantile(std::vector<double>(refMs.begin() + (refMs.size() > 1), refMs.end()), 0.5);
+    for (const std::vector<double>& refMs : passReferenceMs) // the first frame warms the caster
+        report.passReferenceMedianMs.push_back(
+            quantile(std::vector<double>(refMs.begin() + (refMs.size() > 1), refMs.end()), 0.5));
+    report.referenceMedianMs = report.passReferenceMedianMs.at(0);
+    report.memoryBudgetBytes = budget;
     if (o.peerFrames > 0) { // after the sweep, so that no peer shares the machine with it
         const int n = std::min<int>(o.peerFrames, int(poses.size()));
         std::vector<Camera> cams;
@@ -530,7 +556,8 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
         r.firstMs = r.ms.front();
         r.medianMs = quantile(warm, 0.5), r.p95Ms = quantile(warm, 0.95), r.maxMs = quantile(warm, 1.0);
         r.fps = r.medianMs > 0 ? 1e3 / r.medianMs : 0.0;
-        r.speedup = r.medianMs > 0 ? report.referenceMedianMs / r.medianMs : 0.0;
+        // Against the reference of its own pass: the ratio of runs side by side, under one load.
+        r.speedup = r.medianMs > 0 ? report.passReferenceMedianMs.at(std::size_t(r.pass)) / r.medianMs : 0.0;
         std::vector<double> psnr, ssim, off;
         for (const ImageError& e : r.errors) {
             psnr.push_back(e.psnrDb), ssim.push_back(e.ssim), off.push_back(e.fractionOff4);
@@ -557,7 +584,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
         r.diskHitsPerFrame /= n;
         r.prefetchHitShare = hostHits > 0 ? prefetchHits / hostHits : 0.0;
         r.textureHitRate = texAll > 0 ? texHits / texAll : 0.0;
-        r.compositor = slab[c] ? slab[c]->compositorName() : "-";
+        r.compositor = compositorName[c];
         summarizeTemporalStability(r, report.referenceChange);
     }
     report.peakRssBytes = std::max(runPeak, peakRss());
@@ -626,6 +653,8 @@ std::string benchJson(const BenchReport& rep)
     j["preset"] = rep.preset;
     j["reference_median_ms"] = rep.referenceMedianMs;
     j["peak_rss_bytes"] = rep.peakRssBytes;
+    j["memory_budget_bytes"] = rep.memoryBudgetBytes;
+    j["pass_reference_median_ms"] = rep.passReferenceMedianMs;
     j["reference_change"] = rep.referenceChange;
     j["peer_frames"] = rep.peerFrames;
     j["reference_ms_at_peer_frames"] = rep.referenceMsAtPeerFrames;
@@ -660,6 +689,7 @@ std::string benchJson(const BenchReport& rep)
                             {"fragments", r.fragments},
                             {"composite_ms", r.compositeMs},
                             {"compositor", r.compositor},
+                            {"pass", r.pass},
                             {"pop_median", r.popMedian},
                             {"pop_worst", r.popWorst},
                             {"pop_worst_at_crossing", r.popWorstAtCrossing},
@@ -699,6 +729,16 @@ std::string benchMarkdown(const BenchReport& rep)
     s << "Fly-through of " << rep.source << ": " << rep.frames << " frames " << rep.width << "x" << rep.height
       << ", preset " << rep.preset << ", exact reference (skipping) median " << rep.referenceMedianMs
       << " ms/frame; peak RSS " << double(rep.peakRssBytes) / double(1 << 20) << " MiB.\n\n";
+    if (rep.passReferenceMedianMs.size() > 1) {
+        s << "The rows ran in " << rep.passReferenceMedianMs.size()
+          << " passes along the path, as many side by "
+          << "side as " << double(rep.memoryBudgetBytes) / double(1 << 20)
+          << " MiB of cache budgets hold; each pass rendered the reference again (the same frames: reference "
+             "median ";
+        for (std::size_t i = 0; i < rep.passReferenceMedianMs.size(); ++i)
+            s << (i ? ", " : "") << rep.passReferenceMedianMs[i];
+        s << " ms), and a row's × reference is against its own pass's.\n\n";
+    }
     s << "| configuration | median ms | p95 ms | fps | × reference | PSNR dB median / worst | SSIM median / "
          "worst "
          "| % px > 4/255 (median) | slabs visible / cast | L2 / L1 hit rate | triangles |\n";

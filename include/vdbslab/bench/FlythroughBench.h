@@ -87,6 +87,12 @@ struct BenchOptions
     int peerFrames = 0;
     std::string assetPath;
     PeerSettings peer; ///< its stepVoxels is set to the reference's 0.5 voxel
+    /// Memory for the caches of the slab rows that render side by side. Every slab row keeps its
+    /// caches over the whole path, up to their budgets; rows beyond this run in later passes
+    /// along the path, each pass rendering the reference again (the same frames) and each row's
+    /// speedup taken against its own pass's reference. 0: three fifths of the memory available
+    /// at the start (/proc/meminfo), or one pass where that is unknown.
+    std::uint64_t memoryBudgetBytes = 0;
 };
 
 struct BenchResult
@@ -133,16 +139,19 @@ struct BenchResult
     /// frames' time), and the share of L2 hits that a prefetch had cast.
     double prefetchedPerFrame = 0, prefetchHitShare = 0;
     double diskHitsPerFrame = 0; ///< slab rows: images read from the L3 disk database per frame (mean)
+    int pass = 0;                ///< the pass along the path it ran in (BenchOptions::memoryBudgetBytes)
 };
 
 struct BenchReport
 {
     std::string source;
     int frames = 0, width = 0, height = 0;
-    std::string preset;                  ///< the transfer function (BenchOptions::preset)
-    double referenceMedianMs = 0;        ///< the reference with skipping, the speedup's unit
-    std::vector<double> referenceChange; ///< per frame, as BenchResult::change
-    std::uint64_t peakRssBytes = 0;      ///< the whole run's
+    std::string preset;           ///< the transfer function (BenchOptions::preset)
+    double referenceMedianMs = 0; ///< the reference with skipping, the speedup's unit (first pass)
+    std::vector<double> passReferenceMedianMs; ///< the same in each pass along the path
+    std::uint64_t memoryBudgetBytes = 0;       ///< the budget the passes were packed to (0: none)
+    std::vector<double> referenceChange;       ///< per frame, as BenchResult::change
+    std::uint64_t peakRssBytes = 0;            ///< the whole run's
     std::vector<BenchResult> results;
     std::vector<PeerTiming> peers;
     std::vector<int> peerFrames; ///< frame indices the peers rendered
