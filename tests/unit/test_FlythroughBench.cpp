@@ -280,6 +280,12 @@ TEST(FlythroughBench, PassesGiveTheRowsTheirOneRunFigures)
     EXPECT_EQ(many.results[3].slabsRendered, 0.0) << "the reader found every image its writer cast";
     EXPECT_NE(benchMarkdown(many).find("passes along the path"), std::string::npos);
     EXPECT_EQ(benchMarkdown(one).find("passes along the path"), std::string::npos);
+    o.configs.clear(); // no rows: the reference alone, in one pass
+    const BenchReport none = runFlythroughBench(sc.asset, sc.sets, sc.cl.paths.at(0), o);
+    EXPECT_TRUE(none.results.empty());
+    EXPECT_EQ(none.passReferenceMedianMs.size(), 1u);
+    EXPECT_GT(none.referenceMedianMs, 0.0);
+    EXPECT_EQ(none.referenceChange, one.referenceChange);
 }
 
 TEST(FlythroughBench, WarmRowsTimeASecondFlightFromTheCaches)

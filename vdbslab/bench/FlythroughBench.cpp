@@ -381,7 +381,8 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     std::vector<std::uint64_t> bounds(o.configs.size(), 0);
     for (std::size_t c = 0; c < o.configs.size(); ++c)
         if (!o.configs[c].reference) bounds[c] = bench_detail::cacheBoundBytes(rowOptions[c]);
-    const std::vector<std::vector<std::size_t>> passes = bench_detail::packPasses(bounds, budget);
+    std::vector<std::vector<std::size_t>> passes = bench_detail::packPasses(bounds, budget);
+    if (passes.empty()) passes.emplace_back(); // no rows: the reference alone
 
     BenchReport report;
     report.frames = int(poses.size());
