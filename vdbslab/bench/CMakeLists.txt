@@ -1,5 +1,5 @@
 find_package(OpenImageIO REQUIRED)
-target_sources(vdbslab PRIVATE BenchMemory.cpp FlythroughBench.cpp PeerRenderers.cpp SpeedErrorPlot.cpp)
+target_sources(vdbslab PRIVATE BenchMemory.cpp BenchReportFiles.cpp FlythroughBench.cpp PeerRenderers.cpp SpeedErrorPlot.cpp)
 # Where findVtkPeerScript() looks last: benchmarks/vtk_peer.py of this source tree.
 # Its own translation unit in unity builds, so that the definition reaches it.
 set_source_files_properties(PeerRenderers.cpp TARGET_DIRECTORY vdbslab PROPERTIES
