@@ -62,6 +62,7 @@ if(VDBSLAB_BUILD_TESTS)
   add_test(NAME python_bindings
     COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider
             ${PROJECT_SOURCE_DIR}/tests/python/test_bindings.py
+            ${PROJECT_SOURCE_DIR}/tests/python/test_bindings_threads.py
     WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
   set_tests_properties(python_bindings PROPERTIES ENVIRONMENT "${_vdbslab_py_env}" TIMEOUT 900)
 endif()

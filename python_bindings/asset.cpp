@@ -24,7 +24,7 @@ openvdb::math::Mat4d assetMatrix(const Asset& a)
 /// `vdbslab info --json`'s object.
 std::string infoJson(const PyAsset& pa)
 {
-    return assetInfoJson(pa.asset, pa.path);
+    return assetInfoJson(pa.snapshot(), pa.path);
 }
 
 } // namespace
@@ -40,7 +40,7 @@ arrays returned by this class are indexed [k, j, i] = [z, y, x] with shape (dims
            "open",
            [](py::object path) {
                auto pa = std::make_shared<PyAsset>();
-               pa->path = py::str(py::module_::import("os").attr("fspath")(path)).cast<std::string>();
+               pa->path = pathText(path);
                {
                    py::gil_scoped_release nogil;
                    pa->asset = readAsset(pa->path);
@@ -52,11 +52,11 @@ arrays returned by this class are indexed [k, j, i] = [z, y, x] with shape (dims
         .def(
             "save",
             [](PyAsset& pa, py::object path) {
-                const std::string p =
-                    py::str(py::module_::import("os").attr("fspath")(path)).cast<std::string>();
+                const std::string p = pathText(path);
+                const Asset a = pa.snapshot();
                 {
                     py::gil_scoped_release nogil;
-                    writeAsset(pa.asset, p);
+                    writeAsset(a, p);
                 }
                 pa.path = p;
             },
@@ -103,8 +103,8 @@ arrays returned by this class are indexed [k, j, i] = [z, y, x] with shape (dims
             "metadata",
             [](const PyAsset& pa) {
                 py::dict d;
-                for (auto it = pa.asset.extraMetadata.beginMeta(); it != pa.asset.extraMetadata.endMeta();
-                     ++it)
+                const Asset a = pa.snapshot();
+                for (auto it = a.extraMetadata.beginMeta(); it != a.extraMetadata.endMeta(); ++it)
                     d[py::str(it->first)] = it->second->str();
                 return d;
             },
@@ -156,9 +156,10 @@ arrays returned by this class are indexed [k, j, i] = [z, y, x] with shape (dims
             "default_view",
             [](const PyAsset& pa) {
                 CameraView view;
+                const Asset a = pa.snapshot(); // the stored centerline, if any, places the view
                 try {
                     py::gil_scoped_release nogil;
-                    view = defaultView(pa.asset);
+                    view = defaultView(a);
                 } catch (const EmptyResultError& e) {
                     throw EmptyResultError(std::string(e.what()) + ": give the camera's eye and lookat");
                 }

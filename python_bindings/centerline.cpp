@@ -45,7 +45,7 @@ void bindCenterline(AssetClass& cls)
     cls.def_property_readonly(
            "centerline",
            [](const PyAsset& pa) -> py::object {
-               const std::optional<Centerline> cl = loadCenterline(pa.asset);
+               const std::optional<Centerline> cl = loadCenterline(pa.snapshot());
                if (!cl) return py::none();
                return pathsList(*cl);
            },
@@ -72,7 +72,10 @@ up (N, 3) (world RAS mm, unit vectors), arc_length (N,) and radius (N,) in mm.)"
                     intr.stage("centerline");
                     Centerline c = computeCenterline(*pa.asset.lumen, opt);
                     intr.done();
-                    if (store) storeCenterline(pa.asset, c);
+                    if (store) {
+                        std::lock_guard<std::mutex> lock(pa.mutex); // GIL released: a plain lock
+                        storeCenterline(pa.asset, c);
+                    }
                     return c;
                 });
                 return pathsList(cl);

@@ -120,16 +120,42 @@ py::dict volumeDict(CtVolume&& volume); ///< {"hu", "dims", "spacing_mm", "index
 /// Axis as 0/1/2 or "x"/"y"/"z".
 int toAxis(const py::handle& axis);
 
+/// A path argument (str, bytes or os.PathLike) as the file system's text: os.fsdecode, so bytes
+/// paths keep their name (str() of bytes would give "b'...'").
+std::string pathText(const py::handle& path);
+
+/// A memory budget in GiB as bytes: ValueError unless in (0, 2^30] GiB (NaN and negative
+/// included; a plain conversion of those is undefined).
+std::uint64_t gibBytes(double gib, const char* what);
+
+// ---- threads -----------------------------------------------------------------------------------
+
+/// Locks `m`, waiting with the GIL released: the holder may run with the GIL released and need it
+/// to poll its interrupter, so waiting with the GIL held could deadlock. Call with the GIL held.
+std::unique_lock<std::mutex> lockReleasingGil(std::mutex& m);
+
 // ---- the Python Asset object (asset.cpp) ------------------------------------------------------
 
+/// Python threads may share an Asset while its methods run with the GIL released, so `mutex`
+/// guards what its methods change: the metadata (stored centerline and slab tables) and the
+/// cached slab sets. The grids are never changed after reading, so renderers read them unlocked.
 struct PyAsset
 {
     Asset asset;
     std::string path; ///< the file it was read from (empty when built in memory)
-    std::mutex slabMutex;
-    std::optional<SlabSets> slabs; ///< stored tables or built on demand, cached
+    mutable std::mutex mutex;
+    std::shared_ptr<const SlabSets> slabs; ///< stored tables or built on demand, cached
+
+    /// A copy of the asset (shared grids, copied metadata) to use outside the lock, taken with the
+    /// GIL held (waiting for the lock with it released).
+    Asset snapshot() const;
 };
 using AssetClass = py::class_<PyAsset, std::shared_ptr<PyAsset>>;
+
+/// The asset's slab sets of `thickness` voxels (0: the stored ones, else the default): cached,
+/// else the stored tables (when built for this lumen and of that thickness), else built now. The
+/// GIL must be released; the sets stay valid while the caller holds the pointer.
+std::shared_ptr<const SlabSets> assetSlabSets(PyAsset& pa, int thickness, Interrupter* interrupter);
 
 // ---- per-stage binders -------------------------------------------------------------------------
 

@@ -9,10 +9,11 @@ void bindIo(py::module_& m)
 {
     m.def(
         "read_volume",
-        [](const std::string& path, double memoryBudgetGiB, py::object progress) {
-            PyInterrupter intr(std::move(progress));
+        [](const py::object& pathArg, double memoryBudgetGiB, py::object progress) {
+            const std::string path = pathText(pathArg);
             ReadOptions ro;
-            ro.memoryBudgetBytes = std::uint64_t(memoryBudgetGiB * 1024.0 * 1024.0 * 1024.0);
+            ro.memoryBudgetBytes = gibBytes(memoryBudgetGiB, "memory_budget_gib");
+            PyInterrupter intr(std::move(progress));
             ro.interrupter = &intr;
             CtVolume v = intr.run([&] {
                 intr.stage("reading");
@@ -30,8 +31,9 @@ Returns a dict: hu (float32 array [z, y, x], HU), dims (x, y, z), spacing_mm, in
 
     m.def(
         "write_volume",
-        [](const std::string& path, const py::array& hu, py::object indexToWorld, py::object spacing,
+        [](const py::object& pathArg, const py::array& hu, py::object indexToWorld, py::object spacing,
            py::object origin, bool asFloat) {
+            const std::string path = pathText(pathArg);
             const CtVolume v = volumeFromArray(hu, indexToWorldFrom(indexToWorld, spacing, origin), path);
             py::gil_scoped_release nogil;
             writeVolume(v, path, asFloat);

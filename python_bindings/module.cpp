@@ -201,6 +201,34 @@ int toAxis(const py::handle& axis)
     throw py::value_error("axis must be 0, 1, 2 or 'x', 'y', 'z'");
 }
 
+std::string pathText(const py::handle& path)
+{
+    return py::module_::import("os").attr("fsdecode")(path).cast<std::string>();
+}
+
+std::uint64_t gibBytes(double gib, const char* what)
+{
+    if (!(gib > 0.0 && gib <= double(1 << 30)))
+        throw py::value_error(std::string(what) + " must be in (0, 2^30] GiB");
+    return std::uint64_t(gib * double(1 << 30));
+}
+
+std::unique_lock<std::mutex> lockReleasingGil(std::mutex& m)
+{
+    std::unique_lock<std::mutex> lock(m, std::try_to_lock);
+    if (!lock.owns_lock()) {
+        py::gil_scoped_release nogil;
+        lock.lock();
+    }
+    return lock;
+}
+
+Asset PyAsset::snapshot() const
+{
+    const std::unique_lock<std::mutex> lock = lockReleasingGil(mutex);
+    return asset;
+}
+
 } // namespace vdbslab::python
 
 PYBIND11_MODULE(vdbslab, m)

@@ -5,6 +5,7 @@
 #include <vdbslab/phantom/Phantom.h>
 #include <vdbslab/util/AtomicFile.h>
 
+#include <cmath>
 #include <fstream>
 
 namespace vdbslab::python {
@@ -31,6 +32,9 @@ void bindPhantom(py::module_& m)
             opt.dims = openvdb::Coord(size);
             if (!dims.is_none()) {
                 const openvdb::Vec3d d = toVec3(dims, "dims");
+                for (int a = 0; a < 3; ++a) // before the conversion to int, undefined beyond its range
+                    if (!(d[a] >= 1.0 && d[a] < 2147483648.0 && d[a] == std::floor(d[a])))
+                        throw py::value_error("phantom: dims must be whole numbers in [1, 2^31)");
                 opt.dims = openvdb::Coord(int(d[0]), int(d[1]), int(d[2]));
             }
             if (!spacing.is_none()) opt.spacingMm = toVec3(spacing, "spacing");
@@ -38,11 +42,10 @@ void bindPhantom(py::module_& m)
             opt.noiseSigmaHU = noise;
             opt.taggedFluid = fluid;
             opt.collapsedSegment = collapsed;
-            const std::string out = path.is_none() ? std::string() : py::str(path).cast<std::string>();
+            const std::string out = path.is_none() ? std::string() : pathText(path);
             const std::string truthOut =
-                out.empty()
-                    ? std::string()
-                    : (truthPath.is_none() ? defaultTruthPath(out) : py::str(truthPath).cast<std::string>());
+                out.empty() ? std::string()
+                            : (truthPath.is_none() ? defaultTruthPath(out) : pathText(truthPath));
             PyInterrupter intr(std::move(progress));
             opt.interrupter = &intr;
             std::string truthJson;

@@ -194,14 +194,20 @@ the coarser image bends by more than this (premultiplied RGBA, 0..1).)")
                 PyInterrupter intr;
                 ReferenceRenderOptions opt = self.options;
                 opt.interrupter = &intr;
+                // The C++ renderer is thread-safe; the figures of the last frame are this object's,
+                // so they are set with the GIL held, never by the released render of another thread.
+                ReferenceRenderStats stats;
+                double milliseconds = 0.0;
                 Image img = intr.run([&] {
                     const auto t0 = std::chrono::steady_clock::now();
-                    Image i = self.renderer->render(camera, opt, &self.stats);
-                    self.milliseconds =
+                    Image i = self.renderer->render(camera, opt, &stats);
+                    milliseconds =
                         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
                             .count();
                     return i;
                 });
+                self.stats = stats;
+                self.milliseconds = milliseconds;
                 self.width = img.width;
                 self.height = img.height;
                 const py::ssize_t h = img.height, w = img.width;
@@ -247,7 +253,7 @@ first-hit distance in mm along the ray (inf where nothing was hit). Ctrl-C raise
     m.def(
         "write_image",
         [](py::object path, const py::array& rgba, py::object depth) {
-            const std::string p = py::str(py::module_::import("os").attr("fspath")(path)).cast<std::string>();
+            const std::string p = pathText(path);
             const Image img = imageFromArrays(rgba, depth);
             py::gil_scoped_release nogil;
             writeImage(img, p);
@@ -258,7 +264,7 @@ first-hit distance in mm along the ray (inf where nothing was hit). Ctrl-C raise
     m.def(
         "write_depth",
         [](py::object path, const py::array& depth) {
-            const std::string p = py::str(py::module_::import("os").attr("fspath")(path)).cast<std::string>();
+            const std::string p = pathText(path);
             const auto d = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(depth);
             if (!d || d.ndim() != 2) throw py::value_error("depth must be an (H, W) float array");
             Image img(int(d.shape(1)), int(d.shape(0)));
@@ -272,7 +278,7 @@ first-hit distance in mm along the ray (inf where nothing was hit). Ctrl-C raise
     m.def(
         "read_image",
         [](py::object path) {
-            const std::string p = py::str(py::module_::import("os").attr("fspath")(path)).cast<std::string>();
+            const std::string p = pathText(path);
             Image img;
             {
                 py::gil_scoped_release nogil;

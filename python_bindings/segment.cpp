@@ -62,19 +62,13 @@ ConvertOptions makeOptions(float air, bool cleanse, float fluid, const py::objec
     o.fluidThresholdHU = fluid;
     if (!seed.is_none()) o.seed = toVec3(seed, "seed");
     o.seedIsWorld = seedMm;
-    if (!mask.is_none()) o.maskPath = py::str(mask).cast<std::string>();
+    if (!mask.is_none()) o.maskPath = pathText(mask);
     o.minSegmentMl = minMl;
     if (!(band >= 0.0 && band <= 100.0)) throw py::value_error("wall_band must be in [0, 100] mm");
     o.wallBandMm = band;
-    if (!(budget > 0.0)) throw py::value_error("memory_budget_gib must be positive");
-    o.memoryBudgetBytes = std::uint64_t(budget * 1024.0 * 1024.0 * 1024.0);
+    o.memoryBudgetBytes = gibBytes(budget, "memory_budget_gib");
     o.densityHalfFloat = !fullFloat;
     return o;
-}
-
-std::string pathText(const py::object& p)
-{
-    return py::str(py::module_::import("os").attr("fspath")(p)).cast<std::string>();
 }
 
 } // namespace

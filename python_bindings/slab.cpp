@@ -7,24 +7,6 @@ namespace vdbslab::python {
 
 namespace {
 
-/// The asset's slab sets: cached, else the stored tables (when built for this lumen and of the
-/// requested thickness), else built now with the GIL released.
-const SlabSets* slabSets(PyAsset& pa, int thickness, Interrupter* interrupter)
-{
-    std::lock_guard<std::mutex> lock(pa.slabMutex);
-    if (pa.slabs && (thickness <= 0 || pa.slabs->thickness == thickness)) return &*pa.slabs;
-    std::optional<SlabSets> stored = loadSlabSets(pa.asset);
-    if (stored && (thickness <= 0 || stored->thickness == thickness)) {
-        pa.slabs = std::move(stored);
-        return &*pa.slabs;
-    }
-    SlabOptions opt;
-    opt.thickness = thickness > 0 ? thickness : 0; // 0: the lumen's default (about 12 mm)
-    opt.interrupter = interrupter;
-    pa.slabs = buildSlabSets(*pa.asset.lumen, opt);
-    return &*pa.slabs;
-}
-
 py::dict setSummary(const SlabSet& set)
 {
     py::dict d;
@@ -39,7 +21,30 @@ py::dict setSummary(const SlabSet& set)
     return d;
 }
 
+/// A thickness argument: 0 (the stored sets, else the default) or a voxel count.
+void checkThickness(int thickness)
+{
+    if (thickness < 0)
+        throw py::value_error("thickness must be >= 0 voxels (0: the stored sets, else the default)");
+}
+
 } // namespace
+
+std::shared_ptr<const SlabSets> assetSlabSets(PyAsset& pa, int thickness, Interrupter* interrupter)
+{
+    std::lock_guard<std::mutex> lock(pa.mutex); // GIL released: a plain lock
+    if (pa.slabs && (thickness <= 0 || pa.slabs->thickness == thickness)) return pa.slabs;
+    std::optional<SlabSets> stored = loadSlabSets(pa.asset);
+    if (stored && (thickness <= 0 || stored->thickness == thickness)) {
+        pa.slabs = std::make_shared<const SlabSets>(std::move(*stored));
+        return pa.slabs;
+    }
+    SlabOptions opt;
+    opt.thickness = thickness > 0 ? thickness : 0; // 0: the lumen's default (about 12 mm)
+    opt.interrupter = interrupter;
+    pa.slabs = std::make_shared<const SlabSets>(buildSlabSets(*pa.asset.lumen, opt));
+    return pa.slabs;
+}
 
 void bindSlabs(py::module_& m, AssetClass& cls)
 {
@@ -54,8 +59,10 @@ void bindSlabs(py::module_& m, AssetClass& cls)
            "slabs",
            [](PyAsset& pa, py::handle axis, int thickness) {
                const int a = toAxis(axis);
+               checkThickness(thickness);
                PyInterrupter intr;
-               const SlabSets* sets = intr.run([&] { return slabSets(pa, thickness, &intr); });
+               const std::shared_ptr<const SlabSets> sets =
+                   intr.run([&] { return assetSlabSets(pa, thickness, &intr); });
                const SlabSet& set = (*sets)[a];
                py::list out;
                for (std::size_t s = 0; s < set.slabs.size(); ++s) {
@@ -79,8 +86,10 @@ From the tables stored in the asset (`vdbslab slabs`) when they match its lumen,
             "portals",
             [](PyAsset& pa, py::handle axis, int thickness) {
                 const int a = toAxis(axis);
+                checkThickness(thickness);
                 PyInterrupter intr;
-                const SlabSets* sets = intr.run([&] { return slabSets(pa, thickness, &intr); });
+                const std::shared_ptr<const SlabSets> sets =
+                    intr.run([&] { return assetSlabSets(pa, thickness, &intr); });
                 const SlabSet& set = (*sets)[a];
                 py::list out;
                 for (const Portal& p : set.portals) {
@@ -100,8 +109,10 @@ From the tables stored in the asset (`vdbslab slabs`) when they match its lumen,
         .def(
             "slab_summary",
             [](PyAsset& pa, int thickness) {
+                checkThickness(thickness);
                 PyInterrupter intr;
-                const SlabSets* sets = intr.run([&] { return slabSets(pa, thickness, &intr); });
+                const std::shared_ptr<const SlabSets> sets =
+                    intr.run([&] { return assetSlabSets(pa, thickness, &intr); });
                 py::dict d;
                 d["thickness"] = sets->thickness;
                 d["lumen_voxels"] = sets->lumenVoxels;
@@ -118,10 +129,11 @@ From the tables stored in the asset (`vdbslab slabs`) when they match its lumen,
         .def(
             "store_slabs",
             [](PyAsset& pa, int thickness) {
+                checkThickness(thickness);
                 PyInterrupter intr;
                 intr.run([&] {
-                    const SlabSets* sets = slabSets(pa, thickness, &intr);
-                    std::lock_guard<std::mutex> lock(pa.slabMutex);
+                    const std::shared_ptr<const SlabSets> sets = assetSlabSets(pa, thickness, &intr);
+                    std::lock_guard<std::mutex> lock(pa.mutex);
                     storeSlabSets(pa.asset, *sets);
                 });
             },

@@ -16,7 +16,10 @@ struct PySlabRenderer
 {
     std::shared_ptr<PyAsset> asset; ///< kept alive for the renderer's lifetime
     std::unique_ptr<SlabRenderer> renderer;
-    SlabFrameStats stats;
+    /// The renderer's caches are state (not thread-safe): calls from several Python threads, each
+    /// running with the GIL released, take turns.
+    std::mutex mutex;
+    SlabFrameStats stats; ///< of the last frame; set with the GIL held
     double milliseconds = 0.0;
 };
 
@@ -65,7 +68,7 @@ SlabRenderer(asset, warp='mesh', cache='host+texture', compositor='auto', tolera
 exact_layers=0, step=0.5, preset='ctc', per_slab_direction=False, threaded=True,
 exact_pixel_pitch=1, shading=True, exact_refine_threshold=0, disk_cache='', disk_cache_bytes=4 GiB,
 mesh_merge=1.0, switch_blend_degrees=None, switch_fade_frames=0, deferred_shading=True,
-hole_fill=0.5). warp: 'plane',
+hole_fill=0.5, thickness=0). warp: 'plane',
 'portal', 'mesh', 'mipmesh'; cache: 'none', 'host', 'host+texture'; compositor: 'auto' (GL on a
 hardware driver, else cpu), 'cpu', 'gl'; tolerance: slab image reuse, degrees; exact_layers: layers
 nearest the eye ray cast exactly in perspective, with one ray per exact_pixel_pitch^2 pixels
@@ -83,14 +86,16 @@ direction (False: the paper's baked lighting; docs/slab-renderer.md, "Deferred s
 hole_fill: ray cast exactly the pixels the slabs left below this opacity (0: off; docs/slab-renderer.md,
 "Holes"). The defaults of the last three are the least popping, most accurate setting measured
 (docs/slab-renderer.md, "Defaults"); switch_blend_degrees=0, deferred_shading=False, hole_fill=0 is
-the paper's method. Uses the asset's stored slab sets (or builds
-them). Keeps caches between frames: one renderer per thread.)")
+the paper's method; thickness: slab thickness in voxels (0: the asset's stored sets, else the
+default of about 12 mm; the sets are shared with Asset.slabs()). Keeps caches between frames: calls
+from several threads take turns (one renderer per thread renders in parallel; a GL compositor
+renders only on the thread that created it).)")
         .def(py::init([](std::shared_ptr<PyAsset> asset, const std::string& warp, const std::string& cache,
                          const std::string& compositor, double tolerance, int exactLayers, double step,
                          const std::string& preset, bool perSlabDirection, bool threaded, int exactPixelPitch,
                          bool shading, float exactRefineThreshold, const std::string& diskCache,
                          std::uint64_t diskCacheBytes, double meshMerge, py::object switchBlendDegrees,
-                         int switchFadeFrames, bool deferredShading, float holeFill) {
+                         int switchFadeFrames, bool deferredShading, float holeFill, int thickness) {
                  if (!asset) throw py::type_error("SlabRenderer: asset must be a vdbslab.Asset");
                  SlabRenderOptions o;
                  o.warp = parseWarpMode(warp);
@@ -117,11 +122,17 @@ them). Keeps caches between frames: one renderer per thread.)")
                  }
                  o.deferredShading = deferredShading;
                  o.holeFillAlpha = holeFill;
+                 if (thickness < 0) throw py::value_error("SlabRenderer: thickness must be >= 0 voxels");
                  auto r = std::make_unique<PySlabRenderer>();
                  r->asset = asset;
                  const TransferFunction tf = TransferFunction::preset(preset);
-                 py::gil_scoped_release nogil;
-                 r->renderer = SlabRenderer::fromAsset(asset->asset, tf, o);
+                 PyInterrupter intr; // building slab sets of a large lumen takes a while
+                 intr.run([&] {
+                     // The asset's own sets (Asset.slabs() shares them): stored, cached or built.
+                     const std::shared_ptr<const SlabSets> sets = assetSlabSets(*asset, thickness, &intr);
+                     r->renderer = std::make_unique<SlabRenderer>(asset->asset.density, asset->asset.lumen,
+                                                                  sets, tf, o);
+                 });
                  return r;
              }),
              py::arg("asset"), py::arg("warp") = "mesh", py::arg("cache") = "host+texture",
@@ -132,19 +143,24 @@ them). Keeps caches between frames: one renderer per thread.)")
              py::arg("disk_cache_bytes") = std::uint64_t(4) << 30, py::arg("mesh_merge") = 1.0,
              py::arg("switch_blend_degrees") = py::none(), py::arg("switch_fade_frames") = 0,
              py::arg("deferred_shading") = SlabRenderOptions{}.deferredShading,
-             py::arg("hole_fill") = SlabRenderOptions{}.holeFillAlpha)
+             py::arg("hole_fill") = SlabRenderOptions{}.holeFillAlpha, py::arg("thickness") = 0)
         .def(
             "render",
             [](PySlabRenderer& self, const Camera& camera, bool withDepth) -> py::object {
                 Image img;
+                SlabFrameStats stats;
+                double milliseconds = 0.0;
                 {
+                    const std::unique_lock<std::mutex> lock = lockReleasingGil(self.mutex);
                     py::gil_scoped_release nogil;
                     const auto t0 = std::chrono::steady_clock::now();
-                    img = self.renderer->render(camera, &self.stats);
-                    self.milliseconds =
+                    img = self.renderer->render(camera, &stats);
+                    milliseconds =
                         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
                             .count();
                 }
+                self.stats = stats;
+                self.milliseconds = milliseconds;
                 const py::ssize_t h = img.height, w = img.width;
                 py::array_t<float> rgba = adoptVector(std::move(img.rgba), {h, w, 4});
                 if (!withDepth) return rgba;
@@ -156,6 +172,7 @@ ReferenceRenderer.render (depth=True: also the first-hit distance in mm, inf whe
         .def(
             "prefetch",
             [](PySlabRenderer& self, const std::vector<Camera>& upcoming, std::size_t maxImages) {
+                const std::unique_lock<std::mutex> lock = lockReleasingGil(self.mutex);
                 py::gil_scoped_release nogil;
                 return self.renderer->prefetch(upcoming, maxImages);
             },
@@ -172,7 +189,11 @@ returns how many (the paper's future work; frames are the same with or without i
                                [](const PySlabRenderer& r) { return r.renderer->compositorName(); })
         .def_property_readonly("compositor_reason",
                                [](const PySlabRenderer& r) { return r.renderer->compositorReason(); })
-        .def("clear_caches", [](PySlabRenderer& r) { r.renderer->clearCaches(); })
+        .def("clear_caches",
+             [](PySlabRenderer& r) {
+                 const std::unique_lock<std::mutex> lock = lockReleasingGil(r.mutex);
+                 r.renderer->clearCaches();
+             })
         .def_property_readonly("asset", [](const PySlabRenderer& r) { return r.asset; });
 
     m.def(
@@ -184,11 +205,12 @@ returns how many (the paper's future work; frames are the same with or without i
                 throw py::value_error("bench: memory_mib must be in [0, 1e9]");
             BenchOptions o;
             o.frames = frames, o.width = width, o.height = height, o.fovDeg = fov, o.preset = preset;
-            o.memoryBudgetBytes = std::uint64_t(memoryMib * double(1 << 20));
+            o.memoryBudgetBytes = std::uint64_t(memoryMib * double(1 << 20)); // in range: checked above
             o.configs = benchSweep(sweep);
             PyInterrupter intr;
             o.interrupter = &intr;
-            const BenchReport rep = intr.run([&] { return runFlythroughBench(asset->asset, o); });
+            const Asset a = asset->snapshot();
+            const BenchReport rep = intr.run([&] { return runFlythroughBench(a, o); });
             // The same dictionary as bench.json (one definition of the report's fields).
             return py::module_::import("json").attr("loads")(benchJson(rep));
         },

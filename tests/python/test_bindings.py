@@ -431,6 +431,32 @@ def test_empty_and_budget_errors(work):
         vdbslab.convert_array(tissue, str(work / "budget.vdb"), memory_budget_gib=1e-9)
 
 
+def test_paths_and_numbers_at_the_boundary(work, converted):
+    # bytes and os.PathLike paths name the same file as str (str() of bytes would be "b'...'").
+    a = vdbslab.Asset.open(os.fsencode(converted[1]))
+    assert a.path == converted[1]
+    out = work / "pathlike.nii.gz"
+    vdbslab.write_volume(out, np.zeros((4, 4, 4), np.float32))
+    assert vdbslab.read_volume(os.fsencode(str(out)))["dims"] == (4, 4, 4)
+    # Numbers a plain conversion to integers would make undefined are refused first.
+    for bad in (float("nan"), -1.0, 0.0, 1e300):
+        with pytest.raises(ValueError, match="memory_budget_gib"):
+            vdbslab.read_volume(str(out), memory_budget_gib=bad)
+        with pytest.raises(ValueError, match="memory_budget_gib"):
+            vdbslab.convert(str(out), str(work / "never.vdb"), memory_budget_gib=bad)
+    for dims in ((float("nan"), 32, 32), (1e12, 32, 32), (16.5, 32, 32), (0, 32, 32)):
+        with pytest.raises(ValueError, match="dims"):
+            vdbslab.phantom(dims=dims)
+    with pytest.raises(ValueError, match="thickness"):
+        a.slabs("z", thickness=-1)
+    with pytest.raises(ValueError, match="thickness"):
+        vdbslab.SlabRenderer(a, thickness=-2)
+    # A given thickness is the renderer's (and Asset.slabs()'s, which share the sets).
+    r = vdbslab.SlabRenderer(a, thickness=3, compositor="cpu")
+    assert a.slab_summary(thickness=3)["thickness"] == 3
+    assert np.isfinite(r.render(vdbslab.Camera(**a.default_view(), fov=70, width=24, height=24))).all()
+
+
 def test_callback_exception_stops_the_operation(work):
     class Stop(Exception):
         pass

@@ -208,7 +208,8 @@ public:
     SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGrid::ConstPtr lumen,
                  std::shared_ptr<const SlabSets> sets, TransferFunction transferFunction,
                  const SlabRenderOptions& options = {}, ShadingParameters shading = {});
-    /// From an asset: its stored slab sets when present (and of the asked thickness), else built.
+    /// From an asset: its stored slab sets when present, else built at the default thickness
+    /// (slabSetsOf(asset)); for another thickness give the constructor slabSetsOf(asset, d).
     static std::unique_ptr<SlabRenderer> fromAsset(const Asset& asset, TransferFunction transferFunction,
                                                    const SlabRenderOptions& options = {});
     ~SlabRenderer();
