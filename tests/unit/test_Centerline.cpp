@@ -15,6 +15,7 @@
 #include <cmath>
 #include <fstream>
 #include <functional>
+#include <limits>
 
 using namespace vdbslab;
 using openvdb::Vec3d;
@@ -322,6 +323,33 @@ TEST(Centerline, ErrorsAndInterrupt)
     {
         bool wasInterrupted(int) override { return true; }
     } stop;
+    // The options' ranges are the library's (not only the CLI's): a 1e-9 mm step would ask for
+    // 1e11 points, a NaN exponent would make every step's cost NaN.
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    for (const double step : {1e-9, -1.0, nan, 1e4}) {
+        CenterlineOptions o;
+        o.stepMm = step;
+        EXPECT_THROW(computeCenterline(*tube.grid, o), InputError) << step;
+    }
+    for (const double w : {-1.0, nan, 1000.0}) {
+        CenterlineOptions o;
+        o.centreWeight = w;
+        EXPECT_THROW(computeCenterline(*tube.grid, o), InputError) << w;
+    }
+    for (const double mm : {-1.0, nan, 1e6}) {
+        CenterlineOptions o;
+        o.smoothingMm = mm;
+        EXPECT_THROW(computeCenterline(*tube.grid, o), InputError) << mm;
+        o = CenterlineOptions{};
+        o.lookAheadMm = mm;
+        EXPECT_THROW(computeCenterline(*tube.grid, o), InputError) << mm;
+    }
+    // Endpoints that are not finite, or far beyond any grid (Coord::round beyond int).
+    for (const Vec3d& p : {Vec3d(nan, 0, 0), Vec3d(1e12, 0, 0), Vec3d(0, -1e300, 0)}) {
+        CenterlineOptions o;
+        o.from = Vec3d(10, 0, 0), o.to = p;
+        EXPECT_THROW(computeCenterline(*tube.grid, o), InputError);
+    }
     options.stepMm = 1.0;
     options.interrupter = &stop;
     EXPECT_THROW(computeCenterline(*tube.grid, options), InterruptedError);

@@ -190,7 +190,10 @@ std::pair<int, std::int32_t> locate(const std::vector<ComponentGraph>& graphs, c
     double bestDist = std::numeric_limits<double>::infinity();
     for (int gi = 0; gi < int(graphs.size()); ++gi) {
         const ComponentGraph& g = graphs[std::size_t(gi)];
-        const Coord c = Coord::round(g.transform->worldToIndex(world));
+        const Vec3d ijk = g.transform->worldToIndex(world);
+        if (!(std::abs(ijk.x()) < 1e9 && std::abs(ijk.y()) < 1e9 && std::abs(ijk.z()) < 1e9))
+            continue; // far outside any grid (and beyond int: Coord::round would be undefined)
+        const Coord c = Coord::round(ijk);
         for (int dk = -3; dk <= 3; ++dk)
             for (int dj = -3; dj <= 3; ++dj)
                 for (int di = -3; di <= 3; ++di) {
@@ -265,10 +268,22 @@ std::vector<CameraPathPoint> finishPath(const ComponentGraph& g, const std::vect
 
 Centerline computeCenterline(const openvdb::BoolGrid& lumen, const CenterlineOptions& options)
 {
-    if (!(options.stepMm > 0.0) || !std::isfinite(options.stepMm))
-        throw InputError("centerline options", "the step must be a positive number of millimetres");
+    // The CLI's ranges, here so that every caller gets them: a 1e-9 mm step would ask for 1e12
+    // points, a NaN or huge exponent makes every step cost NaN or inf.
+    auto inRange = [](double v, double lo, double hi) { return v >= lo && v <= hi; }; // false for NaN
+    if (!inRange(options.stepMm, 0.01, 1000.0))
+        throw InputError("centerline options", "the step must be in [0.01, 1000] mm");
+    if (!inRange(options.smoothingMm, 0.0, 100.0))
+        throw InputError("centerline options", "the smoothing sigma must be in [0, 100] mm");
+    if (!inRange(options.lookAheadMm, 0.0, 1000.0))
+        throw InputError("centerline options", "the look-ahead must be in [0, 1000] mm");
+    if (!inRange(options.centreWeight, 0.0, 32.0))
+        throw InputError("centerline options", "the centre weight must be in [0, 32]");
     if (options.from.has_value() != options.to.has_value())
         throw InputError("centerline endpoints", "give both endpoints or neither");
+    for (const std::optional<openvdb::Vec3d>& p : {options.from, options.to})
+        if (p && !(std::isfinite(p->x()) && std::isfinite(p->y()) && std::isfinite(p->z())))
+            throw InputError("centerline endpoints", "an endpoint is not a finite point");
     if (lumen.activeVoxelCount() == 0) throw EmptyResultError("centerline: the lumen is empty");
 
     // 6-connected components, largest first (ties by bounding-box corner, for determinism).
