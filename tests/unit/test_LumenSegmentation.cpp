@@ -107,6 +107,16 @@ TEST(LumenSegmentation, CollapsedColonGivesTwoSegmentsAndSeedPicksOne)
     SegmentOptions badSeed;
     badSeed.seed = openvdb::Vec3d(47, 47, 48); // tissue
     EXPECT_THROW(segmentLumen(v, badSeed), EmptyResultError);
+    // Outside the volume, also where rounding to int would wrap (4294967301 is 5 mod 2^32) or be
+    // undefined (NaN, 1e300), in index or world coordinates.
+    for (const double x : {-0.6, 95.6, 4294967301.0, 1e300, double(NAN)}) {
+        badSeed.seed = openvdb::Vec3d(x, 47, 80);
+        EXPECT_THROW(segmentLumen(v, badSeed), EmptyResultError) << x;
+        if (std::abs(x) < 1e3) continue; // inside the volume's world extent
+        badSeed.seedIsWorld = true;
+        EXPECT_THROW(segmentLumen(v, badSeed), EmptyResultError) << x << " mm";
+        badSeed.seedIsWorld = false;
+    }
 }
 
 TEST(LumenSegmentation, EmptyLumenIsAClearError)
@@ -190,4 +200,22 @@ TEST(LumenSegmentation, GivenMaskReplacesThresholding)
     writeVolume(small, smallPath);
     so.maskPath = smallPath;
     EXPECT_THROW(segmentLumen(v, so), InputError);
+
+    // As many voxels, other voxels: shifted by half a voxel, or flipped along x.
+    for (int variant = 0; variant < 2; ++variant) {
+        CtVolume moved = mask;
+        if (variant == 0) {
+            moved.indexToWorld.setTranslation(moved.indexToWorld.getTranslation() +
+                                              openvdb::Vec3d(1.0, 0, 0));
+        } else {
+            openvdb::math::Mat4d flip = openvdb::math::Mat4d::identity();
+            flip(0, 0) = -1.0;
+            flip(3, 0) = 63.0; // index i -> 63 - i
+            moved.indexToWorld = flip * moved.indexToWorld;
+        }
+        const std::string movedPath = test::outputPath("moved-mask.nii.gz");
+        writeVolume(moved, movedPath);
+        so.maskPath = movedPath;
+        EXPECT_THROW(segmentLumen(v, so), InputError) << variant;
+    }
 }

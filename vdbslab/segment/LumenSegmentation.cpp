@@ -135,8 +135,23 @@ LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt
     // 1. Candidate lumen voxels.
     Mask air(n, 0);
     if (!opt.maskPath.empty()) {
-        const CtVolume given = readVolume(opt.maskPath);
+        ReadOptions ro;
+        ro.interrupter = opt.interrupter;
+        const CtVolume given = readVolume(opt.maskPath, ro);
         if (given.dims != dims) throw InputError(opt.maskPath, "mask dimensions differ from the CT volume's");
+        // The same voxels, not only as many: a mask flipped, shifted or resampled onto another grid
+        // of the same size would mark the wrong voxels silently. Its 8 corners must lie within
+        // 1 % of a voxel of the volume's (files store spacing and origin as float32).
+        const openvdb::Vec3d vs = volume.spacing();
+        const double tolerance = 0.01 * std::min({vs[0], vs[1], vs[2]});
+        for (int c = 0; c < 8; ++c) {
+            const openvdb::Vec3d ijk(c & 1 ? dims.x() - 1 : 0, c & 2 ? dims.y() - 1 : 0,
+                                     c & 4 ? dims.z() - 1 : 0);
+            if ((given.indexToWorld.transform(ijk) - volume.indexToWorld.transform(ijk)).length() > tolerance)
+                throw InputError(opt.maskPath,
+                                 "mask geometry (origin, spacing or orientation) differs from the "
+                                 "CT volume's: its voxels are not the volume's");
+        }
         for (std::size_t o = 0; o < n; ++o) air[o] = given.hu[o] != 0.0f;
     } else {
         const std::size_t slice = std::size_t(dims.x()) * std::size_t(dims.y());
@@ -172,12 +187,13 @@ LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt
     if (opt.seed) {
         openvdb::Vec3d ijk = *opt.seed;
         if (opt.seedIsWorld) ijk = volume.indexToWorld.inverse().transform(*opt.seed);
-        const openvdb::Coord c(int(std::lround(ijk[0])), int(std::lround(ijk[1])), int(std::lround(ijk[2])));
         std::ostringstream where;
         where << "seed (" << (*opt.seed)[0] << ", " << (*opt.seed)[1] << ", " << (*opt.seed)[2] << ")"
               << (opt.seedIsWorld ? " mm" : "");
-        if (!openvdb::CoordBBox(openvdb::Coord(0), dims - openvdb::Coord(1)).isInside(c))
-            throw EmptyResultError(where.str() + " lies outside the volume");
+        for (int a = 0; a < 3; ++a) // before rounding to int: NaN or beyond int is undefined there
+            if (!(ijk[a] > -0.5 && ijk[a] < double(dims[a]) - 0.5))
+                throw EmptyResultError(where.str() + " lies outside the volume");
+        const openvdb::Coord c(int(std::lround(ijk[0])), int(std::lround(ijk[1])), int(std::lround(ijk[2])));
         seedLabel = lab.labels[volume.offset(c.x(), c.y(), c.z())];
         if (!seedLabel) throw EmptyResultError(where.str() + " is not in an air region");
     }
