@@ -19,6 +19,7 @@
 #include <cstdio>
 #include <cstring>
 #include <functional>
+#include <limits>
 #include <random>
 
 #if defined(__unix__)
@@ -472,9 +473,22 @@ TEST(ReferenceRenderer, RejectsBadOptions)
         o.terminationAlpha = alpha;
         EXPECT_THROW(o.validate(), Error) << alpha;
     }
-    o = ReferenceRenderOptions{};
-    o.tileSize = 0;
-    EXPECT_THROW(o.validate(), Error);
+    for (const int tile : {0, 4097, std::numeric_limits<int>::max()}) { // width + tile - 1 overflowed
+        o = ReferenceRenderOptions{};
+        o.tileSize = tile;
+        EXPECT_THROW(o.validate(), Error) << tile;
+    }
+    // Shading: NaN or absurd coefficients would give NaN frames (seen only in debug builds).
+    for (const float k : {-0.1f, float(NAN), 1e6f}) {
+        for (int field = 0; field < 4; ++field) {
+            ShadingParameters sp;
+            (field == 0 ? sp.ambient : field == 1 ? sp.diffuse : field == 2 ? sp.specular : sp.shininess) = k;
+            EXPECT_THROW(
+                ReferenceRenderer(makeTube(Vec3d(2, 2, 2), 0).grid, TransferFunction::preset("ctc"), sp),
+                Error)
+                << field << " " << k;
+        }
+    }
 }
 
 TEST(ReferenceRenderer, CoarsePitchIsTheCoarseCameraUpsampled)

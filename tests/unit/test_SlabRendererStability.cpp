@@ -152,6 +152,20 @@ TEST(SlabRendererStability, AnisotropicSpacingAndFarOrigin)
     checkStable(a, 8, tubeCamera(a, lumenCentre(a)), "0.6 x 0.6 x 2.5 mm at 1e5 mm");
 }
 
+TEST(SlabRendererStability, CameraFarOutsideTheVolume)
+{
+    // 1e20 voxels away along the set's axis: the eye's layer (1.25e19 at thickness 8) is beyond
+    // int64 (a plain conversion is undefined; UBSan's float-cast-overflow check sees it).
+    const Asset a = tubeAsset({1, 1, 1}, {0, 0, 0});
+    const openvdb::math::Transform& xf = a.density->transform();
+    const Vec3d c = xf.indexToWorld(lumenCentre(a));
+    // (A one-voxel step from there is lost in double precision: aim at the tube itself.)
+    checkStable(a, 8, Camera::lookAt(c - Vec3d(0, 0, 1e20), c, Vec3d(0, 1, 0), 70, 48, 40),
+                "eye 1e20 mm below");
+    checkStable(a, 8, Camera::lookAt(c + Vec3d(1e20, 0, 0), c, Vec3d(0, 0, 1), 70, 48, 40),
+                "eye 1e20 mm along x");
+}
+
 TEST(SlabRendererStability, ThicknessOneAndLargerThanTheVolume)
 {
     // At thickness 1 most rays leave the lumen across a layer plane and the tube's closed ends lie

@@ -81,6 +81,12 @@ ReferenceRenderer::ReferenceRenderer(openvdb::FloatGrid::ConstPtr density, Trans
     : mGrid(std::move(density)), mTf(std::move(transferFunction)), mShading(shading)
 {
     if (!mGrid) throw Error("reference renderer: no density grid");
+    // NaN here would give NaN frames, seen only by the debug builds' frame check.
+    for (const float k : {shading.ambient, shading.diffuse, shading.specular})
+        if (!(k >= 0.0f && k <= 100.0f))
+            throw Error("reference renderer: shading coefficients must be in [0, 100]");
+    if (!(shading.shininess >= 0.0f && shading.shininess <= 1e4f))
+        throw Error("reference renderer: shininess must be in [0, 10000]");
     const openvdb::math::Transform& xf = mGrid->transform();
     if (!xf.isLinear()) throw Error("reference renderer: density grid transform is not affine");
     mIndexToWorld = xf.baseMap()->getAffineMap()->getMat4();
@@ -133,7 +139,7 @@ void ReferenceRenderOptions::validate() const
 {
     if (!(stepVoxels > 0.0) || !std::isfinite(stepVoxels) || stepVoxels > 1e3)
         throw Error("reference renderer: step must be in (0, 1000] voxels");
-    if (tileSize < 1) throw Error("reference renderer: tile size must be >= 1");
+    if (tileSize < 1 || tileSize > 4096) throw Error("reference renderer: tile size must be in 1..4096");
     if (!(terminationAlpha > 0.0f && terminationAlpha <= 1.0f))
         throw Error("reference renderer: termination alpha must be in (0, 1]");
     if (pixelPitch < 1 || pixelPitch > 16) throw Error("reference renderer: pixel pitch must be in 1..16");

@@ -18,6 +18,7 @@
 
 #include <openvdb/openvdb.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstddef>
@@ -96,9 +97,13 @@ struct Portal
 
 /// The layer whose continuous range [L d - 0.5, (L + 1) d - 0.5) holds the index-space coordinate
 /// `w` along the set's axis (voxel centres at integers, so a layer's voxels and its boxes' extent).
+/// Positions beyond +-2^62 voxels (a camera far outside any volume) give the layers there, not a
+/// conversion beyond int64 (undefined).
 inline std::int64_t layerOfPosition(double w, int thickness)
 {
-    return std::int64_t(std::floor((w + 0.5) / double(thickness)));
+    constexpr double kFar = 4611686018427387904.0; // 2^62
+    const double layer = std::floor((w + 0.5) / double(thickness));
+    return std::int64_t(std::clamp(layer, -kFar, kFar)); // w is finite (Camera::validate)
 }
 
 struct SlabSet
