@@ -2,11 +2,13 @@
 // runs it on every frame in debug and sanitizer builds), so it must reject each way a frame can
 // be broken and accept what the renderers legitimately produce.
 #include <vdbslab/render/Image.h>
+#include <vdbslab/util/Error.h>
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <limits>
+#include <vector>
 
 using namespace vdbslab;
 
@@ -45,4 +47,27 @@ TEST(Image, ValidFrameRejectsNaNInfRangeAndPremultiplication)
     EXPECT_FALSE(isValidFrame(depth));
     depth.depth[0] = -1.0f;
     EXPECT_FALSE(isValidFrame(depth));
+}
+
+TEST(Image, BuffersThatDoNotFitTheSizeAreRefused)
+{
+    // An Image filled by hand: buffers of another size would be read or written out of bounds.
+    Image good(4, 3);
+    EXPECT_NO_THROW(checkImageBuffers(good, "good"));
+    std::vector<Image> bad(4, good);
+    bad[0].rgba.pop_back();
+    bad[1].depth.resize(5);
+    bad[2].normal.resize(7);
+    bad[3].width = 5;
+    for (const Image& b : bad) {
+        EXPECT_THROW(checkImageBuffers(b, "bad"), Error);
+        EXPECT_FALSE(isValidFrame(b));
+        EXPECT_THROW(maxRgbaDifference(b, b), Error);
+        EXPECT_THROW(meanRgbaDifference(good, b), Error);
+        EXPECT_THROW(sideBySide({good, b}), Error);
+        EXPECT_THROW(writeImage(b, "never-written.exr"), Error);
+        EXPECT_THROW(writeDepth(b, "never-written.png"), Error);
+    }
+    good.normal.assign(3 * 12, 0.0f);
+    EXPECT_NO_THROW(checkImageBuffers(good, "with normals"));
 }

@@ -48,10 +48,25 @@ void writeWithOiio(const std::string& path, const OIIO::ImageSpec& spec, const v
     });
 }
 
+bool buffersFit(const Image& image)
+{
+    const std::size_t n = std::size_t(std::max(image.width, 0)) * std::size_t(std::max(image.height, 0));
+    return image.width >= 0 && image.height >= 0 && image.rgba.size() == 4 * n && image.depth.size() == n &&
+           (image.normal.empty() || image.normal.size() == 3 * n);
+}
+
 } // namespace
+
+void checkImageBuffers(const Image& image, const std::string& what)
+{
+    if (!buffersFit(image))
+        throw Error(what + ": the image's buffers do not match its size " + std::to_string(image.width) +
+                    "x" + std::to_string(image.height));
+}
 
 float maxRgbaDifference(const Image& a, const Image& b)
 {
+    checkImageBuffers(a, "maxRgbaDifference"), checkImageBuffers(b, "maxRgbaDifference");
     if (a.width != b.width || a.height != b.height) throw Error("maxRgbaDifference: image sizes differ");
     float m = 0.0f;
     for (std::size_t i = 0; i < a.rgba.size(); ++i) m = std::max(m, std::abs(a.rgba[i] - b.rgba[i]));
@@ -60,6 +75,7 @@ float maxRgbaDifference(const Image& a, const Image& b)
 
 double meanRgbaDifference(const Image& a, const Image& b)
 {
+    checkImageBuffers(a, "meanRgbaDifference"), checkImageBuffers(b, "meanRgbaDifference");
     if (a.width != b.width || a.height != b.height) throw Error("meanRgbaDifference: image sizes differ");
     double s = 0.0;
     for (std::size_t i = 0; i < a.rgba.size(); ++i) s += std::abs(a.rgba[i] - b.rgba[i]);
@@ -77,6 +93,7 @@ bool hasNaN(const Image& image)
 
 bool isValidFrame(const Image& image)
 {
+    if (!buffersFit(image)) return false;
     for (std::size_t i = 0; i + 3 < image.rgba.size(); i += 4) {
         const float a = image.rgba[i + 3];
         if (!(a >= 0.0f && a <= 1.0f)) return false; // also false for NaN
@@ -98,6 +115,7 @@ void checkImageWritable(const std::string& path)
 
 void writeImage(const Image& image, const std::string& path)
 {
+    checkImageBuffers(image, path);
     // NaN has no pixel value: OIIO would store it as some number (0 in PNG), silently.
     if (hasNaN(image)) throw Error(path + ": the image holds NaN values; nothing written");
     const std::string ext = lowerExtension(path);
@@ -127,6 +145,7 @@ void writeImage(const Image& image, const std::string& path)
 
 void writeDepth(const Image& image, const std::string& path)
 {
+    checkImageBuffers(image, path);
     for (const float d : image.depth)
         if (d != d) throw Error(path + ": the depth holds NaN values; nothing written");
     const std::string ext = lowerExtension(path);
@@ -173,7 +192,10 @@ Image readImage(const std::string& path)
 Image sideBySide(const std::vector<Image>& images)
 {
     int w = 0, h = 0;
-    for (const Image& i : images) w += i.width, h = std::max(h, i.height);
+    for (const Image& i : images) {
+        checkImageBuffers(i, "side by side");
+        w += i.width, h = std::max(h, i.height);
+    }
     Image out(w, h);
     int x0 = 0;
     for (const Image& im : images) {

@@ -61,6 +61,7 @@ double ssimLuma(const std::vector<double>& a, const std::vector<double>& b, int 
 
 ImageError compareImages(const Image& test, const Image& ref)
 {
+    checkImageBuffers(test, "compare images"), checkImageBuffers(ref, "compare images");
     if (test.width != ref.width || test.height != ref.height)
         throw Error("compare images: sizes differ (" + std::to_string(test.width) + "x" +
                     std::to_string(test.height) + " vs " + std::to_string(ref.width) + "x" +
@@ -91,6 +92,7 @@ ImageError compareImages(const Image& test, const Image& ref)
 
 double meanAbsDifference(const Image& a, const Image& b)
 {
+    checkImageBuffers(a, "mean abs difference"), checkImageBuffers(b, "mean abs difference");
     if (a.width != b.width || a.height != b.height) throw Error("mean abs difference: sizes differ");
     const std::size_t n = std::size_t(a.width) * a.height;
     double sum = 0.0;

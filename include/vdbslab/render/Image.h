@@ -34,6 +34,11 @@ struct Image
     const float* pixel(int x, int y) const { return rgba.data() + 4 * index(x, y); }
 };
 
+/// Throws Error (naming `what`) unless the buffers fit the size: rgba 4 floats and depth 1 float
+/// per pixel, normal empty or 3 per pixel. The functions below check their images so (an Image
+/// filled by hand could otherwise be read out of bounds); isValidFrame answers false instead.
+void checkImageBuffers(const Image& image, const std::string& what);
+
 /// Largest absolute difference of any RGBA channel (images must have equal size).
 float maxRgbaDifference(const Image& a, const Image& b);
 /// Mean absolute RGBA difference.
@@ -41,7 +46,8 @@ double meanRgbaDifference(const Image& a, const Image& b);
 /// True when some RGBA value or depth is NaN.
 bool hasNaN(const Image& image);
 /// What every renderer guarantees: RGBA finite and in [0, 1] with alpha >= each premultiplied
-/// colour channel (up to 1e-4), depth not NaN and >= 0 (kNoHit allowed). False otherwise.
+/// colour channel (up to 1e-4), depth not NaN and >= 0 (kNoHit allowed), buffers of its size.
+/// False otherwise.
 bool isValidFrame(const Image& image);
 
 /// Checks before any work that `path` can be written as an image: checkWritable, and an
