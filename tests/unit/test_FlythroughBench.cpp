@@ -379,6 +379,10 @@ TEST(FlythroughBench, RejectsBadInput)
     o.frames = 2, o.width = o.height = 16;
     o.preset = "no-such-preset";
     EXPECT_THROW(runFlythroughBench(sc.asset, sc.sets, sc.cl.paths.at(0), o), Error);
+    // A stored centerline without paths (the JSON allows it): a clear error, not out_of_range.
+    Asset noPath = sc.asset;
+    storeCenterline(noPath, Centerline{});
+    EXPECT_THROW(runFlythroughBench(noPath, BenchOptions{}), EmptyResultError);
 }
 
 TEST(FlythroughBench, TemporalStabilityFigures)

@@ -277,7 +277,8 @@ BenchReport runFlythroughBench(const Asset& asset, const BenchOptions& options)
         cl = computeCenterline(*asset.lumen, co);
     }
     auto sets = std::make_shared<const SlabSets>(slabSetsOf(asset, 0, options.interrupter));
-    return runFlythroughBench(asset, std::move(sets), cl->paths.at(0), options);
+    if (cl->paths.empty()) throw EmptyResultError("bench: the asset's stored centerline has no path");
+    return runFlythroughBench(asset, std::move(sets), cl->paths.front(), options);
 }
 
 BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSets> sets,
