@@ -3,6 +3,7 @@
 // InputError that names the file and the cause. The DICOM cases edit one slice of the shared real
 // series (TotalSegmentator test data, Apache-2.0).
 #include <vdbslab/io/VolumeIO.h>
+#include <vdbslab/util/Error.h>
 
 #include "TestSupport.h"
 
@@ -303,4 +304,37 @@ TEST(VolumeIOCorrupt, NiftiWithoutItsMagicOrWithDenormalSpacing)
                   .find("near-zero voxel spacing"),
               std::string::npos);
     EXPECT_NO_THROW((void)readVolume(good));
+}
+
+TEST(VolumeIOCorrupt, NrrdAsciiDataWithALongValue)
+{
+    // teem's ascii decoder reads each value with fscanf("%s") into a fixed stack buffer: an
+    // 1100-character value overwrote the stack (the process aborted, "stack smashing").
+    const std::string header = "NRRD0004\ntype: short\ndimension: 3\nsizes: 2 2 2\nencoding: ascii\n";
+    const fs::path good = test::outputPath("ascii-good.nrrd");
+    std::ofstream(good, std::ios::binary) << header << "\n-1000 -900 0 10\n20 30 40 3071\n";
+    const CtVolume v = readVolume(good.string());
+    ASSERT_EQ(v.dims, openvdb::Coord(2, 2, 2));
+    EXPECT_EQ(v.hu[0], -1000.0f);
+    EXPECT_EQ(v.hu[7], 3071.0f);
+    const fs::path longValue = test::outputPath("ascii-long.nrrd");
+    std::ofstream(longValue, std::ios::binary) << header << "\n" << std::string(1100, '7') << "\n";
+    const fs::path nuls = test::outputPath("ascii-nul.nrrd");
+    std::ofstream(nuls, std::ios::binary) << header << "\n" << std::string(65536, '\0');
+    // A detached header whose ascii data file holds binary bytes, and one naming a device.
+    const fs::path raw = test::outputPath("binary.raw");
+    std::ofstream(raw, std::ios::binary) << std::string(200, '\x01');
+    const fs::path detached = test::outputPath("ascii-binary.nhdr");
+    std::ofstream(detached, std::ios::binary) << header << "data file: binary.raw\n";
+    const fs::path device = test::outputPath("device.nhdr");
+    std::ofstream(device, std::ios::binary) << "NRRD0004\ntype: short\ndimension: 3\nsizes: 2048 2048 500\n"
+                                               "encoding: raw\nendian: little\ndata file: /dev/zero\n";
+    for (const fs::path& p : {longValue, nuls, detached, device}) {
+        try {
+            readVolume(p.string());
+            ADD_FAILURE() << p << " was read";
+        } catch (const InputError& e) {
+            EXPECT_NE(std::string(e.what()).find(p.filename().string()), std::string::npos) << e.what();
+        }
+    }
 }

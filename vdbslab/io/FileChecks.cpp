@@ -5,11 +5,14 @@
 #include <zlib.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <istream>
 #include <memory>
+#include <string>
 #include <vector>
 
 namespace fs = std::filesystem;
@@ -130,6 +133,88 @@ void checkNiftiHeaderNumbers(const std::string& path)
         sformCode = std::int16_t(u);
     }
     if (sformCode > 0) checkNonZero("sform", nifti2 ? 400 : 280, 4, isDouble);
+}
+
+namespace {
+
+/// NRRD header fields are "name: value" lines up to the first empty line; names are matched
+/// without case and spaces ("data file" and "datafile" are one field).
+std::string nrrdFieldName(const std::string& line)
+{
+    std::string name;
+    for (const char ch : line.substr(0, line.find(':')))
+        if (ch != ' ') name += char(std::tolower(static_cast<unsigned char>(ch)));
+    return name;
+}
+
+std::string trimmed(const std::string& s)
+{
+    const std::size_t a = s.find_first_not_of(" \t\r"), b = s.find_last_not_of(" \t\r");
+    return a == std::string::npos ? std::string() : s.substr(a, b - a + 1);
+}
+
+/// Throws unless every whitespace-separated token of the bytes from `in`'s position on is at most
+/// `maxToken` characters long (whitespace as fscanf's %s skips it).
+void checkTokenLengths(std::istream& in, const std::string& path, const std::string& what,
+                       std::size_t maxToken)
+{
+    std::vector<char> buf(1 << 16);
+    std::size_t run = 0;
+    while (in) {
+        in.read(buf.data(), std::streamsize(buf.size()));
+        for (std::streamsize i = 0; i < in.gcount(); ++i) {
+            if (std::isspace(static_cast<unsigned char>(buf[std::size_t(i)]))) {
+                run = 0;
+            } else if (++run > maxToken) {
+                throw InputError(path, what + " holds a value over " + std::to_string(maxToken) +
+                                           " characters long: not ascii numbers");
+            }
+        }
+    }
+}
+
+} // namespace
+
+void checkNrrdData(const std::string& path)
+{
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw InputError(path, "cannot open");
+    std::string line;
+    if (!std::getline(in, line) || line.compare(0, 4, "NRRD") != 0) return; // not NRRD: ITK says so
+    std::string encoding, dataFile;
+    std::size_t headerBytes = line.size() + 1;
+    while (std::getline(in, line)) {
+        headerBytes += line.size() + 1;
+        if (headerBytes > (1u << 20)) throw InputError(path, "NRRD header over 1 MiB: no end of header");
+        if (!line.empty() && line.back() == '\r') line.pop_back();
+        if (line.empty()) break; // the data follow (attached), or the header ends (.nhdr)
+        if (line[0] == '#' || line.find(":=") != std::string::npos) continue; // comment, key/value
+        const std::size_t colon = line.find(':');
+        if (colon == std::string::npos) continue;
+        const std::string name = nrrdFieldName(line), value = trimmed(line.substr(colon + 1));
+        if (name == "encoding") {
+            for (const char ch : value) encoding += char(std::tolower(static_cast<unsigned char>(ch)));
+        } else if (name == "datafile") {
+            dataFile = value;
+        }
+    }
+    const bool ascii = encoding == "ascii" || encoding == "text" || encoding == "txt";
+    // One detached file (not a LIST or a numbered pattern "name%03d.raw min max step").
+    if (!dataFile.empty() && dataFile.compare(0, 4, "LIST") != 0 && dataFile.find(' ') == std::string::npos) {
+        const fs::path data =
+            fs::path(dataFile).is_absolute() ? fs::path(dataFile) : fs::path(path).parent_path() / dataFile;
+        std::error_code ec;
+        if (fs::exists(data, ec) && !fs::is_regular_file(data, ec))
+            throw InputError(path, "its data file " + data.string() + " is not a regular file");
+        if (ascii) {
+            std::ifstream d(data, std::ios::binary);
+            if (d) checkTokenLengths(d, path, "its ascii data file " + data.string(), 64);
+        }
+        return;
+    }
+    if (ascii && !dataFile.empty()) // checking every listed file is not worth it for so rare a layout
+        throw InputError(path, "ascii data in several data files is not supported (write raw or gzip data)");
+    if (ascii) checkTokenLengths(in, path, "its ascii data", 64);
 }
 
 } // namespace vdbslab

@@ -20,4 +20,11 @@ void checkGzipComplete(const std::string& path, std::uint64_t minBytes);
 /// that never returns, or a vnl check that aborts, on NaN or overflow (fuzz_nifti found both).
 void checkNiftiHeaderNumbers(const std::string& path);
 
+/// Checks a NRRD file (.nrrd, or a .nhdr and its data file) before ITK reads it. teem's ascii
+/// decoder reads each value with fscanf("%s") into a fixed stack buffer, so one long token in
+/// ascii data overwrote the stack (a 1164-byte file aborted the process: "stack smashing"): ascii
+/// data must be tokens of at most 64 characters. A detached data file must be a regular file (a
+/// device or a pipe would be read without end).
+void checkNrrdData(const std::string& path);
+
 } // namespace vdbslab

@@ -67,6 +67,7 @@ CtVolume readImageFile(const std::string& path, const ReadOptions& options)
     if (!io) throw InputError(path, "unsupported file type");
     io->SetFileName(path);
     if (format == "NIfTI") checkNiftiHeaderNumbers(path);
+    if (format == "NRRD") checkNrrdData(path);
     if (!io->CanReadFile(path.c_str()))
         throw InputError(path, "not a readable " + format + " file (bad header or magic)");
     try {
