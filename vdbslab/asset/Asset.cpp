@@ -193,8 +193,7 @@ void writeAsset(const Asset& asset, const std::string& path)
         } catch (const openvdb::Exception& e) {
             throw OutputError(path, e.what());
         }
-        std::error_code ec;
-        if (std::filesystem::file_size(temp, ec) == 0 || ec) throw OutputError(path, "nothing was written");
+        checkWrittenFile(temp, path); // before the checksum reads it back: a full disk is no corrupt file
         stampChecksum(temp);
     });
 }
@@ -205,6 +204,8 @@ Asset readAsset(const std::string& path)
     if (!std::filesystem::exists(path, ec)) throw InputError(path, "no such file");
     if (std::filesystem::is_directory(path, ec))
         throw InputError(path, "is a directory, expected a .vdb asset");
+    if (!std::filesystem::is_regular_file(path, ec)) // /dev/zero was read into memory without end
+        throw InputError(path, "is not a regular file (a device, pipe or socket), expected a .vdb asset");
     Asset asset;
     try {
         // OpenVDB trusts every length inside the grids (fuzz_asset: a corrupt file can ask for up

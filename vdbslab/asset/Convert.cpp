@@ -7,7 +7,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cctype>
 #include <chrono>
+#include <filesystem>
 #include <sstream>
 
 namespace vdbslab {
@@ -68,6 +70,14 @@ ConvertResult convertVolume(const ConvertOptions& o, const VolumeReader& read)
     const auto t0 = std::chrono::steady_clock::now();
     ConvertResult r;
     checkWritable(o.output); // fail before the expensive work
+    // `convert scan.nii.gz scan.nii.gz` replaced the scan by an asset.
+    std::string ext = std::filesystem::path(o.output).extension().string();
+    for (char& ch : ext) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+    if (ext != ".vdb")
+        throw OutputError(o.output, "an asset is a .vdb file: give the output the extension .vdb");
+    for (const std::string& in : {o.input, o.maskPath})
+        if (sameFile(in, o.output))
+            throw OutputError(o.output, "is also an input: refusing to write over it");
 
     const CtVolume volume = stage(o, "reading", r.readSeconds, read);
 

@@ -31,6 +31,8 @@ CtVolume readVolume(const std::string& path, const ReadOptions& options)
     if (path.empty()) throw InputError("(empty path)", "no input given");
     if (!fs::exists(path, ec)) throw InputError(path, "no such file or directory");
     if (fs::is_directory(path, ec)) return readDicomSeries(path, options);
+    if (!fs::is_regular_file(path, ec)) // a device or a pipe would be read without end
+        throw InputError(path, "is not a regular file (a device, pipe or socket)");
     for (const char* ext : {".nii", ".nii.gz", ".mhd", ".mha", ".nrrd", ".nhdr"})
         if (io_detail::hasExtension(path, ext)) return readImageFile(path, options);
     throw InputError(

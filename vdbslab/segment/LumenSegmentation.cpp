@@ -128,9 +128,9 @@ LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt
     const std::size_t n = volume.voxelCount();
     const openvdb::Vec3d spacing = volume.spacing();
     if (!std::isfinite(opt.airThresholdHU) || (opt.cleanseFluid && !std::isfinite(opt.fluidThresholdHU)))
-        throw Error("segmentation: thresholds must be finite");
+        throw InputError("segmentation options", "thresholds must be finite");
     if (opt.cleanseFluid && opt.fluidThresholdHU <= opt.airThresholdHU)
-        throw Error("segmentation: the fluid threshold must be above the air threshold");
+        throw InputError("segmentation options", "the fluid threshold must be above the air threshold");
 
     // 1. Candidate lumen voxels.
     Mask air(n, 0);

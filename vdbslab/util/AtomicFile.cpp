@@ -6,8 +6,10 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <fcntl.h>
 #include <filesystem>
 #include <random>
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 namespace fs = std::filesystem;
@@ -57,7 +59,34 @@ void checkWritable(const std::string& path)
     if (!fs::is_directory(dir, ec)) throw OutputError(path, "folder " + dir.string() + " does not exist");
     if (::access(dir.c_str(), W_OK) != 0)
         throw OutputError(path, "folder " + dir.string() + " is not writable");
-    if (fs::exists(p, ec) && ::access(p.c_str(), W_OK) != 0) throw OutputError(path, "file is not writable");
+    if (fs::exists(p, ec)) {
+        // The rename would replace a device or a pipe by a plain file (as root: /dev/full).
+        if (!fs::is_regular_file(p, ec)) throw OutputError(path, "exists and is not a regular file");
+        if (::access(p.c_str(), W_OK) != 0) throw OutputError(path, "file is not writable");
+    }
+    // access() says yes for root in /proc or /sys, where no file can be made: make one.
+    const fs::path probe = dir / (".vdbslab-probe-" + std::to_string(::getpid()) + "-" +
+                                  std::to_string(std::random_device{}() % 1000000));
+    const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0600);
+    if (fd < 0) {
+        const int err = errno;
+        throw OutputError(path, "cannot create a file in " + dir.string() + ": " + std::strerror(err));
+    }
+    ::close(fd);
+    ::unlink(probe.c_str());
+}
+
+void checkWrittenFile(const std::string& tempPath, const std::string& path)
+{
+    std::error_code ec;
+    const std::uintmax_t bytes = fs::file_size(tempPath, ec);
+    if (ec || bytes == 0) throw OutputError(path, "nothing was written");
+    // Some writers (ITK's NIfTI and MetaImage, OpenImageIO's PNG) report no error when the device
+    // fills up and leave a truncated file: a full file system after the write means it failed.
+    struct statvfs fsStat;
+    if (::statvfs(tempPath.c_str(), &fsStat) == 0 &&
+        (::geteuid() == 0 ? fsStat.f_bfree : fsStat.f_bavail) == 0)
+        throw OutputError(path, "no space left on the device (the file would be truncated)");
 }
 
 void checkFolderWritable(const std::string& path)
@@ -96,6 +125,7 @@ void writeAtomically(const std::string& path, const std::function<void(const std
     const int slot = registerPending(tempPath.c_str());
     try {
         write(tempPath);
+        checkWrittenFile(tempPath, path);
         std::error_code ec;
         fs::rename(temp, p, ec);
         if (ec) throw OutputError(path, ec.message());
@@ -106,6 +136,17 @@ void writeAtomically(const std::string& path, const std::function<void(const std
         throw;
     }
     unregisterPending(slot);
+}
+
+bool sameFile(const std::string& a, const std::string& b)
+{
+    if (a.empty() || b.empty()) return false;
+    std::error_code ec;
+    if (fs::exists(a, ec) && fs::exists(b, ec)) return fs::equivalent(a, b, ec);
+    const fs::path ca = fs::weakly_canonical(a, ec);
+    if (ec) return false;
+    const fs::path cb = fs::weakly_canonical(b, ec);
+    return !ec && ca == cb;
 }
 
 void removePendingTemporaryFiles()
