@@ -128,6 +128,18 @@ CLI::Validator finiteRange(double lo, double hi)
         desc.str());
 }
 
+void checkOutputsDistinct(const std::vector<std::string>& inputs, const std::vector<std::string>& outputs)
+{
+    for (std::size_t o = 0; o < outputs.size(); ++o) {
+        for (const std::string& in : inputs)
+            if (sameFile(outputs[o], in))
+                throw OutputError(outputs[o], "is also an input: refusing to write over it");
+        for (std::size_t e = 0; e < o; ++e)
+            if (sameFile(outputs[o], outputs[e]))
+                throw OutputError(outputs[o], "is given for two outputs: one would overwrite the other");
+    }
+}
+
 double secondsSince(std::chrono::steady_clock::time_point start)
 {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

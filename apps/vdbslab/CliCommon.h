@@ -10,6 +10,7 @@
 #include <functional>
 #include <ostream>
 #include <string>
+#include <vector>
 
 namespace vdbslab::cli {
 
@@ -81,6 +82,11 @@ bool parseTriple(const std::string& text, double out[3]);
 /// through (every comparison with NaN is false), which then reached the library as an internal
 /// error; this one refuses NaN and infinities as usage errors and prints its bounds compactly.
 CLI::Validator finiteRange(double lo, double hi);
+
+/// OutputError when an output names the same file as an input or an earlier output (empty paths
+/// are skipped): `centerline a.vdb --json a.vdb` replaced the asset by JSON, `render -o f.png
+/// --depth f.png` the colour image by the depth. (--store, which rewrites the asset, is meant.)
+void checkOutputsDistinct(const std::vector<std::string>& inputs, const std::vector<std::string>& outputs);
 
 /// Wall clock in seconds since `start`.
 double secondsSince(std::chrono::steady_clock::time_point start);

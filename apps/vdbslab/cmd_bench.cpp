@@ -6,6 +6,7 @@
 #include <vdbslab/asset/Asset.h>
 #include <vdbslab/bench/FlythroughBench.h>
 #include <vdbslab/phantom/Phantom.h>
+#include <vdbslab/render/Image.h>
 #include <vdbslab/render/TransferFunction.h>
 #include <vdbslab/segment/LumenSegmentation.h>
 #include <vdbslab/util/AtomicFile.h>
@@ -14,6 +15,7 @@
 #include <fstream>
 #include <iostream>
 #include <thread>
+#include <vector>
 
 namespace vdbslab::cli {
 
@@ -59,7 +61,33 @@ int runBench(const BenchArgs& a, const Context& ctx)
     } else {
         asset = readAsset(a.asset);
     }
+    // On any failure from here on: no half report. The files this run wrote go, and the folders
+    // this run made when they are left empty (a bad asset, a full disk, Ctrl-C).
+    struct UndoOnFailure
+    {
+        std::vector<std::filesystem::path> madeFolders; // deepest first
+        std::vector<std::filesystem::path> written;
+        bool done = false;
+        ~UndoOnFailure()
+        {
+            if (done) return;
+            std::error_code e;
+            for (const auto& f : written) std::filesystem::remove(f, e);
+            for (const auto& d : madeFolders)
+                if (std::filesystem::is_empty(d, e)) std::filesystem::remove(d, e);
+        }
+    } undo;
+    {
+        std::error_code e;
+        for (std::filesystem::path p = std::filesystem::absolute(a.outDir, e);
+             !e && !std::filesystem::exists(p, e) && p.has_parent_path() && p != p.parent_path();
+             p = p.parent_path())
+            undo.madeFolders.push_back(p);
+    }
     makeOutputFolder(a.outDir);
+    const std::filesystem::path dir(a.outDir);
+    for (const char* name : {"bench.csv", "bench.json", "bench.md"}) checkWritable((dir / name).string());
+    checkImageWritable((dir / "speed-vs-error.png").string());
 
     o.configs = std::move(configs);
     o.frames = a.frames;
@@ -96,7 +124,6 @@ int runBench(const BenchArgs& a, const Context& ctx)
     }
     BenchReport rep = runFlythroughBench(asset, o);
     rep.source = source;
-    const std::filesystem::path dir(a.outDir);
     const std::string md = benchMarkdown(rep);
     for (const auto& file : {std::pair{"bench.csv", benchCsv(rep)}, std::pair{"bench.json", benchJson(rep)},
                              std::pair{"bench.md", md}}) {
@@ -106,8 +133,10 @@ int runBench(const BenchArgs& a, const Context& ctx)
             f << file.second;
             if (!f.flush()) throw OutputError(path, "cannot write");
         });
+        undo.written.push_back(path);
     }
     writeSpeedErrorPlot(rep, (dir / "speed-vs-error.png").string());
+    undo.done = true;
     std::cout << md;
     note(ctx, "wrote " + (dir / "bench.csv").string() + ", bench.json, bench.md, speed-vs-error.png");
     return kOk;
@@ -151,7 +180,7 @@ void addBenchCommand(CLI::App& app, Context& ctx)
     sub->add_option("--memory-mib", a->memoryMib,
                     "Cache budgets of the slab rows rendering side by side; rows beyond it run in later "
                     "passes along the path (0 = three fifths of the memory available)")
-        ->check(CLI::Range(0.0, 1e9));
+        ->check(finiteRange(0.0, 1e9));
     sub->callback([a, &ctx] { ctx.exitCode = runBench(*a, ctx); });
 }
 

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <filesystem>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
@@ -41,6 +42,9 @@ openvdb::Vec3d triple(const std::string& text, const char* option)
 
 std::vector<openvdb::Vec3d> readTruth(const std::string& path)
 {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) // a pipe would block, a device never end
+        throw InputError(path, std::filesystem::exists(path, ec) ? "is not a regular file" : "no such file");
     std::ifstream in(path);
     if (!in) throw InputError(path, "cannot open");
     try {
@@ -60,6 +64,7 @@ int runCenterline(const CenterlineArgs& a, Context& ctx)
     if (a.from.empty() != a.to.empty()) throw InputError("--from/--to", "give both or neither");
     if (!a.json.empty()) checkWritable(a.json);
     if (a.store) checkWritable(a.asset);
+    checkOutputsDistinct({a.asset, a.truth}, {a.json});
     const std::vector<openvdb::Vec3d> truth =
         a.truth.empty() ? std::vector<openvdb::Vec3d>{} : readTruth(a.truth);
 

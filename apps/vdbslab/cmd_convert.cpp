@@ -24,6 +24,8 @@ int runConvert(const ConvertArgs& a, Context& ctx)
 {
     // The output is checked before the seed is parsed, as the library checks it before reading.
     checkWritable(a.options.output);
+    if (a.options.cleanseFluid && !(a.options.fluidThresholdHU > a.options.airThresholdHU))
+        throw CLI::ValidationError("--fluid", "must be above --air (tagged fluid is brighter than air)");
     Progress progress(ctx);
 
     ConvertOptions o = a.options;

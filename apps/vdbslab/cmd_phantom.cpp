@@ -54,6 +54,7 @@ int runPhantom(const PhantomArgs& a, Context& ctx)
                   ".truth.json"
             : a.truth;
     checkWritable(truthPath);
+    checkOutputsDistinct({}, {a.output, truthPath});
 
     progress.start("phantom");
     const Phantom phantom = makePhantom(opt);

@@ -201,6 +201,7 @@ int runRender(const RenderCommandArgs& a, const Context& ctx)
     const Asset asset = readAsset(a.asset);
     checkImageWritable(a.output);
     if (!a.depth.empty()) checkImageWritable(a.depth);
+    checkOutputsDistinct({a.asset}, {a.output, a.depth});
     openvdb::Vec3d eye, dir, up;
     if (a.eye.empty()) {
         CameraView view;

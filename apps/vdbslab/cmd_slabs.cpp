@@ -35,6 +35,7 @@ int runSlabs(const SlabsArgs& a, const Context& ctx)
 {
     Asset asset = readAsset(a.asset);
     if (!a.png.empty()) checkImageWritable(a.png); // before building (and --store rewriting the asset)
+    checkOutputsDistinct({a.asset}, {a.png});
     std::optional<SlabSets> sets;
     std::string origin = "built";
     if (!a.rebuild) {
