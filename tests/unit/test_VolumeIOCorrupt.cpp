@@ -306,7 +306,7 @@ TEST(VolumeIOCorrupt, NiftiWithoutItsMagicOrWithDenormalSpacing)
     EXPECT_NO_THROW((void)readVolume(good));
 }
 
-TEST(VolumeIOCorrupt, NrrdAsciiDataWithALongValue)
+TEST(VolumeIOCorrupt, NrrdAsciiValuesDevicesAndNanSpacings)
 {
     // teem's ascii decoder reads each value with fscanf("%s") into a fixed stack buffer: an
     // 1100-character value overwrote the stack (the process aborted, "stack smashing").
@@ -329,7 +329,10 @@ TEST(VolumeIOCorrupt, NrrdAsciiDataWithALongValue)
     const fs::path device = test::outputPath("device.nhdr");
     std::ofstream(device, std::ios::binary) << "NRRD0004\ntype: short\ndimension: 3\nsizes: 2048 2048 500\n"
                                                "encoding: raw\nendian: little\ndata file: /dev/zero\n";
-    for (const fs::path& p : {longValue, nuls, detached, device}) {
+    const fs::path nanSpacing = test::outputPath("nan-spacing.nrrd");
+    std::ofstream(nanSpacing, std::ios::binary) << "NRRD0004\ntype: short\ndimension: 3\nsizes: 2 2 2\n"
+                                                   "spacings: nan 1 1\nencoding: ascii\n\n1 2 3 4 5 6 7 8\n";
+    for (const fs::path& p : {longValue, nuls, detached, device, nanSpacing}) {
         try {
             readVolume(p.string());
             ADD_FAILURE() << p << " was read";

@@ -7,11 +7,13 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <istream>
 #include <memory>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -196,6 +198,16 @@ void checkNrrdData(const std::string& path)
             for (const char ch : value) encoding += char(std::tolower(static_cast<unsigned char>(ch)));
         } else if (name == "datafile") {
             dataFile = value;
+        } else if (name == "spacings") {
+            // teem allows "nan" for an axis without spacing, and ITK then reads 1 mm: a CT's
+            // three axes all have one, so a scan would silently get the wrong geometry.
+            std::istringstream values(value);
+            for (std::string v; values >> v;) {
+                char* end = nullptr;
+                const double d = std::strtod(v.c_str(), &end);
+                if (end == v.c_str() || *end != '\0' || !std::isfinite(d))
+                    throw InputError(path, "NRRD spacing '" + v + "' is not a finite number of millimetres");
+            }
         }
     }
     const bool ascii = encoding == "ascii" || encoding == "text" || encoding == "txt";

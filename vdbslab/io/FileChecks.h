@@ -24,7 +24,8 @@ void checkNiftiHeaderNumbers(const std::string& path);
 /// decoder reads each value with fscanf("%s") into a fixed stack buffer, so one long token in
 /// ascii data overwrote the stack (a 1164-byte file aborted the process: "stack smashing"): ascii
 /// data must be tokens of at most 64 characters. A detached data file must be a regular file (a
-/// device or a pipe would be read without end).
+/// device or a pipe would be read without end); spacings must be finite (teem's "nan" for an
+/// axis without one became 1 mm in ITK).
 void checkNrrdData(const std::string& path);
 
 } // namespace vdbslab
