@@ -36,7 +36,7 @@ struct CenterlineArgs
 openvdb::Vec3d triple(const std::string& text, const char* option)
 {
     double v[3];
-    if (!parseTriple(text, v)) throw InputError(option, "expected X,Y,Z in world millimetres");
+    if (!parseTriple(text, v)) throw CLI::ValidationError(option, "expected X,Y,Z in world millimetres");
     return {v[0], v[1], v[2]};
 }
 
@@ -61,7 +61,7 @@ std::vector<openvdb::Vec3d> readTruth(const std::string& path)
 
 int runCenterline(const CenterlineArgs& a, Context& ctx)
 {
-    if (a.from.empty() != a.to.empty()) throw InputError("--from/--to", "give both or neither");
+    if (a.from.empty() != a.to.empty()) throw CLI::ValidationError("--from/--to", "give both or neither");
     if (!a.json.empty()) checkWritable(a.json);
     if (a.store) checkWritable(a.asset);
     checkOutputsDistinct({a.asset, a.truth}, {a.json});

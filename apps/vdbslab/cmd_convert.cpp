@@ -31,7 +31,7 @@ int runConvert(const ConvertArgs& a, Context& ctx)
     ConvertOptions o = a.options;
     if (!o.seedText.empty()) {
         double v[3];
-        if (!parseTriple(o.seedText, v)) throw InputError("--seed", "expected X,Y,Z");
+        if (!parseTriple(o.seedText, v)) throw CLI::ValidationError("--seed", "expected X,Y,Z");
         o.seed = openvdb::Vec3d(v[0], v[1], v[2]);
     }
     o.densityHalfFloat = !a.fullFloat;

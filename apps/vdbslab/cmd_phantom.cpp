@@ -6,6 +6,8 @@
 
 #include <vdbslab/util/AtomicFile.h>
 
+#include <chrono>
+#include <cmath>
 #include <fstream>
 #include <iostream>
 #include <memory>
@@ -33,11 +35,14 @@ int runPhantom(const PhantomArgs& a, Context& ctx)
     opt.dims = openvdb::Coord(a.size);
     double v[3];
     if (!a.dims.empty()) {
-        if (!parseTriple(a.dims, v)) throw InputError("--dims", "expected X,Y,Z");
+        if (!parseTriple(a.dims, v)) throw CLI::ValidationError("--dims", "expected X,Y,Z");
+        for (const double d : v) // before the conversion to int, undefined beyond its range
+            if (!(d >= 1.0 && d < 2147483648.0 && d == std::floor(d)))
+                throw CLI::ValidationError("--dims", "expected three whole numbers of voxels");
         opt.dims = openvdb::Coord(int(v[0]), int(v[1]), int(v[2]));
     }
     if (!a.spacing.empty()) {
-        if (!parseTriple(a.spacing, v)) throw InputError("--spacing", "expected X,Y,Z in mm");
+        if (!parseTriple(a.spacing, v)) throw CLI::ValidationError("--spacing", "expected X,Y,Z in mm");
         opt.spacingMm = openvdb::Vec3d(v[0], v[1], v[2]);
     }
     opt.seed = a.seed;

@@ -278,10 +278,22 @@ TEST(BadInput, InfoOnNonAssetAndTruncatedAsset)
 TEST(BadInput, PhantomInvalidDims)
 {
     const std::string out = outputPath("p.nii.gz");
-    const CommandResult r = runCli("-q phantom " + quote(out) + " --dims 0,5,5");
-    EXPECT_NE(r.exitCode, 0) << r.output;
+    // Not whole numbers of voxels, or beyond int (read as -2147483648 before): usage errors.
+    for (const std::string dims : {"0,5,5", "99999999999999999999,16,16", "16.5,16,16", "16,16"}) {
+        const CommandResult r = runCli("-q phantom " + quote(out) + " --dims " + dims);
+        EXPECT_EQ(r.exitCode, 2) << dims << ": " << r.output;
+        EXPECT_EQ(r.output.rfind("--dims", 0), 0u) << r.output;
+        EXPECT_FALSE(fs::exists(out));
+    }
+    // Whole but too small for the phantom: the library's bad-input error, one line.
+    const CommandResult r = runCli("-q phantom " + quote(out) + " --dims 8,16,16");
+    EXPECT_EQ(r.exitCode, 3) << r.output;
     EXPECT_EQ(countLines(r.output), 1) << r.output;
     EXPECT_FALSE(fs::exists(out));
+    const CommandResult seed =
+        runCli("-q convert " + quote(out) + " " + quote(outputPath("s.vdb")) + " --seed 1,2");
+    EXPECT_EQ(seed.exitCode, 2) << seed.output;
+    EXPECT_EQ(seed.output.rfind("--seed", 0), 0u) << seed.output;
 }
 
 TEST(BadInput, CameraFlagsThatGiveNoDirection)
