@@ -36,6 +36,7 @@ set_tests_properties(python_interop PROPERTIES
   ENVIRONMENT "VDBSLAB_CLI=$<TARGET_FILE:vdbslab_cli>;VDBSLAB_TEST_OUTPUT=${CMAKE_CURRENT_BINARY_DIR}/output;VDBSLAB_SHARED_DATA=${VDBSLAB_SHARED_DATA}"
   TIMEOUT 600)
 vdbslab_unit_test(test_slab_set unit/test_SlabSet.cpp)
+vdbslab_unit_test(test_slab_figure unit/test_SlabFigure.cpp)
 vdbslab_unit_test(test_visibility unit/test_Visibility.cpp)
 vdbslab_unit_test(test_centerline unit/test_Centerline.cpp)
 vdbslab_unit_test(test_camera unit/test_Camera.cpp)

@@ -68,13 +68,17 @@ void addConvertCommand(CLI::App& app, Context& ctx)
     sub->add_option("output", a->options.output, "Output asset (.vdb)")->required();
     sub->add_option("--air", a->options.airThresholdHU, "Air threshold in HU (voxels below are air)")
         ->check(finiteRange(-1e4, 1e4));
-    sub->add_flag("--cleanse", a->options.cleanseFluid,
-                  "Electronic cleansing: tagged fluid touching the colon air is lumen");
+    CLI::Option* cleanse =
+        sub->add_flag("--cleanse", a->options.cleanseFluid,
+                      "Electronic cleansing: tagged fluid touching the colon air is lumen");
+    // Each of these means nothing without the other: a usage error, not an option ignored.
     sub->add_option("--fluid", a->options.fluidThresholdHU, "Tagged-fluid threshold in HU (with --cleanse)")
-        ->check(finiteRange(-1e4, 1e4));
-    sub->add_option("--seed", a->options.seedText,
-                    "Keep only the component containing this voxel I,J,K (or X,Y,Z mm with --seed-mm)");
-    sub->add_flag("--seed-mm", a->options.seedIsWorld, "--seed is in world RAS millimetres");
+        ->check(finiteRange(-1e4, 1e4))
+        ->needs(cleanse);
+    CLI::Option* seed =
+        sub->add_option("--seed", a->options.seedText,
+                        "Keep only the component containing this voxel I,J,K (or X,Y,Z mm with --seed-mm)");
+    sub->add_flag("--seed-mm", a->options.seedIsWorld, "--seed is in world RAS millimetres")->needs(seed);
     sub->add_option("--mask", a->options.maskPath,
                     "Use this segmentation (same grid, non-zero = lumen) instead of thresholding");
     sub->add_option("--min-segment-ml", a->options.minSegmentMl, "Drop air components smaller than this (ml)")

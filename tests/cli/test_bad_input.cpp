@@ -296,6 +296,19 @@ TEST(BadInput, PhantomInvalidDims)
     EXPECT_EQ(seed.output.rfind("--seed", 0), 0u) << seed.output;
 }
 
+TEST(BadInput, OptionsThatMeanNothingAlone)
+{
+    // --fluid without --cleanse, --seed-mm without --seed: usage errors, not options ignored.
+    const std::string out = outputPath("alone.vdb");
+    for (const std::string& args : {std::string("--fluid 300"), std::string("--seed-mm")}) {
+        const CommandResult r =
+            runCli("-q convert " + quote(outputPath("alone.nii.gz")) + " " + quote(out) + " " + args);
+        EXPECT_EQ(r.exitCode, 2) << args << ": " << r.output;
+        EXPECT_EQ(r.output.rfind(args.substr(0, args.find(' ')), 0), 0u) << r.output;
+        EXPECT_FALSE(fs::exists(out));
+    }
+}
+
 TEST(BadInput, CameraFlagsThatGiveNoDirection)
 {
     // Coinciding points or a zero up vector name no view: a usage error, not a silent default

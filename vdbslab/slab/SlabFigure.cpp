@@ -1,5 +1,6 @@
 // Slab set figure (Li, Kaufman, Kreeger 2001, Fig. 5 and 6): boxes and portals over a slice.
 #include <vdbslab/slab/SlabFigure.h>
+#include <vdbslab/util/Error.h>
 
 #include <algorithm>
 #include <climits>
@@ -13,6 +14,10 @@ Image drawSlabFigure(const SlabSet& set, const openvdb::BoolGrid& lumen, const o
     openvdb::CoordBBox bb = lumen.evalActiveVoxelBoundingBox();
     if (bb.empty()) bb = openvdb::CoordBBox(openvdb::Coord(0), openvdb::Coord(15));
     const std::int32_t slice = options.slice == INT32_MIN ? (bb.min()[av] + bb.max()[av]) / 2 : options.slice;
+    if (slice < bb.min()[av] || slice > bb.max()[av]) // a picture of nothing, silently
+        throw InputError("slab figure", "slice " + std::to_string(slice) + " lies outside the lumen (" +
+                                            std::to_string(bb.min()[av]) + " to " +
+                                            std::to_string(bb.max()[av]) + " along the set's v axis)");
     const int margin = 4;
     const int u0 = bb.min()[au] - margin, w0 = bb.min()[aw] - margin;
     const int nu = bb.dim()[au] + 2 * margin, nw = bb.dim()[aw] + 2 * margin;

@@ -15,6 +15,7 @@ namespace vdbslab {
 struct SlabFigureOptions
 {
     /// Index of the slice along the set's v axis ((axis + 2) % 3); INT32_MIN: the lumen's middle.
+    /// One outside the lumen's range is an InputError.
     std::int32_t slice = INT32_MIN;
     int pixelsPerVoxel = 0;               ///< 0: about 768 pixels across
     std::vector<std::uint32_t> highlight; ///< slabs to fill (e.g. a visible set)
