@@ -5,11 +5,22 @@
 # run only on CPUs that report AVX2. A baseline function with AVX2 code (an inline function whose
 # AVX2 copy the linker kept for everyone) would fault on a CPU without AVX2. Also fails when no
 # Avx2Isa march is found, i.e. when the build lost it.
+#
+# Clang's -fsanitize=function (in the UBSan build) opens each function with "jmp .+8" over a
+# type hash: data, which objdump decodes as instructions, VEX ones when the hash starts with 0xc5
+# (seen once: a false "AVX2 code" in std::vector<TypeDesc>::_S_check_init_len). What lies before
+# that jump's target is skipped (addresses compared as hex text of one length).
 set -eu
 objdump -d --no-show-raw-insn -C "$1" | awk '
-/^[0-9a-f]+ <.*>:$/ { name = $0; next }
+/^[0-9a-f]+ <.*>:$/ { name = $0; first = 1; skipTo = ""; next }
 /^ +[0-9a-f]+:\t/ {
     split($0, f, "\t")
+    addr = f[1]; gsub(/[ :]/, "", addr)
+    if (first && f[2] ~ /^jmp +[0-9a-f]+ <.*\+0x8>$/) {
+        split(f[2], j, " +"); skipTo = j[2]; first = 0; next
+    }
+    first = 0
+    if (skipTo != "" && length(addr) == length(skipTo) && addr < skipTo) next
     if (f[2] ~ /^v[a-z]/ && !(name in seen)) {
         seen[name] = 1
         if (name ~ /Avx2Isa/) { ok++; march++ }
