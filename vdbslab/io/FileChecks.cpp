@@ -181,15 +181,24 @@ void checkNrrdData(const std::string& path)
 {
     std::ifstream in(path, std::ios::binary);
     if (!in) throw InputError(path, "cannot open");
+    // The header is parsed from its first MiB only: a file without line breaks is not read whole.
+    std::string head(std::size_t(1) << 20, '\0');
+    in.read(head.data(), std::streamsize(head.size()));
+    head.resize(std::size_t(in.gcount()));
+    const bool more = in.gcount() == std::streamsize(std::size_t(1) << 20);
+    std::istringstream header(head);
     std::string line;
-    if (!std::getline(in, line) || line.compare(0, 4, "NRRD") != 0) return; // not NRRD: ITK says so
+    if (!std::getline(header, line) || line.compare(0, 4, "NRRD") != 0) return; // not NRRD: ITK says so
     std::string encoding, dataFile;
     std::size_t headerBytes = line.size() + 1;
-    while (std::getline(in, line)) {
+    bool ended = false;
+    while (std::getline(header, line)) {
         headerBytes += line.size() + 1;
-        if (headerBytes > (1u << 20)) throw InputError(path, "NRRD header over 1 MiB: no end of header");
         if (!line.empty() && line.back() == '\r') line.pop_back();
-        if (line.empty()) break; // the data follow (attached), or the header ends (.nhdr)
+        if (line.empty()) {
+            ended = true; // the data follow (attached), or the header ends (.nhdr)
+            break;
+        }
         if (line[0] == '#' || line.find(":=") != std::string::npos) continue; // comment, key/value
         const std::size_t colon = line.find(':');
         if (colon == std::string::npos) continue;
@@ -210,6 +219,7 @@ void checkNrrdData(const std::string& path)
             }
         }
     }
+    if (!ended && more) throw InputError(path, "NRRD header over 1 MiB: no end of header");
     const bool ascii = encoding == "ascii" || encoding == "text" || encoding == "txt";
     // One detached file (not a LIST or a numbered pattern "name%03d.raw min max step").
     if (!dataFile.empty() && dataFile.compare(0, 4, "LIST") != 0 && dataFile.find(' ') == std::string::npos) {
@@ -226,7 +236,11 @@ void checkNrrdData(const std::string& path)
     }
     if (ascii && !dataFile.empty()) // checking every listed file is not worth it for so rare a layout
         throw InputError(path, "ascii data in several data files is not supported (write raw or gzip data)");
-    if (ascii) checkTokenLengths(in, path, "its ascii data", 64);
+    if (ascii) {
+        in.clear();
+        in.seekg(std::streamoff(headerBytes));
+        checkTokenLengths(in, path, "its ascii data", 64);
+    }
 }
 
 } // namespace vdbslab
