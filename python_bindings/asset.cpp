@@ -24,7 +24,8 @@ openvdb::math::Mat4d assetMatrix(const Asset& a)
 /// `vdbslab info --json`'s object.
 std::string infoJson(const PyAsset& pa)
 {
-    return assetInfoJson(pa.snapshot(), pa.path);
+    const std::unique_lock<std::mutex> lock = lockReleasingGil(pa.mutex); // reads in place, no copy
+    return assetInfoJson(pa.asset, pa.path);
 }
 
 } // namespace
@@ -103,8 +104,9 @@ arrays returned by this class are indexed [k, j, i] = [z, y, x] with shape (dims
             "metadata",
             [](const PyAsset& pa) {
                 py::dict d;
-                const Asset a = pa.snapshot();
-                for (auto it = a.extraMetadata.beginMeta(); it != a.extraMetadata.endMeta(); ++it)
+                const std::unique_lock<std::mutex> lock = lockReleasingGil(pa.mutex);
+                const openvdb::MetaMap& meta = pa.asset.extraMetadata;
+                for (auto it = meta.beginMeta(); it != meta.endMeta(); ++it)
                     d[py::str(it->first)] = it->second->str();
                 return d;
             },

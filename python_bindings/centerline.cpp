@@ -45,7 +45,11 @@ void bindCenterline(AssetClass& cls)
     cls.def_property_readonly(
            "centerline",
            [](const PyAsset& pa) -> py::object {
-               const std::optional<Centerline> cl = loadCenterline(pa.snapshot());
+               std::optional<Centerline> cl;
+               {
+                   const std::unique_lock<std::mutex> lock = lockReleasingGil(pa.mutex);
+                   cl = loadCenterline(pa.asset);
+               }
                if (!cl) return py::none();
                return pathsList(*cl);
            },

@@ -146,8 +146,8 @@ struct PyAsset
     mutable std::mutex mutex;
     std::shared_ptr<const SlabSets> slabs; ///< stored tables or built on demand, cached
 
-    /// A copy of the asset (shared grids, copied metadata) to use outside the lock, taken with the
-    /// GIL held (waiting for the lock with it released).
+    /// A copy of the asset (shared grids, copied metadata) for long work outside the lock (save,
+    /// bench, the default view), taken with the GIL held (waiting for the lock with it released).
     Asset snapshot() const;
 };
 using AssetClass = py::class_<PyAsset, std::shared_ptr<PyAsset>>;

@@ -47,9 +47,8 @@ std::string extensionOf(const fs::path& p)
     return p.extension().string();
 }
 
-} // namespace
-
-void checkWritable(const std::string& path)
+/// checkWritable without making a file: for writeAtomically, whose temporary file is that test.
+void checkWritableTarget(const std::string& path)
 {
     if (path.empty()) throw OutputError("(empty path)", "no output path given");
     const fs::path p(path);
@@ -64,6 +63,15 @@ void checkWritable(const std::string& path)
         if (!fs::is_regular_file(p, ec)) throw OutputError(path, "exists and is not a regular file");
         if (::access(p.c_str(), W_OK) != 0) throw OutputError(path, "file is not writable");
     }
+}
+
+} // namespace
+
+void checkWritable(const std::string& path)
+{
+    checkWritableTarget(path);
+    const fs::path p(path);
+    const fs::path dir = p.has_parent_path() ? p.parent_path() : fs::path(".");
     // access() says yes for root in /proc or /sys, where no file can be made: make one.
     const fs::path probe = dir / (".vdbslab-probe-" + std::to_string(::getpid()) + "-" +
                                   std::to_string(std::random_device{}() % 1000000));
@@ -113,7 +121,7 @@ void makeOutputFolder(const std::string& path)
 
 void writeAtomically(const std::string& path, const std::function<void(const std::string&)>& write)
 {
-    checkWritable(path);
+    checkWritableTarget(path); // no probe file: the temporary file is made next (once per frame written)
     const fs::path p(path);
     const std::string ext = extensionOf(p);
     std::random_device rd;
