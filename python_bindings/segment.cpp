@@ -73,7 +73,7 @@ ConvertOptions makeOptions(float air, bool cleanse, float fluid, const py::objec
 
 } // namespace
 
-CtVolume densifyGrid(const std::string& path, const std::string& requested, std::uint64_t budgetBytes)
+CtVolume densifyGrid(const std::string& path, const std::string& requested, const ReadOptions& ro)
 {
     if (!std::filesystem::exists(path)) throw InputError(path, "no such file");
     openvdb::io::File file(path);
@@ -101,8 +101,6 @@ CtVolume densifyGrid(const std::string& path, const std::string& requested, std:
     const openvdb::CoordBBox bbox = grid->evalActiveVoxelBoundingBox();
     if (bbox.empty()) throw InputError(path, "grid '" + name + "' has no active voxels");
 
-    ReadOptions ro;
-    ro.memoryBudgetBytes = budgetBytes;
     checkMemoryBudget(bbox.volume(), ro, path);
     CtVolume v;
     v.dims = bbox.dim();
@@ -130,7 +128,8 @@ const char* const kConvertDoc = R"(
 Options (as `vdbslab convert`): air (HU threshold, -800), cleanse (electronic cleansing of tagged
 fluid), fluid (its HU threshold, 200), seed ((i, j, k) voxel, or (x, y, z) mm with seed_mm: keep only
 that component), mask (a segmentation file on the same grid, non-zero = lumen), min_segment_ml (2),
-wall_band (mm of density kept around the lumen, 3), memory_budget_gib (8), full_float (store density
+wall_band (mm of density kept around the lumen, 3), memory_budget_gib (8: the conversion's peak, about
+10 bytes a voxel; convert_array also counts the array given), full_float (store density
 as float32 instead of half), progress (callable(stage, percent); stages "reading", "segmenting",
 "building asset", "writing").
 Returns a stats dict: input, output, dims, spacing_mm, total_voxels, lumen_voxels,
@@ -169,14 +168,16 @@ void bindSegment(py::module_& m)
                 makeOptions(air, cleanse, fluid, seed, seedMm, mask, minMl, band, budget, fullFloat);
             o.input = source;
             o.output = pathText(dst);
+            // Checked before the array is copied: the caller's array stays alive beside the
+            // copy, and one of another dtype or layout is cast through a float array first.
+            ReadOptions ro = conversionReadOptions(o);
+            ro.heldBytesPerVoxel = std::uint32_t(hu.itemsize());
+            const bool castFirst = !py::isinstance<py::array_t<float, py::array::c_style>>(hu);
+            checkMemoryBudget(std::uint64_t(hu.size()), ro, source,
+                              castFirst ? 2 * sizeof(float) : sizeof(float));
             CtVolume v = volumeFromArray(hu, indexToWorldFrom(indexToWorld, spacing, origin), source);
             PyInterrupter intr(std::move(progress));
-            const ConvertResult r = intr.run([&] {
-                ReadOptions ro;
-                ro.memoryBudgetBytes = o.memoryBudgetBytes;
-                checkMemoryBudget(v.voxelCount(), ro, source);
-                return convert(o, intr, [&] { return std::move(v); });
-            });
+            const ConvertResult r = intr.run([&] { return convert(o, intr, [&] { return std::move(v); }); });
             return resultDict(o, r);
         },
         py::arg("hu"), py::arg("dst"), py::arg("index_to_world") = py::none(),
@@ -200,7 +201,7 @@ void bindSegment(py::module_& m)
             const std::string name = gridName.is_none() ? std::string() : gridName.cast<std::string>();
             PyInterrupter intr(std::move(progress));
             const ConvertResult r = intr.run([&] {
-                return convert(o, intr, [&] { return densifyGrid(o.input, name, o.memoryBudgetBytes); });
+                return convert(o, intr, [&] { return densifyGrid(o.input, name, conversionReadOptions(o)); });
             });
             return resultDict(o, r);
         },

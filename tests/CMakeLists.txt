@@ -25,7 +25,8 @@ vdbslab_unit_test(test_volume_io unit/test_VolumeIO.cpp unit/test_VolumeIOCorrup
 vdbslab_unit_test(test_lumen_segmentation unit/test_LumenSegmentation.cpp)
 vdbslab_unit_test(test_asset unit/test_Asset.cpp)
 vdbslab_unit_test(test_phantom unit/test_Phantom.cpp)
-vdbslab_unit_test(test_cli cli/test_cli.cpp cli/test_bad_input.cpp cli/test_bad_paths.cpp)
+vdbslab_unit_test(test_cli cli/test_cli.cpp cli/test_bad_input.cpp cli/test_bad_paths.cpp
+                  cli/test_memory_budget.cpp)
 add_dependencies(test_cli vdbslab_cli)
 
 # Stock tools must read our assets: Debian's pyopenvdb (python3-openvdb) and vdb_print.

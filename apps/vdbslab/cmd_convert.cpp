@@ -85,7 +85,9 @@ void addConvertCommand(CLI::App& app, Context& ctx)
         ->check(finiteRange(0.0, 1e9));
     sub->add_option("--wall-band", a->options.wallBandMm, "Keep density this many mm around the lumen")
         ->check(finiteRange(0.0, 100.0));
-    sub->add_option("--memory-budget", a->budgetGiB, "Refuse volumes needing more than this many GiB")
+    sub->add_option("--memory-budget", a->budgetGiB,
+                    "Refuse volumes whose conversion would need more than this many GiB at its peak (about "
+                    "10 bytes a voxel)")
         ->check(finiteRange(0.001, 1e6));
     sub->add_flag("--full-float", a->fullFloat, "Store density as 32-bit floats (default 16-bit)");
     sub->callback([a, &ctx] { ctx.exitCode = runConvert(*a, ctx); });

@@ -53,16 +53,36 @@ template <typename F> auto stage(const ConvertOptions& o, const char* name, doub
     return result;
 }
 
+SegmentOptions segmentOptions(const ConvertOptions& o)
+{
+    SegmentOptions so;
+    so.airThresholdHU = o.airThresholdHU;
+    so.cleanseFluid = o.cleanseFluid;
+    so.fluidThresholdHU = o.fluidThresholdHU;
+    so.maskPath = o.maskPath;
+    so.minSegmentMl = o.minSegmentMl;
+    so.seed = o.seed;
+    so.seedIsWorld = o.seedIsWorld;
+    so.memoryBudgetBytes = o.memoryBudgetBytes;
+    so.interrupter = o.interrupter;
+    return so;
+}
+
 } // namespace
+
+ReadOptions conversionReadOptions(const ConvertOptions& options)
+{
+    ReadOptions ro;
+    ro.memoryBudgetBytes = options.memoryBudgetBytes;
+    ro.workBytesPerVoxel = segmentationBytesPerVoxel(segmentOptions(options));
+    ro.interrupter = options.interrupter;
+    return ro;
+}
 
 ConvertResult convertVolume(const ConvertOptions& options)
 {
-    return convertVolume(options, [&options] {
-        ReadOptions ro;
-        ro.memoryBudgetBytes = options.memoryBudgetBytes;
-        ro.interrupter = options.interrupter;
-        return readVolume(options.input, ro);
-    });
+    return convertVolume(options,
+                         [&options] { return readVolume(options.input, conversionReadOptions(options)); });
 }
 
 ConvertResult convertVolume(const ConvertOptions& o, const VolumeReader& read)
@@ -81,15 +101,7 @@ ConvertResult convertVolume(const ConvertOptions& o, const VolumeReader& read)
 
     const CtVolume volume = stage(o, "reading", r.readSeconds, read);
 
-    SegmentOptions so;
-    so.airThresholdHU = o.airThresholdHU;
-    so.cleanseFluid = o.cleanseFluid;
-    so.fluidThresholdHU = o.fluidThresholdHU;
-    so.maskPath = o.maskPath;
-    so.minSegmentMl = o.minSegmentMl;
-    so.seed = o.seed;
-    so.seedIsWorld = o.seedIsWorld;
-    so.interrupter = o.interrupter;
+    const SegmentOptions so = segmentOptions(o);
     const LumenSegmentation seg =
         stage(o, "segmenting", r.segmentSeconds, [&] { return segmentLumen(volume, so); });
 

@@ -14,17 +14,19 @@
 #include "io/PathText.h"
 
 #include <itkImage.h>
-#include <itkImageFileReader.h>
 #include <itkImageFileWriter.h>
 #include <itkImageIOBase.h>
+#include <itkMetaDataObject.h>
 #include <itkMetaImageIO.h>
 #include <itkNiftiImageIO.h>
 #include <itkNrrdImageIO.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <future>
 #include <limits>
+#include <vector>
 
 namespace vdbslab {
 
@@ -47,6 +49,66 @@ itk::ImageIOBase::Pointer ioFor(const std::string& path, std::string& formatName
         return itk::NrrdImageIO::New().GetPointer();
     }
     return nullptr;
+}
+
+/// The read's peak bytes per voxel, its float array included. NiftiImageIO loads the file whole
+/// into niftilib's buffer of the stored type, then copies it into ours (through a float buffer of
+/// its own when scl_slope promotes integers to float); NrrdImageIO decodes into our buffer. A
+/// stored type other than float is read into a buffer of that type, which is converted into the
+/// floats allocated after the ImageIO (and niftilib's copy) is gone.
+std::uint32_t readBytesPerVoxel(itk::ImageIOBase& io, const std::string& format)
+{
+    const std::uint32_t f = sizeof(float);
+    const bool reportedFloat = io.GetComponentType() == itk::IOComponentEnum::FLOAT;
+    const std::uint32_t reported = reportedFloat ? 0u : std::uint32_t(io.GetComponentSize());
+    std::uint32_t library = 0; // the ImageIO's own copy while it reads
+    if (format == "NIfTI") {
+        library = std::uint32_t(io.GetComponentSize());
+        std::string bitpix;
+        if (itk::ExposeMetaData<std::string>(io.GetMetaDataDictionary(), "bitpix", bitpix))
+            library = std::uint32_t(std::max(8L, std::strtol(bitpix.c_str(), nullptr, 10)) / 8);
+        if (reportedFloat && library != f) library += f; // scl_slope's float buffer
+    }
+    return reportedFloat ? library + f : std::max(library + reported, reported + f);
+}
+
+/// Converts `count` voxels of the ImageIO's component type to float (as ImageFileReader would);
+/// false for a type it does not know.
+bool toFloat(const void* src, itk::IOComponentEnum type, std::size_t count, float* dst)
+{
+    auto cast = [&](auto tag) {
+        using T = decltype(tag);
+        const T* s = static_cast<const T*>(src);
+        for (std::size_t o = 0; o < count; ++o) dst[o] = static_cast<float>(s[o]);
+        return true;
+    };
+    using C = itk::IOComponentEnum;
+    switch (type) {
+    case C::UCHAR:
+        return cast((unsigned char)0);
+    case C::CHAR:
+        return cast((signed char)0);
+    case C::USHORT:
+        return cast((unsigned short)0);
+    case C::SHORT:
+        return cast(short(0));
+    case C::UINT:
+        return cast(0u);
+    case C::INT:
+        return cast(0);
+    case C::ULONG:
+        return cast(0ul);
+    case C::LONG:
+        return cast(0l);
+    case C::ULONGLONG:
+        return cast(0ull);
+    case C::LONGLONG:
+        return cast(0ll);
+    case C::DOUBLE:
+        return cast(0.0);
+    default:
+        return false;
+    }
 }
 
 std::string describe(const itk::ExceptionObject& e)
@@ -101,7 +163,6 @@ CtVolume readImageFile(const std::string& path, const ReadOptions& options)
     if (voxels > (std::uint64_t(1) << 31))
         throw InputError(path, "header claims " + std::to_string(voxels) +
                                    " voxels (over 2^31): refusing an absurd size");
-    checkMemoryBudget(voxels, options, path);
     for (unsigned a = 0; a < 3; ++a)
         if (!std::isfinite(spacing[a]) || !(spacing[a] > 0.0))
             throw InputError(path, "invalid voxel spacing " + std::to_string(spacing[a]) + " mm along axis " +
@@ -109,8 +170,11 @@ CtVolume readImageFile(const std::string& path, const ReadOptions& options)
 
     // GetImageSizeInBytes throws through a noexcept path on an unknown voxel type (the process
     // terminates; fuzz_meta_nrrd found it), so the type is checked first.
-    if (io->GetComponentType() == itk::IOComponentEnum::UNKNOWNCOMPONENTTYPE)
+    const itk::IOComponentEnum type = io->GetComponentType();
+    if (type == itk::IOComponentEnum::UNKNOWNCOMPONENTTYPE ||
+        (type != itk::IOComponentEnum::FLOAT && !toFloat(nullptr, type, 0, nullptr))) // long double
         throw InputError(path, "unknown or unsupported voxel type in the " + format + " header");
+    checkMemoryBudget(voxels, options, path, readBytesPerVoxel(*io, format));
     const std::uint64_t dataBytes = io->GetImageSizeInBytes();
     // The gzip check decompresses the whole file once more; it runs beside ITK's own read, so on
     // two or more cores it costs no wall time. Its verdict is taken before the voxels are used (a
@@ -120,29 +184,39 @@ CtVolume readImageFile(const std::string& path, const ReadOptions& options)
         gzipCheck = std::async(std::launch::async, [path, dataBytes] { checkGzipComplete(path, dataBytes); });
     checkInterrupt(options.interrupter, 20);
 
-    // ITK's ImageFileReader converts any stored pixel type to float for us.
-    using Image = itk::Image<float, 3>;
-    auto reader = itk::ImageFileReader<Image>::New();
-    reader->SetFileName(path);
-    reader->SetImageIO(io);
+    // The ImageIO reads straight into our float array, or into one buffer of the stored type that
+    // is converted afterwards: ImageFileReader would add an image of its own and a copy (the read
+    // of an int16 .nii.gz peaked at 10 bytes a voxel; now 6).
+    CtVolume v;
+    v.source = path;
+    v.dims = openvdb::Coord(int(dims[0]), int(dims[1]), int(dims[2]));
+    itk::ImageIORegion region(nd);
+    for (unsigned a = 0; a < nd; ++a) {
+        region.SetIndex(a, 0);
+        region.SetSize(a, io->GetDimensions(a));
+    }
+    io->SetIORegion(region);
+    const bool stagedRead = type != itk::IOComponentEnum::FLOAT;
+    std::vector<unsigned char> stored;
     try {
-        reader->Update();
+        if (stagedRead)
+            stored.resize(dataBytes);
+        else
+            v.hu.resize(voxels);
+        io->Read(stagedRead ? static_cast<void*>(stored.data()) : static_cast<void*>(v.hu.data()));
+        io = nullptr; // NiftiImageIO keeps its copy of the file until it is destroyed
+        if (gzipCheck.valid()) gzipCheck.get(); // rethrows InputError for truncated data
+        checkInterrupt(options.interrupter, 80);
+        if (stagedRead) {
+            v.hu.resize(voxels);
+            toFloat(stored.data(), type, v.hu.size(), v.hu.data());
+        }
     } catch (const itk::ExceptionObject& e) {
         throw InputError(path,
                          "cannot read " + format + " voxel data (truncated or corrupt?): " + describe(e));
     } catch (const std::bad_alloc&) {
         throw ResourceError(path + ": out of memory reading voxel data");
     }
-    if (gzipCheck.valid()) gzipCheck.get(); // rethrows InputError for truncated data
-    checkInterrupt(options.interrupter, 80);
-    Image::Pointer image = reader->GetOutput();
-    const auto size = image->GetLargestPossibleRegion().GetSize();
-
-    CtVolume v;
-    v.source = path;
-    v.dims = openvdb::Coord(int(size[0]), int(size[1]), int(size[2]));
-    const float* src = image->GetBufferPointer();
-    v.hu.assign(src, src + v.voxelCount());
     // LPS -> RAS: negate x and y of the origin and of each axis direction.
     const openvdb::Vec3d o(-origin[0], -origin[1], origin[2]);
     openvdb::Vec3d axes[3];

@@ -11,15 +11,20 @@ namespace fs = std::filesystem;
 
 namespace vdbslab {
 
-void checkMemoryBudget(std::uint64_t voxels, const ReadOptions& options, const std::string& path)
+void checkMemoryBudget(std::uint64_t voxels, const ReadOptions& options, const std::string& path,
+                       std::uint32_t readBytesPerVoxel)
 {
-    // Each voxel costs a float in CtVolume; refuse before allocating.
-    const long double bytes = (long double)voxels * sizeof(float);
+    // Refuse before allocating: the peak is what the caller holds, and the larger of the read's
+    // own peak and the floats of CtVolume with the caller's later work on them.
+    const std::uint64_t perVoxel =
+        std::uint64_t(options.heldBytesPerVoxel) +
+        std::max<std::uint64_t>(readBytesPerVoxel, sizeof(float) + std::uint64_t(options.workBytesPerVoxel));
+    const long double bytes = (long double)voxels * perVoxel;
     if (bytes > (long double)options.memoryBudgetBytes) {
         std::ostringstream s;
         s << path << ": volume of " << voxels << " voxels needs " << double(bytes / (1024.0L * 1024 * 1024))
-          << " GiB, more than the memory budget of "
-          << double(options.memoryBudgetBytes) / (1024.0 * 1024 * 1024)
+          << " GiB (" << perVoxel << " bytes a voxel: its float HU values and the work on them), more than "
+          << "the memory budget of " << double(options.memoryBudgetBytes) / (1024.0 * 1024 * 1024)
           << " GiB (raise it with --memory-budget GiB)";
         throw ResourceError(s.str());
     }

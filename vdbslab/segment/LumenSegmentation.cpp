@@ -14,6 +14,10 @@
 
 #include <tbb/parallel_for.h>
 
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
+
 #include <algorithm>
 #include <cmath>
 #include <sstream>
@@ -122,6 +126,17 @@ double maxInscribedRadius(const Labelling& lab, std::uint32_t label, const openv
 
 } // namespace
 
+std::uint32_t segmentationBytesPerVoxel(const SegmentOptions& options)
+{
+    // The air mask and the 32-bit component labels; with cleansing also the candidate mask (the
+    // masks of the dilation before the labels exist are no more: air, fluid, near air, the
+    // dilation's two). The labels are freed before the lumen tree is built. One byte more for
+    // what is not a voxel array: the union-find of provisional labels, the tree built from the
+    // dense view (0.25 bytes a voxel on the 512^3 phantom).
+    const bool cleansing = options.cleanseFluid && options.maskPath.empty();
+    return std::uint32_t(sizeof(std::uint8_t) + sizeof(std::uint32_t) + (cleansing ? 1 : 0) + 1);
+}
+
 LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt)
 {
     const openvdb::Coord dims = volume.dims;
@@ -136,6 +151,8 @@ LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt
     Mask air(n, 0);
     if (!opt.maskPath.empty()) {
         ReadOptions ro;
+        ro.memoryBudgetBytes = opt.memoryBudgetBytes;
+        ro.heldBytesPerVoxel = std::uint32_t(sizeof(float) + sizeof(std::uint8_t)); // volume, air
         ro.interrupter = opt.interrupter;
         const CtVolume given = readVolume(opt.maskPath, ro);
         if (given.dims != dims) throw InputError(opt.maskPath, "mask dimensions differ from the CT volume's");
@@ -162,21 +179,31 @@ LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt
     }
     checkInterrupt(opt.interrupter, 5);
 
-    Mask candidate = air;
+    // Without cleansing the candidates are the air voxels themselves (no second mask).
+    const bool cleansing = opt.cleanseFluid && opt.maskPath.empty();
+    Mask candidate;
     std::uint64_t fluidVoxels = 0;
-    if (opt.cleanseFluid && opt.maskPath.empty()) {
+    if (cleansing) {
         Mask fluid(n, 0);
         for (std::size_t o = 0; o < n; ++o) fluid[o] = volume.hu[o] > opt.fluidThresholdHU;
         // The air/fluid level is a layer of intermediate (partial-volume) values; voxels near
         // both air and fluid bridge it.
-        const Mask nearAir = dilateBox(air, dims, 2, opt.threaded);
+        candidate = dilateBox(air, dims, 2, opt.threaded); // near air, then the candidates
         const Mask nearFluid = dilateBox(fluid, dims, 2, opt.threaded);
-        for (std::size_t o = 0; o < n; ++o) candidate[o] = air[o] || fluid[o] || (nearAir[o] && nearFluid[o]);
+        for (std::size_t o = 0; o < n; ++o)
+            candidate[o] = air[o] || fluid[o] || (candidate[o] && nearFluid[o]);
     }
+#ifdef __GLIBC__
+    // The masks just freed are the size of the labels allocated next. glibc raised its mmap
+    // threshold when the first was freed, so the rest came from its heap and stay resident after
+    // free: 2 bytes a voxel more at the peak than segmentationBytesPerVoxel counts (measured on a
+    // 256x256x192 phantom with cleansing). Handing the free pages back keeps the count true.
+    malloc_trim(0);
+#endif
     checkInterrupt(opt.interrupter, 15);
 
     // 2. Components.
-    Labelling lab = labelComponents(candidate, dims, nullptr);
+    Labelling lab = labelComponents(cleansing ? candidate : air, dims, nullptr);
     checkInterrupt(opt.interrupter, 40);
     std::vector<std::uint64_t> airCount(lab.components.size(), 0);
     for (std::size_t o = 0; o < n; ++o)
@@ -266,17 +293,20 @@ LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt
         throw EmptyResultError(s.str());
     }
 
-    // 4. The lumen grid, built from a dense bool view of the kept components (OpenVDB's
-    //    copyFromDense is threaded and produces a compact tree).
-    std::unique_ptr<bool[]> lumenDense(new bool[n]);
+    // 4. The lumen grid, built from a dense byte view of the kept components (OpenVDB's
+    //    copyFromDense is threaded and produces a compact tree). The view reuses the candidate
+    //    mask (or, without cleansing, the air mask, no longer needed), and the labels are freed
+    //    before the tree is built: segmentationBytesPerVoxel counts this peak.
+    Mask& lumenDense = cleansing ? candidate : air;
     for (std::size_t o = 0; o < n; ++o) {
         const std::uint32_t l = lab.labels[o];
         const bool on = l && keptId[l];
-        lumenDense[o] = on;
         fluidVoxels += on && !air[o];
+        lumenDense[o] = on;
     }
+    std::vector<std::uint32_t>().swap(lab.labels);
     const openvdb::CoordBBox box(openvdb::Coord(0), dims - openvdb::Coord(1));
-    openvdb::tools::Dense<bool, openvdb::tools::LayoutXYZ> dense(box, lumenDense.get());
+    openvdb::tools::Dense<std::uint8_t, openvdb::tools::LayoutXYZ> dense(box, lumenDense.data());
     out.lumen = openvdb::BoolGrid::create(false);
     openvdb::tools::copyFromDense(dense, out.lumen->tree(), false, opt.threaded);
     out.lumen->setTransform(volume.transform());

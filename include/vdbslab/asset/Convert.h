@@ -8,6 +8,7 @@
 
 #include <vdbslab/Volume.h>
 #include <vdbslab/asset/Asset.h>
+#include <vdbslab/io/VolumeIO.h>
 #include <vdbslab/segment/LumenSegmentation.h>
 #include <vdbslab/util/Interrupt.h>
 
@@ -45,7 +46,9 @@ struct ConvertOptions
     double wallBandMm = 3.0;
     bool densityHalfFloat = true; ///< store density as 16-bit floats on disk
 
-    // Reading (ReadOptions).
+    /// The conversion's peak working memory: the volume's floats, its reading and the
+    /// segmentation's arrays (ReadOptions::memoryBudgetBytes; conversionReadOptions). Volumes that
+    /// would need more are refused before their voxels are read (ResourceError).
     std::uint64_t memoryBudgetBytes = std::uint64_t(8) << 30;
 
     /// Progress and cancellation for every stage (InterruptedError; no output file is left).
@@ -66,6 +69,11 @@ struct ConvertResult
 
 /// Produces the CT volume of a conversion (stage "reading"), e.g. from memory instead of a file.
 using VolumeReader = std::function<CtVolume()>;
+
+/// The ReadOptions a conversion reads its volume with: its budget, with the segmentation's
+/// working memory declared as the work that follows the read. A VolumeReader of one's own should
+/// check its volume against these (checkMemoryBudget) before it allocates one.
+ReadOptions conversionReadOptions(const ConvertOptions& options);
 
 /// Converts options.input (any volume readVolume reads) into the asset options.output.
 /// The output is checked writable first; throws InputError, OutputError, ResourceError (over the

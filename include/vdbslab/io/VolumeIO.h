@@ -18,9 +18,19 @@ namespace vdbslab {
 
 struct ReadOptions
 {
-    /// Volumes whose dense float HU array would exceed this are refused before anything is
-    /// allocated (ResourceError, with how much was asked and how to raise the limit).
+    /// Volumes whose reading, with the work the caller declares below, would need more memory
+    /// than this are refused before their voxels are allocated (ResourceError, with how much was
+    /// asked and how to raise the limit). Counted per voxel: what the caller already holds, and
+    /// the larger of the read's own peak (the float HU array, 4 bytes, and where a library reads
+    /// the file whole first, its buffer of the stored type) and the floats with the caller's work
+    /// after the read. So it bounds the peak of a whole conversion, not only of the float array.
     std::uint64_t memoryBudgetBytes = std::uint64_t(8) << 30;
+    /// Bytes per voxel the caller's work on the volume needs after it is read, beside the floats
+    /// (convertVolume: segmentationBytesPerVoxel).
+    std::uint32_t workBytesPerVoxel = 0;
+    /// Bytes per voxel the caller already holds while this volume is read (a mask read beside the
+    /// CT volume of the same grid: that volume's floats and the air mask).
+    std::uint32_t heldBytesPerVoxel = 0;
     /// Relative tolerance on the spacing between consecutive DICOM slices.
     double sliceGapTolerance = 0.01;
     Interrupter* interrupter = nullptr;
@@ -43,7 +53,10 @@ CtVolume readImageFile(const std::string& path, const ReadOptions& options = {})
 void writeVolume(const CtVolume& volume, const std::string& path, bool asFloat = false,
                  Interrupter* interrupter = nullptr);
 
-/// Throws ResourceError when a dense float volume of `voxels` voxels exceeds the budget.
-void checkMemoryBudget(std::uint64_t voxels, const ReadOptions& options, const std::string& path);
+/// Throws ResourceError when reading `voxels` voxels, with the read's own peak of
+/// `readBytesPerVoxel` (its float array included) and the caller's held and later work
+/// (ReadOptions), exceeds the budget.
+void checkMemoryBudget(std::uint64_t voxels, const ReadOptions& options, const std::string& path,
+                       std::uint32_t readBytesPerVoxel = sizeof(float));
 
 } // namespace vdbslab

@@ -38,6 +38,8 @@ struct SegmentOptions
     double minFractionOfLargest = 0.02; ///< ... and those below this fraction of the largest
     double lungMinMl = 150.0;           ///< compact components at least this big are lungs
     double tubeMinElongation = 25.0;    ///< V / r^3 below this is "compact"
+    /// Memory budget for reading `maskPath` beside the volume (ReadOptions::memoryBudgetBytes).
+    std::uint64_t memoryBudgetBytes = std::uint64_t(8) << 30;
     Interrupter* interrupter = nullptr;
     bool threaded = true;
 };
@@ -67,6 +69,11 @@ struct LumenSegmentation
     /// asset replaces them by air (-1000 HU). NaN without cleansing.
     float cleansedAboveHU = std::numeric_limits<float>::quiet_NaN();
 };
+
+/// Working memory of segmentLumen per voxel of the volume, beside the volume itself (the peak;
+/// the lumen grid it returns is sparse and not counted). Reading a mask needs its own, checked
+/// against options.memoryBudgetBytes.
+std::uint32_t segmentationBytesPerVoxel(const SegmentOptions& options);
 
 /// Segments the lumen. Throws EmptyResultError when nothing is kept.
 LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& options = {});

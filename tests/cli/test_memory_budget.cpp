@@ -1,0 +1,126 @@
+// The conversion's memory budget bounds its peak: `vdbslab convert` states what a volume needs per
+// voxel (ReadOptions, segmentationBytesPerVoxel), refuses a budget below it, and its measured peak
+// resident memory stays within that need.
+#include "CliTestUtil.h"
+
+#include <fcntl.h>
+#include <filesystem>
+#include <regex>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+#include <vector>
+
+namespace fs = std::filesystem;
+using namespace vdbslab::test;
+
+namespace {
+
+/// Peak resident memory (bytes) of one `vdbslab -q ARGS...` run, its exit code in `exitCode`.
+/// fork + exec + wait4 measure that process alone (popen's shell and earlier children would not).
+std::uint64_t peakBytesOf(const std::vector<std::string>& args, int& exitCode)
+{
+    std::vector<std::string> argv = {cliPath(), "-q"};
+    argv.insert(argv.end(), args.begin(), args.end());
+    std::vector<char*> cargs;
+    for (std::string& a : argv) cargs.push_back(a.data());
+    cargs.push_back(nullptr);
+    const pid_t pid = fork();
+    if (pid == 0) {
+        const int devnull = ::open("/dev/null", O_WRONLY);
+        ::dup2(devnull, 1);
+        ::dup2(devnull, 2);
+        ::execv(cargs[0], cargs.data());
+        ::_exit(127);
+    }
+    int status = 0;
+    struct rusage usage
+    {
+    };
+    if (pid < 0 || ::wait4(pid, &status, 0, &usage) != pid) {
+        exitCode = -1;
+        return 0;
+    }
+    exitCode = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    return std::uint64_t(usage.ru_maxrss) * 1024; // kB on Linux
+}
+
+/// The bytes a voxel the conversion says it needs, from its refusal under a tiny budget.
+int statedBytesPerVoxel(const std::string& input, const std::string& extra)
+{
+    const CommandResult r = runCli("-q convert " + quote(input) + " " + quote(outputPath("never.vdb")) +
+                                   " --memory-budget 0.001 " + extra);
+    EXPECT_EQ(r.exitCode, 5) << r.output;
+    std::smatch m;
+    const std::regex perVoxel("\\(([0-9]+) bytes a voxel");
+    if (!std::regex_search(r.output, m, perVoxel)) {
+        ADD_FAILURE() << "no bytes-a-voxel figure in: " << r.output;
+        return 0;
+    }
+    return std::stoi(m[1]);
+}
+
+} // namespace
+
+TEST(MemoryBudget, ConversionPeakStaysWithinWhatTheBudgetCounts)
+{
+    // 256 x 256 x 192 voxels (12.6 M): the arrays dominate the process's own 140-odd MB.
+    const std::string scan = outputPath("scan.nii");
+    const std::string tiny = outputPath("tiny.nii");
+    ASSERT_EQ(runCli("-q phantom " + quote(scan) + " --dims 256,256,192").exitCode, 0);
+    ASSERT_EQ(runCli("-q phantom " + quote(tiny) + " --dims 64,64,64").exitCode, 0);
+    const double voxels = 256.0 * 256.0 * 192.0;
+    int rc = 0;
+    const std::uint64_t base = peakBytesOf({"convert", tiny, outputPath("tiny.vdb")}, rc);
+    ASSERT_EQ(rc, 0);
+
+    for (const std::string extra : {"", "--cleanse"}) {
+        SCOPED_TRACE("convert " + extra);
+        const int perVoxel = statedBytesPerVoxel(scan, extra);
+        ASSERT_GT(perVoxel, 4); // the floats and the segmentation's arrays
+        std::vector<std::string> args = {"convert", scan, outputPath("scan.vdb")};
+        if (!extra.empty()) args.push_back(extra);
+        const std::uint64_t peak = peakBytesOf(args, rc);
+        ASSERT_EQ(rc, 0);
+        const double used = double(peak) - double(base), stated = perVoxel * voxels;
+        std::printf("[memory] convert %s: peak %.0f MB over the process's own, stated %.0f MB (%d bytes a "
+                    "voxel; measured %.2f)\n",
+                    extra.c_str(), used / 1e6, stated / 1e6, perVoxel, used / voxels);
+        // Within the statement, with 8 MB for the allocator's and the thread stacks' noise; and not
+        // far under it, or the budget would refuse volumes that fit.
+        EXPECT_LE(used, stated + 8e6);
+        EXPECT_GE(used, 0.75 * stated);
+
+        // A budget just under the statement is refused before anything is read, one just over it
+        // converts.
+        const double gib = 1024.0 * 1024.0 * 1024.0;
+        const std::string under = std::to_string(0.98 * stated / gib),
+                          over = std::to_string(1.02 * stated / gib);
+        const std::string out = outputPath("budget.vdb");
+        const CommandResult refused = runCli("-q convert " + quote(scan) + " " + quote(out) +
+                                             " --memory-budget " + under + " " + extra);
+        EXPECT_EQ(refused.exitCode, 5) << refused.output;
+        EXPECT_NE(refused.output.find("memory budget"), std::string::npos) << refused.output;
+        EXPECT_FALSE(fs::exists(out));
+        const CommandResult fits =
+            runCli("-q convert " + quote(scan) + " " + quote(out) + " --memory-budget " + over + " " + extra);
+        EXPECT_EQ(fits.exitCode, 0) << fits.output;
+    }
+}
+
+TEST(MemoryBudget, AMaskIsReadWithinTheSameBudget)
+{
+    // The mask is a second volume on the grid, read while the scan's floats and its air mask are
+    // held: a budget that fits the scan's conversion but not that is refused at the mask.
+    const std::string scan = outputPath("scan.nii"), mask = outputPath("mask.nii");
+    ASSERT_EQ(runCli("-q phantom " + quote(scan) + " --dims 64,64,64").exitCode, 0);
+    ASSERT_EQ(runCli("-q phantom " + quote(mask) + " --dims 64,64,64").exitCode, 0);
+    const double voxels = 64.0 * 64.0 * 64.0, gib = 1024.0 * 1024.0 * 1024.0;
+    const int scanPerVoxel = statedBytesPerVoxel(scan, "");
+    const std::string out = outputPath("masked.vdb");
+    const CommandResult r = runCli("-q convert " + quote(scan) + " " + quote(out) + " --mask " + quote(mask) +
+                                   " --memory-budget " + std::to_string(1.01 * scanPerVoxel * voxels / gib));
+    EXPECT_EQ(r.exitCode, 5) << r.output;
+    EXPECT_NE(r.output.find("mask.nii"), std::string::npos) << "the message names the mask: " << r.output;
+    EXPECT_FALSE(fs::exists(out));
+}
