@@ -70,6 +70,14 @@ int runFly(const FlyArgs& a, const Context& ctx)
             poses.push_back({p.position, p.direction, up ? *up : p.up});
     }
 
+    if (!a.up.empty()) { // a fixed up cannot suit every view of a bending path: say where it did not
+        const std::size_t parallel = std::size_t(std::count_if(
+            poses.begin(), poses.end(), [](const Pose& p) { return upIsParallel(p.dir, p.up); }));
+        if (parallel > 0)
+            note(ctx, "--up is parallel to the view direction (within 2.6 degrees) at " +
+                          std::to_string(parallel) + " of " + std::to_string(poses.size()) +
+                          " frames: those use the world axis most perpendicular to their view");
+    }
     if (a.prefetch > 0 && a.renderer != "slab")
         throw CLI::ValidationError("--prefetch", "needs --renderer slab (the reference caches nothing)");
     Progress progress(ctx);

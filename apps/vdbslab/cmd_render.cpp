@@ -133,10 +133,14 @@ openvdb::Vec3d parseDirection(const std::string& text, const char* what)
 
 openvdb::Vec3d directionBetween(const openvdb::Vec3d& from, const openvdb::Vec3d& to, const char* flags)
 {
-    const openvdb::Vec3d d = to - from;
     // Relative to the points' size: at 1e5 mm a difference below 1e-7 mm is rounding, not a view.
-    const double scale = std::max({1.0, from.length(), to.length()});
-    if (!(d.length() > 1e-12 * scale))
+    // Both are scaled first, so that points far out (1e300 mm) neither overflow nor look equal.
+    auto maxAbs = [](const openvdb::Vec3d& v) {
+        return std::max({std::abs(v.x()), std::abs(v.y()), std::abs(v.z())});
+    };
+    const double scale = std::max({1.0, maxAbs(from), maxAbs(to)});
+    const openvdb::Vec3d d = to / scale - from / scale;
+    if (!(d.length() > 1e-12))
         throw CLI::ValidationError(flags, "are the same point, which gives no view direction");
     return d;
 }
@@ -148,14 +152,7 @@ Camera makeCamera(const RenderArgs& a, const openvdb::Vec3d& eye, const openvdb:
     parseResolution(a.res, c.width, c.height);
     c.eye = eye;
     c.direction = dir;
-    c.up = up;
-    if (std::abs(dir.unitSafe().dot(up.unitSafe())) > 0.999) {
-        // Looking along up: pick the most perpendicular world axis instead of failing.
-        const openvdb::Vec3d d = dir.unitSafe();
-        const int axis = std::abs(d.x()) < std::abs(d.y()) ? (std::abs(d.x()) < std::abs(d.z()) ? 0 : 2)
-                                                           : (std::abs(d.y()) < std::abs(d.z()) ? 1 : 2);
-        c.up = openvdb::Vec3d(axis == 0, axis == 1, axis == 2);
-    }
+    c.up = perpendicularUp(dir, up); // a default up along the view: the most perpendicular axis
     c.fovYDegrees = a.fov;
     c.nearMm = a.nearMm;
     c.orthographic = a.ortho;
@@ -219,7 +216,12 @@ int runRender(const RenderCommandArgs& a, const Context& ctx)
         dir = directionBetween(eye, parseVec(a.lookat, "--lookat"), "--eye and --lookat");
         up = openvdb::Vec3d(0, 0, 1); // superior
     }
-    if (!a.up.empty()) up = parseDirection(a.up, "--up");
+    if (!a.up.empty()) {
+        up = parseDirection(a.up, "--up");
+        if (upIsParallel(dir, up)) // replacing what was asked for would roll the image unasked
+            throw CLI::ValidationError("--up", "is parallel to the view direction (within 2.6 degrees), "
+                                               "which leaves the image's roll undefined: give another");
+    }
     const Camera cam = makeCamera(a, eye, dir, up);
 
     Progress progress(ctx);
@@ -245,8 +247,9 @@ int runRender(const RenderCommandArgs& a, const Context& ctx)
     if (renderer.isSlab()) s << ", first " << first << " fills the caches";
     s << "), setup " << buildMs << " ms";
     std::cout << s.str() << "\n";
-    note(ctx, "eye " + std::to_string(eye.x()) + "," + std::to_string(eye.y()) + "," +
-                  std::to_string(eye.z()) + "  " + renderer.lastFrameStats());
+    std::ostringstream where; // %g-like: an eye far out (1e300 mm) was 300 digits of std::to_string
+    where << "eye " << eye.x() << "," << eye.y() << "," << eye.z() << "  " << renderer.lastFrameStats();
+    note(ctx, where.str());
     return kOk;
 }
 

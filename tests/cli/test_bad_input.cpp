@@ -329,6 +329,9 @@ TEST(BadInput, CameraFlagsThatGiveNoDirection)
           Bad{"flythrough " + quote(vdb) + " -o " + quote(dir) + " --from 1,2,3 --to 1,2,3",
               "--from and --to"},
           Bad{"flythrough " + quote(vdb) + " -o " + quote(dir) + " --from 1,2,3 --to 9,2,3 --up 0,0,0",
+              "--up"},
+          // An explicit up along the view: replacing it would roll the image unasked.
+          Bad{"render " + quote(vdb) + " -o " + quote(png) + " --eye 1,2,3 --lookat 9,2,3 --up -1,0,0.01",
               "--up"}}) {
         const CommandResult r = runCli("-q " + b.args + " --res 16x16");
         EXPECT_EQ(r.exitCode, 2) << b.args << ": " << r.output;
@@ -338,6 +341,26 @@ TEST(BadInput, CameraFlagsThatGiveNoDirection)
         EXPECT_FALSE(fs::exists(png));
         EXPECT_FALSE(fs::exists(dir)) << "no output folder for a refused command";
     }
+    // Points far out are not "the same point" (their difference overflowed to inf, inf > inf was
+    // false); the default up along the view is an axial view, replaced without a word.
+    const CommandResult far = runCli("-q render " + quote(vdb) + " -o " + quote(png) +
+                                     " --eye 1e300,0,0 --lookat 0,0,0 --res 16x16");
+    EXPECT_EQ(far.exitCode, 0) << far.output;
+    fs::remove(png);
+    const CommandResult axial =
+        runCli("-q render " + quote(vdb) + " -o " + quote(png) + " --eye 0,0,300 --lookat 0,0,0 --res 16x16");
+    EXPECT_EQ(axial.exitCode, 0) << axial.output;
+    fs::remove(png);
+    // A fixed --up along a straight path's view: the frames are made, and a note says where the
+    // axis stood in for it.
+    const CommandResult along = runCli("flythrough " + quote(vdb) + " -o " + quote(dir) +
+                                       " --from 0,0,-20 --to 0,0,20 --up 0,0,1 --frames 2 --res 16x16");
+    EXPECT_EQ(along.exitCode, 0) << along.output;
+    EXPECT_NE(
+        along.output.find("--up is parallel to the view direction (within 2.6 degrees) at 2 of 2 frames"),
+        std::string::npos)
+        << along.output;
+    fs::remove_all(dir);
     // A valid --up along the stored path replaces the path's own frame.
     ASSERT_EQ(runCli("-q centerline " + quote(vdb) + " --store").exitCode, 0);
     const CommandResult ok =

@@ -22,6 +22,20 @@ bool finite3(const openvdb::math::Vec3d& v)
 
 } // namespace
 
+bool upIsParallel(const openvdb::math::Vec3d& direction, const openvdb::math::Vec3d& up)
+{
+    return std::abs(direction.unitSafe().dot(up.unitSafe())) > 0.999;
+}
+
+openvdb::math::Vec3d perpendicularUp(const openvdb::math::Vec3d& direction, const openvdb::math::Vec3d& up)
+{
+    if (!upIsParallel(direction, up)) return up;
+    const openvdb::math::Vec3d d = direction.unitSafe();
+    const int axis = std::abs(d.x()) < std::abs(d.y()) ? (std::abs(d.x()) < std::abs(d.z()) ? 0 : 2)
+                                                       : (std::abs(d.y()) < std::abs(d.z()) ? 1 : 2);
+    return openvdb::math::Vec3d(axis == 0, axis == 1, axis == 2);
+}
+
 void Camera::validate() const
 {
     if (!finite3(eye)) fail("eye is not finite");

@@ -93,4 +93,12 @@ inline CameraRay Camera::generateRay(double px, double py) const
     return RayGenerator(*this).generate(px, py);
 }
 
+/// `up`, unless it lies within 2.6 degrees of `direction` (|cos| > 0.999, where the image's
+/// roll would swing with every wobble of the view), then the world axis most perpendicular to
+/// `direction`: looking straight along the default up (+z, superior) is an ordinary axial view.
+openvdb::math::Vec3d perpendicularUp(const openvdb::math::Vec3d& direction, const openvdb::math::Vec3d& up);
+
+/// True when perpendicularUp would replace `up`.
+bool upIsParallel(const openvdb::math::Vec3d& direction, const openvdb::math::Vec3d& up);
+
 } // namespace vdbslab
