@@ -2,6 +2,8 @@
 // The slab renderer is in slab_renderer.cpp.
 #include "common.h"
 
+#include <vdbslab/render/ImageMetrics.h>
+
 #include <vdbslab/render/Camera.h>
 #include <vdbslab/render/Image.h>
 #include <vdbslab/render/ReferenceRenderer.h>
@@ -27,15 +29,6 @@ struct PyRenderer
 
 /// Up vector the CLI would use: the given one, or the most perpendicular world axis when it is
 /// (nearly) parallel to the view direction.
-openvdb::Vec3d safeUp(const openvdb::Vec3d& dir, const openvdb::Vec3d& up)
-{
-    if (std::abs(dir.unitSafe().dot(up.unitSafe())) <= 0.999) return up;
-    const openvdb::Vec3d d = dir.unitSafe();
-    const int axis = std::abs(d.x()) < std::abs(d.y()) ? (std::abs(d.x()) < std::abs(d.z()) ? 0 : 2)
-                                                       : (std::abs(d.y()) < std::abs(d.z()) ? 1 : 2);
-    return openvdb::Vec3d(axis == 0, axis == 1, axis == 2);
-}
-
 Image imageFromArrays(const py::array& rgba, const py::object& depth)
 {
     const auto a = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(rgba);
@@ -91,7 +84,7 @@ orthographic window width in mm (its height is frame * height / width). Image ro
                      throw py::value_error("Camera: give exactly one of lookat (a point) and direction");
                  c.direction =
                      lookat.is_none() ? toVec3(direction, "direction") : toVec3(lookat, "lookat") - c.eye;
-                 c.up = safeUp(c.direction, toVec3(up, "up"));
+                 c.up = perpendicularUp(c.direction, toVec3(up, "up"));
                  c.fovYDegrees = fov;
                  c.width = width;
                  c.height = height;
@@ -288,6 +281,40 @@ first-hit distance in mm along the ray (inf where nothing was hit). Ctrl-C raise
             return adoptVector(std::move(img.rgba), {h, w, 4});
         },
         py::arg("path"), "Reads any OpenImageIO image as premultiplied RGBA float32 (H, W, 4); InputError.");
+
+    // The error half of every speed figure, as the bench measures it, for frames made in Python.
+    m.def(
+        "compare_images",
+        [](const py::array& test, const py::array& reference) {
+            const Image a = imageFromArrays(test, py::none()), b = imageFromArrays(reference, py::none());
+            ImageError e;
+            {
+                py::gil_scoped_release nogil;
+                e = compareImages(a, b);
+            }
+            py::dict d;
+            d["psnr_db"] = e.psnrDb;
+            d["ssim"] = e.ssim;
+            d["max_abs"] = e.maxAbs;
+            d["fraction_off_4"] = e.fractionOff4;
+            return d;
+        },
+        py::arg("test"), py::arg("reference"),
+        "Error of `test` against `reference`, (H, W, 4) premultiplied RGBA (or (H, W, 3)), compared as "
+        "displayed (RGB over black; alpha is not compared), as `vdbslab bench` measures every frame: "
+        "dict psnr_db (inf when identical), ssim (of the luma, 8x8 windows), max_abs, fraction_off_4 "
+        "(pixels with a channel off by more than 4/255). Error when the sizes differ or a value is not "
+        "finite.");
+    m.def(
+        "mean_abs_difference",
+        [](const py::array& a, const py::array& b) {
+            const Image x = imageFromArrays(a, py::none()), y = imageFromArrays(b, py::none());
+            py::gil_scoped_release nogil;
+            return meanAbsDifference(x, y);
+        },
+        py::arg("a"), py::arg("b"),
+        "Mean |a - b| over the R, G, B values: the frame-to-frame change `vdbslab bench` reports for "
+        "temporal stability (popping). Error when the sizes differ.");
 }
 
 } // namespace vdbslab::python

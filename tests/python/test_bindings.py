@@ -318,6 +318,31 @@ def test_bench_report(asset):
         vdbslab.bench(asset, frames=2, memory_mib=-1)
 
 
+def test_compare_images_measures_as_the_bench(asset):
+    """compare_images / mean_abs_difference: the library's measures, checked against numpy."""
+    view = asset.default_view()
+    cam = vdbslab.Camera(eye=view["eye"], direction=view["direction"], up=view["up"], width=48, height=40)
+    ref = vdbslab.ReferenceRenderer(asset).render(cam)
+    slab = vdbslab.SlabRenderer(asset, compositor="cpu").render(cam)
+    e = vdbslab.compare_images(slab, ref)
+    d = slab[..., :3].astype(np.float64) - ref[..., :3]
+    assert e["psnr_db"] == pytest.approx(10 * np.log10(1 / np.mean(d * d)), abs=1e-9)
+    assert e["max_abs"] == pytest.approx(np.abs(d).max(), abs=1e-12)
+    assert e["fraction_off_4"] == pytest.approx(np.mean(np.any(np.abs(d) > 4 / 255, axis=2)), abs=1e-12)
+    assert -1.0 <= e["ssim"] < 1.0
+    same = vdbslab.compare_images(ref, ref[..., :3].copy())  # alpha is not compared
+    assert same == {"psnr_db": float("inf"), "ssim": 1.0, "max_abs": 0.0, "fraction_off_4": 0.0}
+    assert vdbslab.mean_abs_difference(slab, ref) == pytest.approx(np.abs(d).mean(), rel=1e-9)
+    with pytest.raises(vdbslab.Error, match="sizes differ"):
+        vdbslab.compare_images(slab[:-1], ref)
+    bad = slab.copy()
+    bad[2, 3, 0] = np.nan
+    with pytest.raises(vdbslab.Error, match="NaN"):
+        vdbslab.compare_images(bad, ref)
+    with pytest.raises(ValueError, match="rgba must be"):
+        vdbslab.compare_images(slab[..., 0], ref)
+
+
 def test_image_files(work):
     """write_image / read_image round trip; NaN and unknown types refused with nothing written."""
     rgba = np.zeros((16, 24, 4), np.float32)
