@@ -9,10 +9,11 @@ void bindIo(py::module_& m)
 {
     m.def(
         "read_volume",
-        [](const py::object& pathArg, double memoryBudgetGiB, py::object progress) {
+        [](const py::object& pathArg, double memoryBudgetGiB, py::object progress, py::object series) {
             const std::string path = pathText(pathArg);
             ReadOptions ro;
             ro.memoryBudgetBytes = gibBytes(memoryBudgetGiB, "memory_budget_gib");
+            if (!series.is_none()) ro.dicomSeries = series.cast<std::string>();
             PyInterrupter intr(std::move(progress));
             ro.interrupter = &intr;
             CtVolume v = intr.run([&] {
@@ -24,7 +25,9 @@ void bindIo(py::module_& m)
             return volumeDict(std::move(v));
         },
         py::arg("path"), py::arg("memory_budget_gib") = 8.0, py::arg("progress") = py::none(),
+        py::arg("series") = py::none(),
         R"(Reads a CT volume (DICOM series folder, .nii/.nii.gz, .mhd/.mha, .nrrd/.nhdr).
+series: for a DICOM folder of several series, the SeriesInstanceUID to read (or a unique start of it).
 
 Returns a dict: hu (float32 array [z, y, x], HU), dims (x, y, z), spacing_mm, index_to_world
 (4x4 rows, OpenVDB row-vector convention: world = (i, j, k, 1) @ M, RAS mm), source.)");

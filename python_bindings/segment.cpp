@@ -142,19 +142,22 @@ void bindSegment(py::module_& m)
     m.def(
         "convert",
         [](py::object src, py::object dst, float air, bool cleanse, float fluid, py::object seed, bool seedMm,
-           py::object mask, double minMl, double band, double budget, bool fullFloat, py::object progress) {
+           py::object mask, double minMl, double band, double budget, bool fullFloat, py::object progress,
+           py::object series) {
             ConvertOptions o =
                 makeOptions(air, cleanse, fluid, seed, seedMm, mask, minMl, band, budget, fullFloat);
+            if (!series.is_none()) o.dicomSeries = series.cast<std::string>();
             o.input = pathText(src);
             o.output = pathText(dst);
             PyInterrupter intr(std::move(progress));
             const ConvertResult r = intr.run([&] { return convert(o, intr); });
             return resultDict(o, r);
         },
-        py::arg("src"), py::arg("dst"), VDBSLAB_CONVERT_ARGS,
+        py::arg("src"), py::arg("dst"), VDBSLAB_CONVERT_ARGS, py::arg("series") = py::none(),
         (std::string(
              "Converts a CT volume (DICOM series folder, .nii/.nii.gz, .mhd/.mha, .nrrd/.nhdr) into a sparse "
-             "colon asset (.vdb) at dst.") +
+             "colon asset (.vdb) at dst. series: for a DICOM folder of several series (a study's supine and "
+             "prone scans), the SeriesInstanceUID to convert, or a unique start of it.") +
          kConvertDoc)
             .c_str());
 

@@ -66,6 +66,10 @@ void addConvertCommand(CLI::App& app, Context& ctx)
     sub->add_option("input", a->options.input, "DICOM series folder, .nii/.nii.gz, .mhd/.mha or .nrrd/.nhdr")
         ->required();
     sub->add_option("output", a->options.output, "Output asset (.vdb)")->required();
+    sub->add_option(
+        "--series", a->options.dicomSeries,
+        "DICOM folder of several series (a study's supine and prone scans): the SeriesInstanceUID "
+        "to convert, or a unique start of it (without it such a folder's error lists them)");
     sub->add_option("--air", a->options.airThresholdHU, "Air threshold in HU (voxels below are air)")
         ->check(finiteRange(-1e4, 1e4));
     CLI::Option* cleanse =

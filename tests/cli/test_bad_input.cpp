@@ -194,27 +194,75 @@ TEST(BadInput, NonUniformSliceGaps)
     expectCleanFailure(d, "non-uniform slice spacing", 3);
 }
 
-TEST(BadInput, MixedSeries)
+/// Gives the DICOM file `f` the SeriesInstanceUID (0020,000E) `uid` (even length, as DICOM requires).
+/// The shared series leaves the element empty; explicit VR little endian: tag, "UI", length, value.
+void setSeriesUid(const std::string& f, const std::string& uid)
 {
-    if (sharedData("ct-dicom-j2k").empty()) GTEST_SKIP();
-    const std::string d = copyDicomSeries("mixed");
-    // Give one file a SeriesInstanceUID (0020,000E) of its own. The shared series leaves the
-    // element empty; we give one file a UID of even length, as DICOM requires.
-    const std::string f = sortedFiles(d)[3];
+    ASSERT_EQ(uid.size() % 2, 0u);
     std::string bytes = readBytes(f);
-    const std::string tag("\x20\x00\x0e\x00", 4);
-    const std::size_t at = bytes.find(tag);
+    const std::size_t at = bytes.find(std::string("\x20\x00\x0e\x00", 4));
     ASSERT_NE(at, std::string::npos);
-    // Explicit VR little endian: tag, "UI", 2-byte length, value.
     ASSERT_EQ(bytes.compare(at + 4, 2, "UI"), 0);
     const std::size_t lenAt = at + 6;
     const unsigned len = std::uint8_t(bytes[lenAt]) | (std::uint8_t(bytes[lenAt + 1]) << 8);
-    const std::string value = "1.2.826.0.1.3680043.8.498.99"; // 28 bytes: even, no padding needed
-    bytes.replace(lenAt + 2, len, value);
-    bytes[lenAt] = char(value.size());
+    bytes.replace(lenAt + 2, len, uid);
+    bytes[lenAt] = char(uid.size());
     bytes[lenAt + 1] = 0;
     writeBytes(f, bytes);
-    expectCleanFailure(d, "mixes 2 series", 3);
+}
+
+/// Renumbers the file's ImagePositionPatient, ImageOrientationPatient and PixelSpacing to unused
+/// neighbours (the order of tags kept): a DICOM file with no place in space, like a dose report.
+void dropGeometry(const std::string& f)
+{
+    std::string bytes = readBytes(f);
+    auto tag = [](unsigned group, unsigned element) { // little endian, NULs and all
+        return std::string{char(group & 0xff), char(group >> 8), char(element & 0xff), char(element >> 8)};
+    };
+    for (const auto& [group, element] :
+         {std::pair<unsigned, unsigned>{0x20, 0x32}, {0x20, 0x37}, {0x28, 0x30}}) {
+        const std::size_t at = bytes.find(tag(group, element) + "DS"); // the element, not a value's bytes
+        ASSERT_NE(at, std::string::npos);
+        bytes.replace(at, 4, tag(group, element + 1));
+    }
+    writeBytes(f, bytes);
+}
+
+TEST(BadInput, StudyFolderOfTwoSeries)
+{
+    // A study folder: the series twice under two SeriesInstanceUIDs (a colonography's supine and
+    // prone scans), and a file of the first with no place in space (a dose report, say).
+    if (sharedData("ct-dicom-j2k").empty()) GTEST_SKIP();
+    const std::string supine = "1.2.826.0.1.3680043.8.498.91", prone = "1.2.826.0.1.3680043.8.498.92";
+    const std::string d = copyDicomSeries("study");
+    for (const std::string& f : sortedFiles(d)) {
+        const std::string copy = f + ".prone";
+        fs::copy_file(f, copy);
+        setSeriesUid(f, supine);
+        setSeriesUid(copy, prone);
+    }
+    const std::string report = d + "/report.dcm";
+    fs::copy_file(sortedFiles(d)[0], report);
+    dropGeometry(report);
+
+    // Without --series: one line that lists both (UID, slices, size, description), and how to choose.
+    const std::string listed = "folder holds 2 series: " + supine +
+                               " (20 slices, 512x512, \"CT Body 3.0\"); " + prone +
+                               " (20 slices, 512x512, \"CT Body 3.0\"); choose one with --series UID";
+    expectCleanFailure(d, listed, 3);
+    expectCleanFailure(d, "is the start of 2 SeriesInstanceUIDs", 3, "--series 1.2.826.0.1.3680043.8.498.9");
+    expectCleanFailure(d, "no series whose SeriesInstanceUID starts with 1.3", 3, "--series 1.3");
+
+    // Each series by its UID or a unique start of it; the report is no slice of either.
+    for (const std::string& series : {supine, std::string("1.2.826.0.1.3680043.8.498.92")}) {
+        const std::string out = outputPath("study.vdb");
+        const CommandResult r = runCli("-q convert " + quote(d) + " " + quote(out) + " --series " + series);
+        ASSERT_EQ(r.exitCode, 0) << r.output;
+        const CommandResult info = runCli("info " + quote(out) + " --json");
+        EXPECT_NE(info.output.find("512,\n    512,\n    20\n"), std::string::npos) << info.output;
+        EXPECT_NE(info.output.find("\"dicom_series\": \"" + series), std::string::npos)
+            << "the parameters record the series: " << info.output;
+    }
 }
 
 TEST(BadInput, CorruptJpeg2000Frame)
@@ -432,3 +480,4 @@ TEST(BadInput, NonFiniteNumbersAndUnknownImageTypes)
     }
     EXPECT_EQ(countFilesContaining(fs::path(png).parent_path().string(), ".tmp"), 0);
 }
+

@@ -447,6 +447,19 @@ def test_exceptions_carry_the_file_name(work):
         vdbslab.convert_grid(str(work / "no-such.vdb"), str(work / "x.vdb"))
 
 
+def test_dicom_series_choice(work):
+    """series= reaches the DICOM reader: a UID start no series has is an InputError that lists them."""
+    dicom = os.path.join(SHARED, "ct-dicom-j2k")
+    if not os.path.isdir(dicom):
+        pytest.skip("shared DICOM series not present")
+    assert vdbslab.read_volume(dicom)["dims"] == (512, 512, 20)
+    with pytest.raises(vdbslab.InputError, match=r"no series whose SeriesInstanceUID starts with 9\.9.*20 slices"):
+        vdbslab.read_volume(dicom, series="9.9")
+    with pytest.raises(vdbslab.InputError, match="starts with 9.9"):
+        vdbslab.convert(dicom, str(work / "never.vdb"), series="9.9")
+    assert not (work / "never.vdb").exists()
+
+
 def test_empty_and_budget_errors(work):
     tissue = np.full((16, 16, 16), 40.0, dtype=np.float32)
     with pytest.raises(vdbslab.EmptyResultError):

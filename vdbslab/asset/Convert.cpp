@@ -34,6 +34,7 @@ std::string parametersJson(const ConvertOptions& o)
                                    {"cleanse_fluid", o.cleanseFluid},
                                    {"fluid_threshold_hu", o.fluidThresholdHU},
                                    {"mask", o.maskPath},
+                                   {"dicom_series", o.dicomSeries},
                                    {"seed", seedText},
                                    {"seed_is_world", o.seedIsWorld},
                                    {"min_segment_ml", o.minSegmentMl},
@@ -75,6 +76,7 @@ ReadOptions conversionReadOptions(const ConvertOptions& options)
     ReadOptions ro;
     ro.memoryBudgetBytes = options.memoryBudgetBytes;
     ro.workBytesPerVoxel = segmentationBytesPerVoxel(segmentOptions(options));
+    ro.dicomSeries = options.dicomSeries;
     ro.interrupter = options.interrupter;
     return ro;
 }

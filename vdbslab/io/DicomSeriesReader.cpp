@@ -23,6 +23,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <exception>
 #include <filesystem>
 #include <map>
 #include <new>
@@ -41,6 +42,9 @@ struct SliceHeader
 {
     std::string file;
     std::string seriesUid;
+    std::string seriesDescription;
+    /// Why this file cannot be a slice (bad geometry or rescale); raised only if its series is read.
+    std::exception_ptr problem;
     std::array<double, 3> position{}; // LPS mm
     std::array<double, 6> orientation{};
     std::array<double, 2> pixelSpacing{}; // row spacing (between rows), column spacing
@@ -80,7 +84,12 @@ bool parseDS(const std::string& text, double* out, int n)
     return i == n;
 }
 
-/// Reads the header of `file`; false when it is not DICOM at all (skipped quietly).
+/// Parses the slice geometry and rescale of a header whose series is known.
+void parseSlice(const std::string& file, const gdcm::DataSet& ds, SliceHeader& h);
+
+/// Reads the header of `file`; false when it is not DICOM at all, or not an image with a place in
+/// space (a dose report, a presentation state, a key object note of the same study): skipped
+/// quietly, as a study folder holds them beside its series.
 bool readHeader(const std::string& file, SliceHeader& h)
 {
     const std::optional<std::vector<unsigned char>> bytes = readIfDicom(file);
@@ -88,19 +97,32 @@ bool readHeader(const std::string& file, SliceHeader& h)
     checkDicomStructure(file, *bytes);
     gdcm::Reader reader;
     reader.SetFileName(file.c_str());
-    std::set<gdcm::Tag> tags = {gdcm::Tag(0x0020, 0x000e), gdcm::Tag(0x0020, 0x0032),
-                                gdcm::Tag(0x0020, 0x0037), gdcm::Tag(0x0028, 0x0030),
-                                gdcm::Tag(0x0028, 0x0010), gdcm::Tag(0x0028, 0x0011),
-                                gdcm::Tag(0x0028, 0x0008), gdcm::Tag(0x0028, 0x1052),
-                                gdcm::Tag(0x0028, 0x1053), gdcm::Tag(0x0008, 0x0060)};
+    std::set<gdcm::Tag> tags = {
+        gdcm::Tag(0x0020, 0x000e), gdcm::Tag(0x0020, 0x0032), gdcm::Tag(0x0020, 0x0037),
+        gdcm::Tag(0x0028, 0x0030), gdcm::Tag(0x0028, 0x0010), gdcm::Tag(0x0028, 0x0011),
+        gdcm::Tag(0x0028, 0x0008), gdcm::Tag(0x0028, 0x1052), gdcm::Tag(0x0028, 0x1053),
+        gdcm::Tag(0x0008, 0x0060), gdcm::Tag(0x0008, 0x103e)};
     if (!reader.ReadSelectedTags(tags)) return false;
     const gdcm::DataSet& ds = reader.GetFile().GetDataSet();
     h.file = file;
     h.seriesUid = stringValue(ds, gdcm::Tag(0x0020, 0x000e));
+    h.seriesDescription = stringValue(ds, gdcm::Tag(0x0008, 0x103e));
+    if (!ds.FindDataElement(gdcm::Tag(0x0020, 0x0032)) && !ds.FindDataElement(gdcm::Tag(0x0020, 0x0037)) &&
+        !ds.FindDataElement(gdcm::Tag(0x0028, 0x0030)))
+        return false; // no place in space: not a slice
+    try {
+        parseSlice(file, ds, h);
+    } catch (const InputError&) {
+        h.problem = std::current_exception();
+    }
+    return true;
+}
+
+void parseSlice(const std::string& file, const gdcm::DataSet& ds, SliceHeader& h)
+{
     const std::string ipp = stringValue(ds, gdcm::Tag(0x0020, 0x0032));
     const std::string iop = stringValue(ds, gdcm::Tag(0x0020, 0x0037));
     const std::string ps = stringValue(ds, gdcm::Tag(0x0028, 0x0030));
-    if (ipp.empty() && iop.empty() && ps.empty() && h.seriesUid.empty()) return false; // not an image
     if (!parseDS(ipp, h.position.data(), 3))
         throw InputError(file, "missing or invalid ImagePositionPatient");
     if (!parseDS(iop, h.orientation.data(), 6))
@@ -123,7 +145,41 @@ bool readHeader(const std::string& file, SliceHeader& h)
     if (!slope.empty() && !parseDS(slope, &h.slope, 1)) throw InputError(file, "invalid RescaleSlope");
     if (!intercept.empty() && !parseDS(intercept, &h.intercept, 1))
         throw InputError(file, "invalid RescaleIntercept");
-    return true;
+}
+
+/// "UID" (N slices, RxC, "description") for each series of `slices`, in UID order.
+std::string describeSeries(const std::vector<SliceHeader>& slices)
+{
+    struct Summary
+    {
+        int count = 0;
+        const SliceHeader* first = nullptr;
+    };
+    std::map<std::string, Summary> series;
+    for (const SliceHeader& s : slices) {
+        Summary& m = series[s.seriesUid];
+        if (!m.first) m.first = &s;
+        ++m.count;
+    }
+    std::ostringstream out;
+    const char* separator = "";
+    for (const auto& [uid, m] : series) {
+        out << separator << (uid.empty() ? "(no SeriesInstanceUID)" : uid) << " (" << m.count
+            << (m.count == 1 ? " slice" : " slices");
+        if (m.first->columns && m.first->rows) out << ", " << m.first->columns << "x" << m.first->rows;
+        if (!m.first->seriesDescription.empty())
+            out << ", \"" << m.first->seriesDescription.substr(0, 64) << "\"";
+        out << ")";
+        separator = "; ";
+    }
+    return out.str();
+}
+
+std::size_t countSeries(const std::vector<SliceHeader>& slices)
+{
+    std::set<std::string> uids;
+    for (const SliceHeader& s : slices) uids.insert(s.seriesUid);
+    return uids.size();
 }
 
 std::array<double, 3> cross(const double* a, const double* b)
@@ -193,12 +249,29 @@ CtVolume readDicomSeries(const std::string& directory, const ReadOptions& option
     if (slices.empty())
         throw InputError(directory, "no DICOM images among " + std::to_string(files.size()) + " files");
 
-    // One series, one size, one orientation.
-    std::map<std::string, int> series;
-    for (const auto& s : slices) ++series[s.seriesUid];
-    if (series.size() > 1)
-        throw InputError(directory, "folder mixes " + std::to_string(series.size()) +
-                                        " series (SeriesInstanceUID); put each series in its own folder");
+    // One series (the one asked for, or the folder's only one), one size, one orientation. A study
+    // folder (a colonography's supine and prone scans, a scout) holds several.
+    const std::size_t seriesCount = countSeries(slices);
+    if (!options.dicomSeries.empty()) {
+        std::vector<SliceHeader> chosen;
+        for (SliceHeader& s : slices)
+            if (s.seriesUid.rfind(options.dicomSeries, 0) == 0) chosen.push_back(std::move(s));
+        if (chosen.empty())
+            throw InputError(directory, "no series whose SeriesInstanceUID starts with " +
+                                            options.dicomSeries + "; the folder holds " +
+                                            describeSeries(slices));
+        if (countSeries(chosen) > 1)
+            throw InputError(directory, "series " + options.dicomSeries + " is the start of " +
+                                            std::to_string(countSeries(chosen)) + " SeriesInstanceUIDs: " +
+                                            describeSeries(chosen) + "; give more of the UID");
+        slices = std::move(chosen);
+    } else if (seriesCount > 1) {
+        throw InputError(directory, "folder holds " + std::to_string(seriesCount) +
+                                        " series: " + describeSeries(slices) +
+                                        "; choose one with --series UID (a unique start of it is enough)");
+    }
+    for (const SliceHeader& s : slices)
+        if (s.problem) std::rethrow_exception(s.problem);
     const SliceHeader& first = slices.front();
     for (const auto& s : slices) {
         if (s.frames != 1)

@@ -28,8 +28,9 @@ using ConvertStageCallback = std::function<void(const char* stage, bool finished
 
 struct ConvertOptions
 {
-    std::string input;  ///< the volume readVolume reads (or, with a reader, the name it is known by)
-    std::string output; ///< the asset (.vdb) to write
+    std::string input;       ///< the volume readVolume reads (or, with a reader, the name it is known by)
+    std::string output;      ///< the asset (.vdb) to write
+    std::string dicomSeries; ///< DICOM folder of several series: which (ReadOptions::dicomSeries)
 
     // Segmentation (SegmentOptions).
     float airThresholdHU = -800.0f;

@@ -31,6 +31,10 @@ struct ReadOptions
     /// Bytes per voxel the caller already holds while this volume is read (a mask read beside the
     /// CT volume of the same grid: that volume's floats and the air mask).
     std::uint32_t heldBytesPerVoxel = 0;
+    /// DICOM: the series to read from a folder that holds several (a study's supine and prone
+    /// scans, a scout): its SeriesInstanceUID or a unique start of it. Empty: the folder must hold
+    /// one series, or the error lists them (UID, slices, size, description).
+    std::string dicomSeries;
     /// Relative tolerance on the spacing between consecutive DICOM slices.
     double sliceGapTolerance = 0.01;
     Interrupter* interrupter = nullptr;
