@@ -4,6 +4,7 @@
 
 #include <vdbslab/Volume.h>
 #include <vdbslab/asset/Asset.h>
+#include <vdbslab/render/TransferFunctionFile.h>
 #include <vdbslab/segment/LumenSegmentation.h>
 #include <vdbslab/slab/SlabSet.h>
 #include <vdbslab/util/Interrupt.h>
@@ -123,6 +124,11 @@ int toAxis(const py::handle& axis);
 /// A path argument (str, bytes or os.PathLike) as the file system's text: os.fsdecode, so bytes
 /// paths keep their name (str() of bytes would give "b'...'").
 std::string pathText(const py::handle& path);
+
+/// A renderer's `preset` argument: a preset name or a .json path (str or os.PathLike), or the
+/// points themselves, a dict as the file holds ({"points": [[HU, r, g, b, opacity], ...], ...}) or
+/// the list of points alone (render/TransferFunctionFile.h). InputError on a bad one.
+TransferFunction transferFunctionArg(const py::object& preset);
 
 /// A memory budget in GiB as bytes: ValueError unless in (0, 2^30] GiB (NaN and negative
 /// included; a plain conversion of those is undefined).

@@ -206,6 +206,26 @@ std::string pathText(const py::handle& path)
     return py::module_::import("os").attr("fsdecode")(path).cast<std::string>();
 }
 
+TransferFunction transferFunctionArg(const py::object& preset)
+{
+    if (py::isinstance<py::str>(preset) || py::isinstance<py::bytes>(preset) ||
+        py::hasattr(preset, "__fspath__"))
+        return loadTransferFunction(pathText(preset));
+    py::object spec = preset;
+    if (!py::isinstance<py::dict>(preset)) { // the points alone
+        py::dict d;
+        d["points"] = preset;
+        spec = d;
+    }
+    std::string text;
+    try {
+        text = py::module_::import("json").attr("dumps")(spec).cast<std::string>();
+    } catch (const py::error_already_set&) {
+        throw py::type_error("preset must be a preset name, a .json path, or [[HU, r, g, b, opacity], ...]");
+    }
+    return transferFunctionFromJson(text, "preset");
+}
+
 std::uint64_t gibBytes(double gib, const char* what)
 {
     if (!(gib > 0.0 && gib <= double(1 << 30)))

@@ -146,21 +146,21 @@ orthographic window width in mm (its height is frame * height / width). Image ro
 
 ReferenceRenderer(asset, step=0.5, preset='ctc', exhaustive=False, shading=True, tile=32,
 termination_alpha=0.99, threaded=True, pixel_pitch=1, refine_threshold=0, beams=True, cpu_dispatch=True). step: sample distance in voxels of the smallest spacing;
-preset: transfer function ('ctc' endoluminal, 'soft-tissue'); exhaustive: no empty-space skipping
+preset: transfer function ('ctc' endoluminal, 'soft-tissue', a .json file of control points, or the points [[HU, r, g, b, opacity], ...]: transfer_function()); exhaustive: no empty-space skipping
 (same bits, slower); beams: packets of 8x8 rays cross the air as one beam (same bits, faster; off
 to measure them); cpu_dispatch: run the march built for AVX2 where the CPU has it (same bits;
 march_instruction_set() says which runs; off to measure it); pixel_pitch: one ray per pitch x pitch pixels, upsampled (a preview speed);
 refine_threshold: with pixel_pitch > 1, adaptive refinement: rays are cast level by level where
 the coarser image bends by more than this (premultiplied RGBA, 0..1).)")
-        .def(py::init([](std::shared_ptr<PyAsset> asset, double step, const std::string& preset,
+        .def(py::init([](std::shared_ptr<PyAsset> asset, double step, const py::object& preset,
                          bool exhaustive, bool shading, int tile, float terminationAlpha, bool threaded,
                          int pixelPitch, float refineThreshold, bool beams, bool cpuDispatch) {
                  if (!asset) throw py::type_error("ReferenceRenderer: asset must be a vdbslab.Asset");
                  auto r = std::make_unique<PyRenderer>();
                  r->asset = asset;
-                 r->preset = preset;
-                 r->renderer = std::make_unique<ReferenceRenderer>(asset->asset.density,
-                                                                   TransferFunction::preset(preset));
+                 TransferFunction tf = transferFunctionArg(preset);
+                 r->preset = tf.name();
+                 r->renderer = std::make_unique<ReferenceRenderer>(asset->asset.density, std::move(tf));
                  r->options.stepVoxels = step;
                  r->options.exhaustive = exhaustive;
                  r->options.shading = shading;
@@ -242,6 +242,15 @@ first-hit distance in mm along the ray (inf where nothing was hit). Ctrl-C raise
             "Memory of the empty-space-skipping structure (builds it).");
 
     m.def("presets", &TransferFunction::presetNames, "Transfer function preset names.");
+    m.def(
+        "transfer_function",
+        [](const py::object& preset) {
+            return fromJson(transferFunctionToJson(transferFunctionArg(preset)));
+        },
+        py::arg("preset"),
+        "The transfer function a renderer's `preset` names (a preset, a .json file, or points) as the dict "
+        "a .json file holds: format, version, name, reference_step_voxels, points [[HU, r, g, b, opacity], "
+        "...]. json.dump it to start a transfer function of one's own from a preset.");
 
     m.def(
         "write_image",

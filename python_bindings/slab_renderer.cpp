@@ -92,7 +92,7 @@ from several threads take turns (one renderer per thread renders in parallel; a 
 renders only on the thread that created it).)")
         .def(py::init([](std::shared_ptr<PyAsset> asset, const std::string& warp, const std::string& cache,
                          const std::string& compositor, double tolerance, int exactLayers, double step,
-                         const std::string& preset, bool perSlabDirection, bool threaded, int exactPixelPitch,
+                         const py::object& preset, bool perSlabDirection, bool threaded, int exactPixelPitch,
                          bool shading, float exactRefineThreshold, const std::string& diskCache,
                          std::uint64_t diskCacheBytes, double meshMerge, py::object switchBlendDegrees,
                          int switchFadeFrames, bool deferredShading, float holeFill, int thickness) {
@@ -125,7 +125,7 @@ renders only on the thread that created it).)")
                  if (thickness < 0) throw py::value_error("SlabRenderer: thickness must be >= 0 voxels");
                  auto r = std::make_unique<PySlabRenderer>();
                  r->asset = asset;
-                 const TransferFunction tf = TransferFunction::preset(preset);
+                 const TransferFunction tf = transferFunctionArg(preset);
                  PyInterrupter intr; // building slab sets of a large lumen takes a while
                  intr.run([&] {
                      // The asset's own sets (Asset.slabs() shares them): stored, cached or built.

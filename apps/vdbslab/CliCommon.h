@@ -83,6 +83,10 @@ bool parseTriple(const std::string& text, double out[3]);
 /// error; this one refuses NaN and infinities as usage errors and prints its bounds compactly.
 CLI::Validator finiteRange(double lo, double hi);
 
+/// Validator of a transfer function: a preset's name or a .json file (read by the command:
+/// loadTransferFunction, whose errors name the file).
+CLI::Validator transferFunctionName();
+
 /// OutputError when an output names the same file as an input or an earlier output (empty paths
 /// are skipped): `centerline a.vdb --json a.vdb` replaced the asset by JSON, `render -o f.png
 /// --depth f.png` the colour image by the depth. (--store, which rewrites the asset, is meant.)

@@ -2,6 +2,7 @@
 #include "FrameRenderer.h"
 
 #include <vdbslab/asset/Asset.h>
+#include <vdbslab/render/TransferFunctionFile.h>
 
 #include <iomanip>
 #include <sstream>
@@ -10,7 +11,7 @@ namespace vdbslab::cli {
 
 FrameRenderer::FrameRenderer(const RenderArgs& a, const Asset& asset, Interrupter* interrupter) : mArgs(a)
 {
-    const TransferFunction tf = TransferFunction::preset(a.preset);
+    const TransferFunction tf = loadTransferFunction(a.preset);
     if (a.renderer == "reference") {
         if (!a.diskCache.empty())
             throw CLI::ValidationError("--disk-cache",

@@ -159,8 +159,11 @@ void addBenchCommand(CLI::App& app, Context& ctx)
     sub->add_option("--fov", a->fov, "Vertical field of view, degrees")
         ->check(finiteRange(1.0, 170.0))
         ->capture_default_str();
-    sub->add_option("--preset", a->preset, "Transfer function of every configuration and the reference")
-        ->check(CLI::IsMember(TransferFunction::presetNames()))
+    sub->add_option(
+           "--preset", a->preset,
+           "Transfer function of every configuration and the reference: ctc | soft-tissue, or a .json "
+           "file of control points")
+        ->check(transferFunctionName())
         ->capture_default_str();
     sub->add_option("-o,--output", a->outDir,
                     "Output folder (bench.csv, bench.json, bench.md, speed-vs-error.png)")

@@ -32,8 +32,9 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a)
     sub->add_option("--step", a.step, "Sample distance, voxels (of the smallest spacing)")
         ->check(finiteRange(0.01, 100.0))
         ->capture_default_str();
-    sub->add_option("--preset", a.preset, "Transfer function: ctc | soft-tissue")
-        ->check(CLI::IsMember({"ctc", "soft-tissue"}))
+    sub->add_option("--preset", a.preset,
+                    "Transfer function: ctc | soft-tissue, or a .json file of control points (docs/cli.md)")
+        ->check(transferFunctionName())
         ->capture_default_str();
     sub->add_flag("--exhaustive", a.exhaustive, "No empty-space skipping (proves skipping exact)");
     sub->add_flag("--no-beams", a.noBeams,

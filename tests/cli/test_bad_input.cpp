@@ -481,3 +481,34 @@ TEST(BadInput, NonFiniteNumbersAndUnknownImageTypes)
     EXPECT_EQ(countFilesContaining(fs::path(png).parent_path().string(), ".tmp"), 0);
 }
 
+TEST(BadInput, TransferFunctionFiles)
+{
+    // --preset takes a preset or a .json file of control points: ctc's own points as a file give
+    // ctc's image, and a bad file is one line naming it (exit 3), an unknown name a usage error.
+    const std::string nii = outputPath("tf-phantom.nii.gz"), vdb = outputPath("tf-phantom.vdb");
+    ASSERT_EQ(runCli("-q phantom " + quote(nii) + " --size 48").exitCode, 0);
+    ASSERT_EQ(runCli("-q convert " + quote(nii) + " " + quote(vdb)).exitCode, 0);
+    const std::string ctcJson = outputPath("ctc.json");
+    writeBytes(ctcJson, R"({"name": "ctc", "points": [[-1024, 0, 0, 0, 0], [-700, 0.9, 0.55, 0.45, 0],
+        [-550, 0.9, 0.6, 0.5, 0.6], [-400, 0.88, 0.62, 0.52, 0.95], [100, 0.85, 0.6, 0.5, 1],
+        [400, 0.95, 0.92, 0.85, 1]]})");
+    const std::string a = outputPath("preset.png"), b = outputPath("file.png");
+    ASSERT_EQ(runCli("-q render " + quote(vdb) + " -o " + quote(a) + " --res 24x24 --preset ctc").exitCode,
+              0);
+    const CommandResult fromFile =
+        runCli("-q render " + quote(vdb) + " -o " + quote(b) + " --res 24x24 --preset " + quote(ctcJson));
+    ASSERT_EQ(fromFile.exitCode, 0) << fromFile.output;
+    EXPECT_EQ(readBytes(a), readBytes(b)) << "ctc's points from a file render ctc's image";
+
+    const std::string bad = outputPath("bad.json"), out = outputPath("never.png");
+    writeBytes(bad, R"({"points": [[0, 1, 1, 1, 7]]})");
+    const CommandResult r =
+        runCli("-q render " + quote(vdb) + " -o " + quote(out) + " --preset " + quote(bad));
+    EXPECT_EQ(r.exitCode, 3) << r.output;
+    EXPECT_EQ(countLines(r.output), 1) << r.output;
+    EXPECT_NE(r.output.find(bad), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(out));
+    const CommandResult unknown = runCli("-q render " + quote(vdb) + " -o " + quote(out) + " --preset bone");
+    EXPECT_EQ(unknown.exitCode, 2) << unknown.output;
+    EXPECT_NE(unknown.output.find("neither a preset"), std::string::npos) << unknown.output;
+}

@@ -343,6 +343,34 @@ def test_compare_images_measures_as_the_bench(asset):
         vdbslab.compare_images(slab[..., 0], ref)
 
 
+def test_transfer_functions_of_ones_own(work, asset):
+    """preset= takes a name, a .json file or the points; transfer_function() gives a preset's points."""
+    ctc = vdbslab.transfer_function("ctc")
+    assert ctc["format"] == "vdbslab_transfer_function" and ctc["name"] == "ctc" and len(ctc["points"]) == 6
+    view = asset.default_view()
+    cam = vdbslab.Camera(eye=view["eye"], direction=view["direction"], up=view["up"], width=32, height=32)
+    by_name = vdbslab.ReferenceRenderer(asset, preset="ctc").render(cam)
+    path = work / "mine.json"
+    path.write_text(json.dumps(ctc))
+    for preset in (str(path), path, ctc, ctc["points"]):
+        r = vdbslab.ReferenceRenderer(asset, preset=preset)
+        assert np.array_equal(r.render(cam), by_name)
+    assert vdbslab.ReferenceRenderer(asset, preset=path).preset == "ctc"
+    # A brighter wall of one's own changes the image, in both renderers.
+    bright = [[p[0], 1.0, 1.0, 1.0, p[4]] for p in ctc["points"]]
+    assert vdbslab.ReferenceRenderer(asset, preset=bright).render(cam)[..., :3].sum() > by_name[..., :3].sum()
+    assert np.isfinite(vdbslab.SlabRenderer(asset, preset=bright, compositor="cpu").render(cam)).all()
+    assert vdbslab.transfer_function(bright)["name"] == "preset"
+    with pytest.raises(vdbslab.InputError, match="in \\[0, 1\\]"):
+        vdbslab.ReferenceRenderer(asset, preset=[[0, 1, 1, 1, 2]])
+    with pytest.raises(vdbslab.InputError, match="not a preset"):
+        vdbslab.ReferenceRenderer(asset, preset="bone")
+    with pytest.raises(vdbslab.InputError, match="no such file"):
+        vdbslab.SlabRenderer(asset, preset=str(work / "missing.json"))
+    with pytest.raises(TypeError):
+        vdbslab.ReferenceRenderer(asset, preset=object())
+
+
 def test_image_files(work):
     """write_image / read_image round trip; NaN and unknown types refused with nothing written."""
     rgba = np.zeros((16, 24, 4), np.float32)

@@ -4,6 +4,7 @@
 // Rows whose caches would not fit in memory together fly the path in later passes
 // (bench/BenchMemory.h), each with the reference rendered again.
 #include <vdbslab/bench/FlythroughBench.h>
+#include <vdbslab/render/TransferFunctionFile.h>
 
 #include <vdbslab/asset/Asset.h>
 #include <vdbslab/segment/Centerline.h>
@@ -287,7 +288,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     if (!asset.density || !asset.lumen) throw Error("bench: the asset has no density or lumen grid");
     if (path.size() < 2) throw Error("bench: the camera path has fewer than two points");
     if (o.frames < 1 || o.width < 1 || o.height < 1) throw Error("bench: frames and image size must be >= 1");
-    const TransferFunction tf = TransferFunction::preset(o.preset);
+    const TransferFunction tf = loadTransferFunction(o.preset);
     const std::vector<CameraPathPoint> poses = resamplePath(path, o.frames);
 
     // The configurations' renderers (slab renderers keep their caches over the whole path).

@@ -2,7 +2,7 @@ find_package(OpenImageIO REQUIRED)
 find_package(OpenMesh REQUIRED)
 find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
 target_sources(vdbslab PRIVATE Camera.cpp DefaultView.cpp Image.cpp ReferenceRenderer.cpp SkipStructure.cpp
-  TransferFunction.cpp ImageMetrics.cpp Upsample.cpp SlabImage.cpp WarpMesh.cpp QuadtreeMesh.cpp MipMesh.cpp CpuCompositor.cpp GlCompositor.cpp
+  TransferFunction.cpp TransferFunctionFile.cpp ImageMetrics.cpp Upsample.cpp SlabImage.cpp WarpMesh.cpp QuadtreeMesh.cpp MipMesh.cpp CpuCompositor.cpp GlCompositor.cpp
   SlabRenderer.cpp SlabImageStore.cpp HoleFill.cpp)
 target_link_libraries(vdbslab PRIVATE OpenImageIO::OpenImageIO OpenMeshTools OpenMeshCore OpenGL::OpenGL OpenGL::EGL)
 # The block store and the tree path of the reference ray caster must round identically (skipping

@@ -76,7 +76,7 @@ struct BenchOptions
     int frames = 300;
     int width = 512, height = 512;
     double fovDeg = 60.0;
-    std::string preset = "ctc";
+    std::string preset = "ctc"; ///< transfer function: a preset or a .json file (loadTransferFunction)
     std::vector<BenchConfig> configs = defaultBenchConfigs();
     /// Called after every rendered frame with (frames done, frames in all), e.g. a progress bar.
     std::function<void(std::size_t, std::size_t)> progress;
