@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fcntl.h>
+#include <filesystem>
 #include <iostream>
 #include <memory>
 #include <sstream>
@@ -129,6 +130,25 @@ CLI::Validator finiteRange(double lo, double hi)
             return std::string();
         },
         desc.str());
+}
+
+void UndoOnFailure::makeFolder(const std::string& path)
+{
+    std::error_code e;
+    for (std::filesystem::path p = std::filesystem::absolute(path, e);
+         !e && !std::filesystem::exists(p, e) && p.has_parent_path() && p != p.parent_path();
+         p = p.parent_path())
+        mMadeFolders.push_back(p.string());
+    makeOutputFolder(path);
+}
+
+UndoOnFailure::~UndoOnFailure()
+{
+    if (mDone) return;
+    std::error_code e;
+    for (const std::string& f : mWritten) std::filesystem::remove(f, e);
+    for (const std::string& d : mMadeFolders)
+        if (std::filesystem::is_empty(d, e)) std::filesystem::remove(d, e);
 }
 
 CLI::Validator transferFunctionName()

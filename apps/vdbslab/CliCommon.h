@@ -83,6 +83,27 @@ bool parseTriple(const std::string& text, double out[3]);
 /// error; this one refuses NaN and infinities as usage errors and prints its bounds compactly.
 CLI::Validator finiteRange(double lo, double hi);
 
+/// What a command that writes into a folder undoes when it fails (a bad input, a full disk,
+/// Ctrl-C): the files it wrote, and the folders it made when they are left empty, so no half
+/// report nor half fly-through stays behind. Call makeFolder() instead of makeOutputFolder(),
+/// wrote() after each file, and done() on success.
+class UndoOnFailure
+{
+public:
+    UndoOnFailure() = default;
+    UndoOnFailure(const UndoOnFailure&) = delete;
+    UndoOnFailure& operator=(const UndoOnFailure&) = delete;
+    ~UndoOnFailure();
+    void makeFolder(const std::string& path); ///< makeOutputFolder, noting the folders it makes
+    void wrote(const std::string& path) { mWritten.push_back(path); }
+    void done() { mDone = true; }
+
+private:
+    std::vector<std::string> mMadeFolders; // deepest first
+    std::vector<std::string> mWritten;
+    bool mDone = false;
+};
+
 /// Validator of a transfer function: a preset's name or a .json file (read by the command:
 /// loadTransferFunction, whose errors name the file).
 CLI::Validator transferFunctionName();

@@ -61,30 +61,9 @@ int runBench(const BenchArgs& a, const Context& ctx)
     } else {
         asset = readAsset(a.asset);
     }
-    // On any failure from here on: no half report. The files this run wrote go, and the folders
-    // this run made when they are left empty (a bad asset, a full disk, Ctrl-C).
-    struct UndoOnFailure
-    {
-        std::vector<std::filesystem::path> madeFolders; // deepest first
-        std::vector<std::filesystem::path> written;
-        bool done = false;
-        ~UndoOnFailure()
-        {
-            if (done) return;
-            std::error_code e;
-            for (const auto& f : written) std::filesystem::remove(f, e);
-            for (const auto& d : madeFolders)
-                if (std::filesystem::is_empty(d, e)) std::filesystem::remove(d, e);
-        }
-    } undo;
-    {
-        std::error_code e;
-        for (std::filesystem::path p = std::filesystem::absolute(a.outDir, e);
-             !e && !std::filesystem::exists(p, e) && p.has_parent_path() && p != p.parent_path();
-             p = p.parent_path())
-            undo.madeFolders.push_back(p);
-    }
-    makeOutputFolder(a.outDir);
+    // On any failure from here on: no half report (a bad asset, a full disk, Ctrl-C).
+    UndoOnFailure undo;
+    undo.makeFolder(a.outDir);
     const std::filesystem::path dir(a.outDir);
     for (const char* name : {"bench.csv", "bench.json", "bench.md"}) checkWritable((dir / name).string());
     checkImageWritable((dir / "speed-vs-error.png").string());
@@ -133,10 +112,10 @@ int runBench(const BenchArgs& a, const Context& ctx)
             f << file.second;
             if (!f.flush()) throw OutputError(path, "cannot write");
         });
-        undo.written.push_back(path);
+        undo.wrote(path);
     }
     writeSpeedErrorPlot(rep, (dir / "speed-vs-error.png").string());
-    undo.done = true;
+    undo.done();
     std::cout << md;
     note(ctx, "wrote " + (dir / "bench.csv").string() + ", bench.json, bench.md, speed-vs-error.png");
     return kOk;

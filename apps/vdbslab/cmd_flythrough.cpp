@@ -83,7 +83,10 @@ int runFly(const FlyArgs& a, const Context& ctx)
     Progress progress(ctx);
     FrameRenderer renderer(a, asset, &progress);
     if (renderer.isSlab()) note(ctx, "compositor: " + renderer.compositorReason());
-    if (!a.noWrite) makeOutputFolder(a.outDir);
+    // A failure part way (a full disk, Ctrl-C) takes back the frames written and the folders made:
+    // no half fly-through.
+    UndoOnFailure undo;
+    if (!a.noWrite) undo.makeFolder(a.outDir);
     std::vector<double> ms;
     std::size_t prefetched = 0;
     auto cameraAt = [&](std::size_t f) { return makeCamera(a, poses[f].eye, poses[f].dir, poses[f].up); };
@@ -99,9 +102,12 @@ int runFly(const FlyArgs& a, const Context& ctx)
         if (!a.noWrite) {
             char name[64];
             std::snprintf(name, sizeof(name), "frame_%04zu.%s", f, a.format.c_str());
-            writeImage(img, (std::filesystem::path(a.outDir) / name).string());
+            const std::string path = (std::filesystem::path(a.outDir) / name).string();
+            writeImage(img, path);
+            undo.wrote(path);
         }
     }
+    undo.done();
     // Median and worst of the frames after the first (which fills the slab caches).
     std::vector<double> warm(ms.begin() + (ms.size() > 1 ? 1 : 0), ms.end());
     std::sort(warm.begin(), warm.end());
