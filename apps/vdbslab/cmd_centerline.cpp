@@ -154,13 +154,13 @@ void addCenterlineCommand(CLI::App& app, Context& ctx)
     sub->add_option("--json", a->json, "Write the paths (positions, directions, ups, radii) as JSON");
     sub->add_flag("--store", a->store, "Store the paths in the asset (metadata vdbslab_centerline_v1)");
     sub->add_option("--step", a->stepMm, "Arc-length step between camera positions (mm)")
-        ->check(finiteRange(0.01, 1000.0));
+        ->check(finiteRange(kCenterlineStepMm.lo, kCenterlineStepMm.hi));
     sub->add_option("--smoothing", a->smoothingMm,
                     "Gaussian smoothing sigma (mm of arc length; 0 = 2 voxels)")
-        ->check(finiteRange(0.0, 100.0));
+        ->check(finiteRange(kCenterlineSmoothingMm.lo, kCenterlineSmoothingMm.hi));
     sub->add_option("--centre-weight", a->centreWeight,
                     "Exponent of the centre penalty (larger = more central)")
-        ->check(finiteRange(0.0, 32.0));
+        ->check(finiteRange(kCenterlineCentreWeight.lo, kCenterlineCentreWeight.hi));
     sub->add_option("--from", a->from, "Start point X,Y,Z (world RAS mm); with --to, one path between them");
     sub->add_option("--to", a->to, "End point X,Y,Z (world RAS mm)");
     sub->add_option("--truth", a->truth, "Compare with a ground-truth JSON holding centerline_world_mm");

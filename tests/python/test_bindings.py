@@ -15,13 +15,7 @@ import threading
 import numpy as np
 import pytest
 
-try:
-    import vdbslab
-except ImportError as e:  # pragma: no cover - depends on how pytest is run
-    if os.environ.get("VDBSLAB_REQUIRE_BINDINGS") == "1":
-        raise
-    pytest.skip(f"vdbslab module not importable ({e}); see python_bindings/README.md",
-                allow_module_level=True)
+from bindings_import import vdbslab
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SOURCE_DIR = os.environ.get("VDBSLAB_SOURCE_DIR", os.path.dirname(os.path.dirname(HERE)))

@@ -5,19 +5,12 @@ asset's metadata and slab-set cache, or a slab renderer's caches, at the same ti
 behaviour: a use-after-free of replaced slab sets, corrupted LRU lists).
 """
 
-import os
 import threading
 
 import numpy as np
 import pytest
 
-try:
-    import vdbslab
-except ImportError as e:  # pragma: no cover - depends on how pytest is run
-    if os.environ.get("VDBSLAB_REQUIRE_BINDINGS") == "1":
-        raise
-    pytest.skip(f"vdbslab module not importable ({e}); see python_bindings/README.md",
-                allow_module_level=True)
+from bindings_import import vdbslab
 
 
 @pytest.fixture(scope="module")

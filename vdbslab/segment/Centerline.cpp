@@ -268,17 +268,17 @@ std::vector<CameraPathPoint> finishPath(const ComponentGraph& g, const std::vect
 
 Centerline computeCenterline(const openvdb::BoolGrid& lumen, const CenterlineOptions& options)
 {
-    // The CLI's ranges, here so that every caller gets them: a 1e-9 mm step would ask for 1e12
-    // points, a NaN or huge exponent makes every step cost NaN or inf.
-    auto inRange = [](double v, double lo, double hi) { return v >= lo && v <= hi; }; // false for NaN
-    if (!inRange(options.stepMm, 0.01, 1000.0))
-        throw InputError("centerline options", "the step must be in [0.01, 1000] mm");
-    if (!inRange(options.smoothingMm, 0.0, 100.0))
-        throw InputError("centerline options", "the smoothing sigma must be in [0, 100] mm");
-    if (!inRange(options.lookAheadMm, 0.0, 1000.0))
-        throw InputError("centerline options", "the look-ahead must be in [0, 1000] mm");
-    if (!inRange(options.centreWeight, 0.0, 32.0))
-        throw InputError("centerline options", "the centre weight must be in [0, 32]");
+    // Here, not only in the CLI, so that every caller gets them (CenterlineRange).
+    const auto check = [](double v, const CenterlineRange& range, const char* what, const char* unit) {
+        if (range.contains(v)) return;
+        std::ostringstream s;
+        s << what << " must be in [" << range.lo << ", " << range.hi << "]" << unit;
+        throw InputError("centerline options", s.str());
+    };
+    check(options.stepMm, kCenterlineStepMm, "the step", " mm");
+    check(options.smoothingMm, kCenterlineSmoothingMm, "the smoothing sigma", " mm");
+    check(options.lookAheadMm, kCenterlineLookAheadMm, "the look-ahead", " mm");
+    check(options.centreWeight, kCenterlineCentreWeight, "the centre weight", "");
     if (options.from.has_value() != options.to.has_value())
         throw InputError("centerline endpoints", "give both endpoints or neither");
     for (const std::optional<openvdb::Vec3d>& p : {options.from, options.to})

@@ -26,6 +26,19 @@ namespace vdbslab {
 
 struct Asset;
 
+/// The accepted range of a CenterlineOptions number (inclusive): computeCenterline throws
+/// InputError outside it, the CLI refuses it as a usage error. A 1e-9 mm step would ask for 1e12
+/// points; a NaN or huge exponent makes every step cost NaN or inf.
+struct CenterlineRange
+{
+    double lo, hi;
+    bool contains(double v) const { return v >= lo && v <= hi; } ///< false for NaN
+};
+inline constexpr CenterlineRange kCenterlineStepMm{0.01, 1000.0};
+inline constexpr CenterlineRange kCenterlineSmoothingMm{0.0, 100.0};
+inline constexpr CenterlineRange kCenterlineLookAheadMm{0.0, 1000.0};
+inline constexpr CenterlineRange kCenterlineCentreWeight{0.0, 32.0};
+
 struct CenterlineOptions
 {
     double stepMm = 1.0; ///< arc-length step between output points
