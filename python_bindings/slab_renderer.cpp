@@ -59,6 +59,14 @@ py::dict statsDict(const PySlabRenderer& r)
 
 } // namespace
 
+/// The renderer polls `intr` (Ctrl-C) for the length of one call, and nothing after it.
+struct InterrupterForCall
+{
+    InterrupterForCall(SlabRenderer& r, Interrupter& intr) : renderer(r) { renderer.setInterrupter(&intr); }
+    ~InterrupterForCall() { renderer.setInterrupter(nullptr); }
+    SlabRenderer& renderer;
+};
+
 void bindSlabRenderer(py::module_& m)
 {
     py::class_<PySlabRenderer>(m, "SlabRenderer",
@@ -152,12 +160,15 @@ renders only on the thread that created it).)")
                 double milliseconds = 0.0;
                 {
                     const std::unique_lock<std::mutex> lock = lockReleasingGil(self.mutex);
-                    py::gil_scoped_release nogil;
-                    const auto t0 = std::chrono::steady_clock::now();
-                    img = self.renderer->render(camera, &stats);
-                    milliseconds =
-                        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
-                            .count();
+                    PyInterrupter intr;
+                    const InterrupterForCall polled(*self.renderer, intr);
+                    intr.run([&] {
+                        const auto t0 = std::chrono::steady_clock::now();
+                        img = self.renderer->render(camera, &stats);
+                        milliseconds =
+                            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
+                                .count();
+                    });
                 }
                 self.stats = stats;
                 self.milliseconds = milliseconds;
@@ -173,8 +184,9 @@ ReferenceRenderer.render (depth=True: also the first-hit distance in mm, inf whe
             "prefetch",
             [](PySlabRenderer& self, const std::vector<Camera>& upcoming, std::size_t maxImages) {
                 const std::unique_lock<std::mutex> lock = lockReleasingGil(self.mutex);
-                py::gil_scoped_release nogil;
-                return self.renderer->prefetch(upcoming, maxImages);
+                PyInterrupter intr;
+                const InterrupterForCall polled(*self.renderer, intr);
+                return intr.run([&] { return self.renderer->prefetch(upcoming, maxImages); });
             },
             py::arg("cameras"), py::arg("max_images") = 4,
             R"(Casts into the host cache, ahead, the slab images that render() will need for `cameras`

@@ -37,6 +37,7 @@ FrameRenderer::FrameRenderer(const RenderArgs& a, const Asset& asset, Interrupte
     o.exactRefineThreshold = a.refine;
     o.diskCachePath = a.diskCache;
     o.diskCacheBytes = std::uint64_t(a.diskCacheMiB * 1048576.0);
+    o.interrupter = interrupter; // Ctrl-C stops a slab frame's casts too
     auto sets = std::make_shared<const SlabSets>(slabSetsOf(asset, a.thickness, interrupter));
     mSlab = std::make_unique<SlabRenderer>(asset.density, asset.lumen, std::move(sets), tf, o);
 }

@@ -92,6 +92,7 @@ int runFly(const FlyArgs& a, const Context& ctx)
     auto cameraAt = [&](std::size_t f) { return makeCamera(a, poses[f].eye, poses[f].dir, poses[f].up); };
     Image img; // reused frame to frame, as a viewer's would be
     for (std::size_t f = 0; f < poses.size(); ++f) {
+        checkInterrupt(&progress, int(100 * f / poses.size())); // between frames, whatever renders
         const auto t0 = std::chrono::steady_clock::now();
         renderer.render(cameraAt(f), img);
         if (a.prefetch > 0) { // part of the frame's time: the casts move earlier, they are not free

@@ -127,13 +127,16 @@ TEST(Cli, InterruptedFlythroughLeavesNoFrames)
     ASSERT_EQ(runCli("-q phantom " + quote(nii) + " --size 64").exitCode, 0);
     ASSERT_EQ(runCli("-q convert " + quote(nii) + " " + quote(vdb)).exitCode, 0);
     ASSERT_EQ(runCli("-q centerline " + quote(vdb) + " --store").exitCode, 0);
-    const std::string dir = outputPath("fly-frames/nested");
-    const CommandResult r =
-        run("'" + cliPath() + "' -q flythrough " + quote(vdb) + " -o " + quote(dir) +
-            " --frames 100000 --res 64x64 & pid=$!; for i in $(seq 1200); do [ -e " + quote(dir) +
+    for (const std::string renderer : {"reference", "slab"}) { // the slab renderer's casts poll too
+        const std::string dir = outputPath("fly-frames/nested");
+        const CommandResult r = run(
+            "'" + cliPath() + "' -q flythrough " + quote(vdb) + " -o " + quote(dir) + " --renderer " +
+            renderer + " --frames 100000 --res 64x64 & pid=$!; for i in $(seq 1200); do [ -e " + quote(dir) +
             "/frame_0003.png ] && break; sleep 0.05; done; kill -INT $pid; wait $pid; echo exit=$?");
-    EXPECT_NE(r.output.find("exit=130"), std::string::npos) << r.output;
-    EXPECT_FALSE(fs::exists(fs::path(dir).parent_path())) << "frames or folders left behind";
+        EXPECT_NE(r.output.find("exit=130"), std::string::npos) << renderer << ": " << r.output;
+        EXPECT_FALSE(fs::exists(fs::path(dir).parent_path()))
+            << renderer << ": frames or folders left behind";
+    }
 }
 
 TEST(Cli, SlabRenderFlythroughAndBench)

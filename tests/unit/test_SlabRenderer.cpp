@@ -18,6 +18,7 @@
 #include <tbb/global_control.h>
 
 #include <array>
+#include <atomic>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -280,6 +281,36 @@ TEST(SlabRenderer, ReusedImagesEqualFreshlyRenderedOnes)
     const Image b = cold->render(s.cameras[2], &coldStats);
     EXPECT_EQ(coldStats.slabsRendered + coldStats.slabsExact, coldStats.slabsVisible);
     EXPECT_EQ(maxRgbaDifference(a, b), 0.0f);
+}
+
+TEST(SlabRenderer, InterruptStopsAColdFrameAndLeavesTheCachesWhole)
+{
+    // An interrupter that says stop after a few polls: the cold frame (every slab image cast,
+    // holes cast) throws InterruptedError part way; the same renderer's next frame, with the
+    // interrupter gone, equals a fresh renderer's (nothing half made stayed in a cache).
+    struct StopAfter : Interrupter
+    {
+        std::atomic<int> polls{0};
+        int limit = 3;
+        bool wasInterrupted(int) override { return ++polls > limit; }
+    } stop;
+    const Scene& s = scene();
+    SlabRenderOptions o; // the defaults: deferred shading, holes, blends
+    o.compositor = CompositorKind::Cpu;
+    o.interrupter = &stop;
+    auto r = makeRenderer(o);
+    EXPECT_THROW(r->render(s.cameras[1]), InterruptedError);
+    EXPECT_GT(stop.polls.load(), stop.limit);
+    r->setInterrupter(nullptr);
+    const Image after = r->render(s.cameras[1]);
+    o.interrupter = nullptr;
+    EXPECT_EQ(maxRgbaDifference(after, makeRenderer(o)->render(s.cameras[1])), 0.0f);
+    // Polled all through a frame that is let finish: every cast polls it.
+    StopAfter never;
+    never.limit = 1 << 30;
+    o.interrupter = &never;
+    makeRenderer(o)->render(s.cameras[2]);
+    EXPECT_GT(never.polls.load(), 10);
 }
 
 TEST(SlabRenderer, DeterministicAcrossThreadCounts)

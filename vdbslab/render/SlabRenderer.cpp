@@ -20,6 +20,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <mutex>
 #include <unordered_set>
 
 namespace vdbslab {
@@ -97,10 +98,28 @@ double msSince(Clock::time_point t0)
     return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
-/// The options of the slab renderer's own ray casts (slab images, exact layers, holes).
-ReferenceRenderOptions castOptions(const SlabRenderOptions& o)
+/// The one interrupter of a frame's ray casts (slab images cast in parallel, exact layers, holes),
+/// polled by one thread at a time: interrupters need not be thread-safe (the CLI's draws a bar).
+class SerialInterrupter : public Interrupter
+{
+public:
+    Interrupter* inner = nullptr;
+    bool wasInterrupted(int) override
+    {
+        const std::lock_guard<std::mutex> lock(mMutex);
+        return inner && inner->wasInterrupted(-1);
+    }
+
+private:
+    std::mutex mMutex;
+};
+
+/// The options of the slab renderer's own ray casts (slab images, exact layers, holes), which
+/// poll `polls` (null: none).
+ReferenceRenderOptions castOptions(const SlabRenderOptions& o, Interrupter* polls = nullptr)
 {
     ReferenceRenderOptions ro;
+    ro.interrupter = polls;
     ro.stepVoxels = o.stepVoxels;
     ro.shading = o.shading;
     ro.threaded = o.threaded;
@@ -112,10 +131,10 @@ ReferenceRenderOptions castOptions(const SlabRenderOptions& o)
 /// Step 5 of a frame: the holes of `frame` (and of `second`, blended with it) cast exactly
 /// (HoleFill.h), counted and timed in `st`. False when there were none (the frame is unchanged).
 bool castHoles(const ReferenceRenderer& caster, const Camera& camera, const SlabRenderOptions& o,
-               Image& frame, Image* second, SlabFrameStats& st)
+               Interrupter* polls, Image& frame, Image* second, SlabFrameStats& st)
 {
     const auto t = Clock::now();
-    st.holePixels = fillHoles(caster, camera, castOptions(o), o.holeFillAlpha, frame, second);
+    st.holePixels = fillHoles(caster, camera, castOptions(o, polls), o.holeFillAlpha, frame, second);
     st.msHoles = msSince(t);
     return st.holePixels > 0;
 }
@@ -185,6 +204,8 @@ struct SlabRenderer::Impl
     std::unordered_set<std::uint64_t> prefetched;
     std::vector<std::vector<std::uint32_t>> orders;
     std::vector<std::vector<float>> orderScratch; ///< per draw item (the orders are made in parallel)
+    SerialInterrupter serialPolls; ///< SlabRenderOptions::interrupter, polled one thread at a time
+    Interrupter* polls() { return serialPolls.inner ? &serialPolls : nullptr; }
 };
 
 SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGrid::ConstPtr lumen,
@@ -231,6 +252,7 @@ SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGr
     mImpl->caster = std::make_unique<ReferenceRenderer>(std::move(density), std::move(tf), shading);
     if (o.shading && o.deferredShading) mImpl->lit = &mImpl->caster->shading();
     mImpl->lumen = std::move(lumen);
+    mImpl->serialPolls.inner = o.interrupter;
     // The wall beyond a layer plane is drawn by the next layer's slabs whose sub-volume (box grown
     // by the margin in-plane) holds it: exactly the wall slabs the culling lists with this margin.
     VisibilityOptions vo = o.visibility;
@@ -284,6 +306,12 @@ std::unique_ptr<SlabRenderer> SlabRenderer::fromAsset(const Asset& asset, Transf
 }
 
 SlabRenderer::~SlabRenderer() = default;
+
+void SlabRenderer::setInterrupter(Interrupter* interrupter)
+{
+    mOptions.interrupter = interrupter;
+    mImpl->serialPolls.inner = interrupter;
+}
 
 const ReferenceRenderer& SlabRenderer::caster() const
 {
@@ -449,7 +477,7 @@ std::size_t obtainImages(SlabRenderer::Impl& im, const SlabSet& set, const SlabR
         else if (st)
             ++st->diskHits;
     }
-    ReferenceRenderOptions ro = castOptions(o);
+    ReferenceRenderOptions ro = castOptions(o, im.polls());
     if (im.lit) ro.shading = false, ro.normals = true; // lit per fragment by the compositor
     auto renderOne = [&](std::size_t c) {
         const std::size_t k = cast[c];
@@ -488,7 +516,7 @@ void SlabRenderer::render(const Camera& camera, Image& out, SlabFrameStats* stat
         Image& other = im.blendScratch; // reused: no new 5 MB image per blended frame
         frame(camera, &other, 0, &fs, axis, false);
         if (mOptions.holeFillAlpha > 0.0f) {
-            castHoles(*im.caster, camera, mOptions, out, &other, fs);
+            castHoles(*im.caster, camera, mOptions, mImpl->polls(), out, &other, fs);
             fs.msTotal += fs.msHoles;
         }
         for (std::size_t i = 0; i < out.rgba.size(); ++i) out.rgba[i] += w * (other.rgba[i] - out.rgba[i]);
@@ -582,6 +610,7 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
     camera.validate();
     Impl& im = *mImpl;
     const SlabRenderOptions& o = mOptions;
+    checkInterrupt(im.polls());
     SlabFrameStats st;
     st.compositor = compositorName();
     const openvdb::math::Transform& xf = im.lumen->transform();
@@ -603,7 +632,8 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
     Image front;
     openvdb::BBoxd clip;
     st.slabsExact = takeExactLayers(entries, set, o, eye[axis], clip);
-    if (st.slabsExact > 0) front = renderClipped(*im.caster, camera, clip, castOptions(o), o.exactPixelPitch);
+    if (st.slabsExact > 0)
+        front = renderClipped(*im.caster, camera, clip, castOptions(o, im.polls()), o.exactPixelPitch);
     st.msEyeLayer = msSince(te);
 
     // 2b. Slab images: L2 hits, the rest ray cast in parallel.
@@ -716,7 +746,7 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
             im.gl->composite(cam, plan.items, *out, cs, f, im.lit);
         else if (holes && o.holeFillAlpha > 0.0f) // the host's framebuffer gets the filled frame
             im.gl->compositeInto(fbo, cam, plan.items, cs, f, im.lit, [&](Image& frame) {
-                return castHoles(*im.caster, camera, o, frame, nullptr, st);
+                return castHoles(*im.caster, camera, o, im.polls(), frame, nullptr, st);
             });
         else
             im.gl->compositeInto(fbo, cam, plan.items, cs, f, im.lit);
@@ -735,7 +765,8 @@ void SlabRenderer::frame(const Camera& camera, Image* out, unsigned int fbo, Sla
     st.msComposite = msSince(t3);
 
     // 5. Holes: pixels that no slab covered, cast exactly (HoleFill.h).
-    if (out && holes && o.holeFillAlpha > 0.0f) castHoles(*im.caster, camera, o, *out, nullptr, st);
+    if (out && holes && o.holeFillAlpha > 0.0f)
+        castHoles(*im.caster, camera, o, im.polls(), *out, nullptr, st);
     st.msTotal = msSince(t0);
     if (statsOut) *statsOut = st;
 }

@@ -19,6 +19,7 @@
 #include <vdbslab/render/TransferFunction.h>
 #include <vdbslab/slab/SlabSet.h>
 #include <vdbslab/slab/Visibility.h>
+#include <vdbslab/util/Interrupt.h>
 
 #include <openvdb/openvdb.h>
 
@@ -144,6 +145,11 @@ struct SlabRenderOptions
     /// first).
     float holeFillAlpha = 0.5f;
     bool threaded = true;
+    /// Polled while a frame (or prefetch) casts: its slab images, exact layers and holes, one
+    /// thread at a time; InterruptedError, and the caches keep only what a finished frame put
+    /// there. A long cold frame (a large image, a first frame of many slabs) stops within one
+    /// cast's tile. SlabRenderer::setInterrupter changes it between frames.
+    Interrupter* interrupter = nullptr;
     /// Culling options; wallMarginVoxels is replaced by marginVoxels (the wall slabs are those
     /// whose grown boxes hold the wall beyond a plane).
     VisibilityOptions visibility;
@@ -254,6 +260,8 @@ public:
     /// The disk database's folder for this renderer's inputs (empty without one).
     std::string diskCacheFolder() const;
     const ReferenceRenderer& caster() const;
+    /// Replaces SlabRenderOptions::interrupter (e.g. one that lives for a call: Python's Ctrl-C).
+    void setInterrupter(Interrupter* interrupter);
     const SlabSets& slabSets() const { return *mSets; }
 
     struct Impl;
