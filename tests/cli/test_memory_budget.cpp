@@ -16,6 +16,20 @@ using namespace vdbslab::test;
 
 namespace {
 
+// AddressSanitizer's shadow memory, redzones and quarantine make a peak measure nothing of ours
+// (the CI's sanitizer build measured 18 bytes a voxel); the budget's refusals are still checked.
+#if defined(__SANITIZE_ADDRESS__)
+constexpr bool kMeasuresPeaks = false;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(memory_sanitizer) || __has_feature(thread_sanitizer)
+constexpr bool kMeasuresPeaks = false;
+#else
+constexpr bool kMeasuresPeaks = true;
+#endif
+#else
+constexpr bool kMeasuresPeaks = true;
+#endif
+
 /// Peak resident memory (bytes) of one `vdbslab -q ARGS...` run, its exit code in `exitCode`.
 /// fork + exec + wait4 measure that process alone (popen's shell and earlier children would not).
 std::uint64_t peakBytesOf(const std::vector<std::string>& args, int& exitCode)
@@ -64,17 +78,24 @@ int statedBytesPerVoxel(const std::string& input, const std::string& extra)
 
 TEST(MemoryBudget, ConversionPeakStaysWithinWhatTheBudgetCounts)
 {
-    // 256 x 256 x 192 voxels (12.6 M): the arrays dominate the process's own 140-odd MB.
+    // 256 x 256 x 192 voxels (12.6 M): the arrays dominate the process's own 140-odd MB. A
+    // sanitizer build, which compares no peaks, checks the refusals on a quarter of that.
+    const int nx = kMeasuresPeaks ? 256 : 128, nz = kMeasuresPeaks ? 192 : 96;
     const std::string scan = outputPath("scan.nii");
     const std::string tiny = outputPath("tiny.nii");
-    ASSERT_EQ(runCli("-q phantom " + quote(scan) + " --dims 256,256,192").exitCode, 0);
+    const std::string dims = std::to_string(nx) + "," + std::to_string(nx) + "," + std::to_string(nz);
+    ASSERT_EQ(runCli("-q phantom " + quote(scan) + " --dims " + dims).exitCode, 0);
     ASSERT_EQ(runCli("-q phantom " + quote(tiny) + " --dims 64,64,64").exitCode, 0);
-    const double voxels = 256.0 * 256.0 * 192.0;
+    const double voxels = double(nx) * nx * nz;
     int rc = 0;
     const std::uint64_t base = peakBytesOf({"convert", tiny, outputPath("tiny.vdb")}, rc);
     ASSERT_EQ(rc, 0);
 
-    for (const std::string extra : {"", "--cleanse"}) {
+    // (Cleansing finds no lumen in the smaller phantom, which has no fluid: its bone bridges the
+    // colon to the outside air at 3 mm voxels.)
+    const std::vector<std::string> variants =
+        kMeasuresPeaks ? std::vector<std::string>{"", "--cleanse"} : std::vector<std::string>{""};
+    for (const std::string& extra : variants) {
         SCOPED_TRACE("convert " + extra);
         const int perVoxel = statedBytesPerVoxel(scan, extra);
         ASSERT_GT(perVoxel, 4); // the floats and the segmentation's arrays
@@ -86,10 +107,13 @@ TEST(MemoryBudget, ConversionPeakStaysWithinWhatTheBudgetCounts)
         std::printf("[memory] convert %s: peak %.0f MB over the process's own, stated %.0f MB (%d bytes a "
                     "voxel; measured %.2f)\n",
                     extra.c_str(), used / 1e6, stated / 1e6, perVoxel, used / voxels);
+        if (!kMeasuresPeaks) std::printf("[memory] not compared: a sanitizer build\n");
         // Within the statement, with 8 MB for the allocator's and the thread stacks' noise; and not
         // far under it, or the budget would refuse volumes that fit.
-        EXPECT_LE(used, stated + 8e6);
-        EXPECT_GE(used, 0.75 * stated);
+        if (kMeasuresPeaks) {
+            EXPECT_LE(used, stated + 8e6);
+            EXPECT_GE(used, 0.75 * stated);
+        }
 
         // A budget just under the statement is refused before anything is read, one just over it
         // converts.
