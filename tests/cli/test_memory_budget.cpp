@@ -3,6 +3,7 @@
 // resident memory stays within that need.
 #include "CliTestUtil.h"
 
+#include <cstring>
 #include <fcntl.h>
 #include <filesystem>
 #include <regex>
@@ -132,19 +133,46 @@ TEST(MemoryBudget, ConversionPeakStaysWithinWhatTheBudgetCounts)
     }
 }
 
+namespace {
+
+/// A float32 NIfTI-1 of dims^3 voxels, all 1 (a mask as some tools write it): 348-byte header,
+/// 4 bytes of extension flags, the voxels.
+void writeFloatNifti(const std::string& path, int n)
+{
+    std::string h(352, '\0');
+    auto put = [&](std::size_t at, const void* v, std::size_t bytes) { std::memcpy(&h[at], v, bytes); };
+    const std::int32_t size = 348;
+    const std::int16_t dim[8] = {3, std::int16_t(n), std::int16_t(n), std::int16_t(n), 1, 1, 1, 1};
+    const std::int16_t datatype = 16, bitpix = 32, qform = 1;
+    const float pixdim[8] = {1, 1, 1, 1, 1, 1, 1, 1}, offset = 352;
+    put(0, &size, 4), put(40, dim, 16), put(70, &datatype, 2), put(72, &bitpix, 2), put(76, pixdim, 32);
+    put(108, &offset, 4), put(252, &qform, 2), put(344, "n+1", 4);
+    const std::vector<float> ones(std::size_t(n) * n * n, 1.0f);
+    writeBytes(path,
+               h + std::string(reinterpret_cast<const char*>(ones.data()), ones.size() * sizeof(float)));
+}
+
+} // namespace
+
 TEST(MemoryBudget, AMaskIsReadWithinTheSameBudget)
 {
-    // The mask is a second volume on the grid, read while the scan's floats and its air mask are
-    // held: a budget that fits the scan's conversion but not that is refused at the mask.
-    const std::string scan = outputPath("scan.nii"), mask = outputPath("mask.nii");
+    // A mask is a second volume on the grid, read beside the scan's floats and air mask. The scan's
+    // count holds a usual (int16) mask's read; a float32 mask needs more, refused at the mask.
+    const std::string scan = outputPath("scan.nii"), mask = outputPath("mask.nii"),
+                      floatMask = outputPath("fmask.nii");
     ASSERT_EQ(runCli("-q phantom " + quote(scan) + " --dims 64,64,64").exitCode, 0);
     ASSERT_EQ(runCli("-q phantom " + quote(mask) + " --dims 64,64,64").exitCode, 0);
+    writeFloatNifti(floatMask, 64);
     const double voxels = 64.0 * 64.0 * 64.0, gib = 1024.0 * 1024.0 * 1024.0;
-    const int scanPerVoxel = statedBytesPerVoxel(scan, "");
+    const int plain = statedBytesPerVoxel(scan, ""),
+              masked = statedBytesPerVoxel(scan, "--mask " + quote(mask));
+    EXPECT_EQ(masked, plain + 1) << "the int16 mask's read (6 bytes a voxel) beside the air mask";
     const std::string out = outputPath("masked.vdb");
-    const CommandResult r = runCli("-q convert " + quote(scan) + " " + quote(out) + " --mask " + quote(mask) +
-                                   " --memory-budget " + std::to_string(1.01 * scanPerVoxel * voxels / gib));
+    const CommandResult r =
+        runCli("-q convert " + quote(scan) + " " + quote(out) + " --mask " + quote(floatMask) +
+               " --memory-budget " + std::to_string(1.01 * masked * voxels / gib));
     EXPECT_EQ(r.exitCode, 5) << r.output;
-    EXPECT_NE(r.output.find("mask.nii"), std::string::npos) << "the message names the mask: " << r.output;
+    EXPECT_NE(r.output.find("fmask.nii"), std::string::npos) << "the message names the mask: " << r.output;
+    EXPECT_NE(r.output.find("13 bytes a voxel"), std::string::npos) << r.output;
     EXPECT_FALSE(fs::exists(out));
 }

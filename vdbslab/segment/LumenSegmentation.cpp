@@ -134,7 +134,13 @@ std::uint32_t segmentationBytesPerVoxel(const SegmentOptions& options)
     // what is not a voxel array: the union-find of provisional labels, the tree built from the
     // dense view (0.25 bytes a voxel on the 512^3 phantom).
     const bool cleansing = options.cleanseFluid && options.maskPath.empty();
-    return std::uint32_t(sizeof(std::uint8_t) + sizeof(std::uint32_t) + (cleansing ? 1 : 0) + 1);
+    const std::uint32_t labelling =
+        std::uint32_t(sizeof(std::uint8_t) + sizeof(std::uint32_t) + (cleansing ? 1 : 0) + 1);
+    // A mask is read beside the air mask before the labels exist; its own read is checked when its
+    // header is known. Counted here as an int16 NIfTI's (6 bytes a voxel), so that a scan whose
+    // usual mask would not fit is refused before the scan is read rather than after.
+    const std::uint32_t maskRead = options.maskPath.empty() ? 0u : std::uint32_t(sizeof(std::uint8_t)) + 6u;
+    return std::max(labelling, maskRead);
 }
 
 LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt)
