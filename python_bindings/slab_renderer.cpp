@@ -76,7 +76,8 @@ SlabRenderer(asset, warp='mesh', cache='host+texture', compositor='auto', tolera
 exact_layers=0, step=0.5, preset='ctc', per_slab_direction=False, threaded=True,
 exact_pixel_pitch=1, shading=True, exact_refine_threshold=0, disk_cache='', disk_cache_bytes=4 GiB,
 mesh_merge=1.0, switch_blend_degrees=None, switch_fade_frames=0, deferred_shading=True,
-hole_fill=0.5, thickness=0). warp: 'plane',
+hole_fill=0.5, thickness=0, mesh_grid=4, pixel_spacing=0.5, margin=2, termination_alpha=0.99,
+mipmesh_error_px=1.0, host_cache_bytes=512 MiB, texture_cache_bytes=256 MiB). warp: 'plane',
 'portal', 'mesh', 'mipmesh'; cache: 'none', 'host', 'host+texture'; compositor: 'auto' (GL on a
 hardware driver, else cpu), 'cpu', 'gl'; tolerance: slab image reuse, degrees; exact_layers: layers
 nearest the eye ray cast exactly in perspective, with one ray per exact_pixel_pitch^2 pixels
@@ -95,7 +96,12 @@ hole_fill: ray cast exactly the pixels the slabs left below this opacity (0: off
 "Holes"). The defaults of the last three are the least popping, most accurate setting measured
 (docs/slab-renderer.md, "Defaults"); switch_blend_degrees=0, deferred_shading=False, hole_fill=0 is
 the paper's method; thickness: slab thickness in voxels (0: the asset's stored sets, else the
-default of about 12 mm; the sets are shared with Asset.slabs()). Keeps caches between frames: calls
+default of about 12 mm; the sets are shared with Asset.slabs()); mesh_grid: the mesh and mipmesh
+warps' vertex spacing in slab image pixels (4: 2 voxels, the paper's 2x2 grid); pixel_spacing: slab
+image pixel spacing in voxels (the paper's 0.5); margin: voxels the slab boxes grow by (the wall
+beyond the lumen); termination_alpha: where the slab casts and the CPU compositor stop;
+mipmesh_error_px: the mipmesh's largest projected geometric error; host_cache_bytes,
+texture_cache_bytes: the L2 and GL texture cache budgets. Keeps caches between frames: calls
 from several threads take turns (one renderer per thread renders in parallel; a GL compositor
 renders only on the thread that created it).)")
         .def(py::init([](std::shared_ptr<PyAsset> asset, const std::string& warp, const std::string& cache,
@@ -103,7 +109,9 @@ renders only on the thread that created it).)")
                          const py::object& preset, bool perSlabDirection, bool threaded, int exactPixelPitch,
                          bool shading, float exactRefineThreshold, const std::string& diskCache,
                          std::uint64_t diskCacheBytes, double meshMerge, py::object switchBlendDegrees,
-                         int switchFadeFrames, bool deferredShading, float holeFill, int thickness) {
+                         int switchFadeFrames, bool deferredShading, float holeFill, int thickness,
+                         int meshGrid, double pixelSpacing, int margin, float terminationAlpha,
+                         double mipmeshError, std::uint64_t hostCacheBytes, std::uint64_t textureCacheBytes) {
                  if (!asset) throw py::type_error("SlabRenderer: asset must be a vdbslab.Asset");
                  SlabRenderOptions o;
                  o.warp = parseWarpMode(warp);
@@ -130,6 +138,14 @@ renders only on the thread that created it).)")
                  }
                  o.deferredShading = deferredShading;
                  o.holeFillAlpha = holeFill;
+                 o.meshGridPixels = meshGrid;
+                 o.mipmeshBaseGridPixels = meshGrid;
+                 o.pixelSpacingVoxels = pixelSpacing;
+                 o.marginVoxels = margin;
+                 o.terminationAlpha = terminationAlpha;
+                 o.mipmeshScreenErrorPx = mipmeshError;
+                 o.hostCacheBytes = std::size_t(hostCacheBytes);
+                 o.textureCacheBytes = std::size_t(textureCacheBytes);
                  if (thickness < 0) throw py::value_error("SlabRenderer: thickness must be >= 0 voxels");
                  auto r = std::make_unique<PySlabRenderer>();
                  r->asset = asset;
@@ -151,7 +167,14 @@ renders only on the thread that created it).)")
              py::arg("disk_cache_bytes") = std::uint64_t(4) << 30, py::arg("mesh_merge") = 1.0,
              py::arg("switch_blend_degrees") = py::none(), py::arg("switch_fade_frames") = 0,
              py::arg("deferred_shading") = SlabRenderOptions{}.deferredShading,
-             py::arg("hole_fill") = SlabRenderOptions{}.holeFillAlpha, py::arg("thickness") = 0)
+             py::arg("hole_fill") = SlabRenderOptions{}.holeFillAlpha, py::arg("thickness") = 0,
+             py::arg("mesh_grid") = SlabRenderOptions{}.meshGridPixels,
+             py::arg("pixel_spacing") = SlabRenderOptions{}.pixelSpacingVoxels,
+             py::arg("margin") = SlabRenderOptions{}.marginVoxels,
+             py::arg("termination_alpha") = SlabRenderOptions{}.terminationAlpha,
+             py::arg("mipmesh_error_px") = SlabRenderOptions{}.mipmeshScreenErrorPx,
+             py::arg("host_cache_bytes") = std::uint64_t(SlabRenderOptions{}.hostCacheBytes),
+             py::arg("texture_cache_bytes") = std::uint64_t(SlabRenderOptions{}.textureCacheBytes))
         .def(
             "render",
             [](PySlabRenderer& self, const Camera& camera, bool withDepth) -> py::object {

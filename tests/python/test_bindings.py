@@ -312,6 +312,26 @@ def test_bench_report(asset):
         vdbslab.bench(asset, frames=2, memory_mib=-1)
 
 
+def test_slab_renderer_tuning_options(asset):
+    """The slab renderer's tuning options reach it: the image changes, the budgets act, bad values raise."""
+    view = asset.default_view()
+    cam = vdbslab.Camera(eye=view["eye"], direction=view["direction"], up=view["up"], width=48, height=48)
+    base = vdbslab.SlabRenderer(asset, compositor="cpu", hole_fill=0)
+    ref = base.render(cam)
+    for kw in ({"mesh_grid": 8}, {"pixel_spacing": 1.0}, {"margin": 0}, {"termination_alpha": 0.5},
+               {"warp": "mipmesh", "mipmesh_error_px": 8.0}):
+        img = vdbslab.SlabRenderer(asset, compositor="cpu", hole_fill=0, **kw).render(cam)
+        assert np.isfinite(img).all() and not np.array_equal(img, ref), kw
+    uncached = vdbslab.SlabRenderer(asset, compositor="cpu", host_cache_bytes=0)
+    uncached.render(cam)
+    uncached.render(cam)
+    assert uncached.stats["host_hits"] == 0 and uncached.stats["slabs_rendered"] > 0
+    for bad in ({"mesh_grid": 0}, {"pixel_spacing": 0.0}, {"margin": -1}, {"termination_alpha": 2.0},
+                {"mipmesh_error_px": 0.0}):
+        with pytest.raises(vdbslab.Error):
+            vdbslab.SlabRenderer(asset, compositor="cpu", **bad)
+
+
 def test_compare_images_measures_as_the_bench(asset):
     """compare_images / mean_abs_difference: the library's measures, checked against numpy."""
     view = asset.default_view()
