@@ -1,12 +1,10 @@
 #include "CliCommon.h"
 
-#include <vdbslab/render/TransferFunction.h>
+#include <vdbslab/render/TransferFunctionFile.h>
 #include <vdbslab/util/AtomicFile.h>
 
 #include <ext/stdio_filebuf.h>
 
-#include <algorithm>
-#include <cctype>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
@@ -155,13 +153,9 @@ CLI::Validator transferFunctionName()
 {
     return CLI::Validator(
         [](std::string& text) -> std::string {
-            const std::vector<std::string> presets = TransferFunction::presetNames();
-            std::string ext = text.size() > 5 ? text.substr(text.size() - 5) : std::string();
-            for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
-            const bool json = ext == ".json";
-            if (json || std::find(presets.begin(), presets.end(), text) != presets.end())
-                return std::string();
-            return "'" + text + "' is neither a preset (ctc, soft-tissue) nor a .json file";
+            return namesTransferFunction(text)
+                       ? std::string()
+                       : "'" + text + "' is neither a preset (ctc, soft-tissue) nor a .json file";
         },
         "PRESET|FILE.json");
 }

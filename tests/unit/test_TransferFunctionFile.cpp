@@ -112,4 +112,7 @@ TEST(TransferFunctionFile, EveryBadFileIsOneInputErrorNamingIt)
     std::filesystem::create_directories(folder);
     EXPECT_NE(loadError(folder).find("not a regular file"), std::string::npos);
     EXPECT_NE(loadError("bone").find("not a preset"), std::string::npos);
+    EXPECT_TRUE(namesTransferFunction("ctc") && namesTransferFunction("a/B.JSON"));
+    EXPECT_FALSE(namesTransferFunction("bone") || namesTransferFunction("ctc.jsonx") ||
+                 namesTransferFunction(""));
 }

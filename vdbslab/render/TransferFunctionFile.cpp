@@ -3,10 +3,11 @@
 
 #include <vdbslab/util/Error.h>
 
+#include "io/PathText.h"
+
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
-#include <cctype>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -19,14 +20,6 @@ namespace {
 
 constexpr std::uintmax_t kMaxFileBytes = 1u << 20;
 constexpr std::size_t kMaxPoints = 4096;
-
-bool endsWithJson(const std::string& s)
-{
-    if (s.size() < 5) return false;
-    std::string ext = s.substr(s.size() - 5);
-    for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
-    return ext == ".json";
-}
 
 } // namespace
 
@@ -81,15 +74,19 @@ TransferFunction transferFunctionFromJson(const std::string& text, const std::st
     return TransferFunction(std::move(out), name, step);
 }
 
+bool namesTransferFunction(const std::string& presetOrPath)
+{
+    const std::vector<std::string> presets = TransferFunction::presetNames();
+    return io_detail::hasExtension(presetOrPath, ".json") ||
+           std::find(presets.begin(), presets.end(), presetOrPath) != presets.end();
+}
+
 TransferFunction loadTransferFunction(const std::string& presetOrPath)
 {
-    if (!endsWithJson(presetOrPath)) {
-        const std::vector<std::string> presets = TransferFunction::presetNames();
-        if (std::find(presets.begin(), presets.end(), presetOrPath) == presets.end())
-            throw InputError("transfer function '" + presetOrPath + "'",
-                             "not a preset (ctc, soft-tissue) nor a .json file of control points");
-        return TransferFunction::preset(presetOrPath);
-    }
+    if (!namesTransferFunction(presetOrPath))
+        throw InputError("transfer function '" + presetOrPath + "'",
+                         "not a preset (ctc, soft-tissue) nor a .json file of control points");
+    if (!io_detail::hasExtension(presetOrPath, ".json")) return TransferFunction::preset(presetOrPath);
     const std::string& path = presetOrPath;
     std::error_code ec;
     if (!fs::exists(path, ec)) throw InputError(path, "no such file");

@@ -17,6 +17,10 @@
 
 namespace vdbslab {
 
+/// True when `presetOrPath` names a preset or a .json file (any case): what loadTransferFunction
+/// would try to load (a command's usage check; whether the file reads is loadTransferFunction's).
+bool namesTransferFunction(const std::string& presetOrPath);
+
 /// A preset (TransferFunction::presetNames) by its name, or the transfer function of a JSON file
 /// (a name ending in .json). Throws InputError naming the file (or the unknown preset) and the
 /// cause: missing, not a regular file, over 1 MiB, malformed, no points or over 4096, a value
