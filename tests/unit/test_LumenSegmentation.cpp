@@ -160,6 +160,34 @@ TEST(LumenSegmentation, CleansingAddsTaggedFluidAndBridgesTheLevel)
     EXPECT_TRUE(std::isfinite(cleansed.cleansedAboveHU));
 }
 
+TEST(LumenSegmentation, CleansingDoesNotJoinTheColonToTheOutsideThroughBone)
+{
+    // A bone (+900 HU, above the fluid threshold) 2 voxels from the skin and 2 from the colon air:
+    // the fluid candidates' bridges reach both. Outside air is found on the air alone, before the
+    // fluid joins, so the colon is not rejected with it (the 96-192^3 phantoms without fluid were).
+    CtVolume v = test::bodyWithTube(96, 5.0, 0.0, {2.0, 2.0, 2.0});
+    for (int k = 40; k <= 56; ++k)
+        for (int j = 44; j <= 51; ++j)
+            for (int i = 7; i <= 23; ++i) v.hu[v.offset(i, j, k)] = 900.0f;
+    ASSERT_LT(v.hu[v.offset(4, 47, 48)], -900.0f);  // the skin is 2 voxels from the bone
+    ASSERT_LT(v.hu[v.offset(26, 47, 48)], -900.0f); // so is the colon
+    SegmentOptions so;
+    so.cleanseFluid = true;
+    const LumenSegmentation seg = segmentLumen(v, so);
+    ASSERT_EQ(seg.kept.size(), 1u);
+    auto acc = seg.lumen->getConstAccessor();
+    EXPECT_TRUE(acc.isValueOn(openvdb::Coord(30, 47, 48))); // the tube
+    EXPECT_FALSE(acc.isValueOn(openvdb::Coord(0, 0, 48)));  // outside
+    EXPECT_FALSE(acc.isValueOn(openvdb::Coord(2, 47, 48))); // outside, beside the bone
+    bool sawOutside = false;
+    for (const auto& r : seg.rejected) sawOutside |= r.role == SegmentInfo::Role::Outside;
+    EXPECT_TRUE(sawOutside);
+    // The same with a seed in the tube, and without cleansing (no fluid candidates to bridge).
+    so.seed = openvdb::Vec3d(30, 47, 48);
+    EXPECT_EQ(segmentLumen(v, so).kept.size(), 1u);
+    EXPECT_EQ(segmentLumen(v).kept.size(), 1u);
+}
+
 TEST(LumenSegmentation, RealColonIsOneSegmentNotTheOutsideAir)
 {
     const std::string path = test::sharedData("colon-gca60/colon-gca60.nii.gz");

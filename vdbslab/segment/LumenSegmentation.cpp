@@ -20,6 +20,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <sstream>
 
 namespace vdbslab {
@@ -124,6 +125,57 @@ double maxInscribedRadius(const Labelling& lab, std::uint32_t label, const openv
     return dist.empty() ? 0.0 : double(*std::max_element(dist.begin(), dist.end()));
 }
 
+/// The index axis closest to the body's (superior) axis: a scan's range along it cuts through the
+/// colon and lungs, so only the faces of the two other axes mark a component as outside air.
+std::uint8_t facesAcrossBody(const CtVolume& volume)
+{
+    const openvdb::Vec3d spacing = volume.spacing();
+    int bodyAxis = 2;
+    for (int a = 0; a < 3; ++a)
+        if (std::abs(volume.indexToWorld(a, 2)) / spacing[a] >
+            std::abs(volume.indexToWorld(bodyAxis, 2)) / spacing[bodyAxis])
+            bodyAxis = a;
+    return std::uint8_t(0x3f & ~(3u << (2 * bodyAxis)));
+}
+
+/// Outside air and lungs, found on the air voxels alone before cleansing adds the voxels above the
+/// fluid threshold: bone is above it too, and a bone near both the skin and the colon (the sacrum
+/// of a thin patient, the spine of a coarse scan) would otherwise join the colon to the outside air
+/// through the fluid candidates, and the colon would be rejected with it. Clears their voxels in
+/// `air` (except the seed's component, rejected later with its own message) and returns them.
+std::vector<SegmentInfo> removeOutsideAirAndLungs(Mask& air, const CtVolume& volume,
+                                                  const SegmentOptions& opt,
+                                                  std::optional<std::size_t> seedOffset)
+{
+    const openvdb::Coord dims = volume.dims;
+    const openvdb::Vec3d spacing = volume.spacing();
+    const std::uint8_t acrossBody = facesAcrossBody(volume);
+    const Labelling lab = labelComponents(air, dims, nullptr);
+    const std::uint32_t seedLabel = seedOffset ? lab.labels[*seedOffset] : 0u;
+    std::vector<SegmentInfo> removed;
+    std::vector<std::uint8_t> remove(lab.components.size() + 1, 0);
+    for (std::uint32_t l = 1; l <= lab.components.size(); ++l) {
+        if (l == seedLabel) continue;
+        SegmentInfo s = describe(lab.components[l - 1], spacing);
+        if (lab.components[l - 1].faces & acrossBody) {
+            s.role = SegmentInfo::Role::Outside;
+        } else if (s.volumeMl >= opt.lungMinMl) {
+            s.maxRadiusMm = maxInscribedRadius(lab, l, dims, spacing, opt.threaded);
+            const double r = std::max(s.maxRadiusMm, 1e-3);
+            s.elongation = s.volumeMl * 1000.0 / (r * r * r);
+            if (s.elongation >= opt.tubeMinElongation) continue;
+            s.role = SegmentInfo::Role::Lung;
+        } else {
+            continue;
+        }
+        remove[l] = 1;
+        removed.push_back(s);
+    }
+    for (std::size_t o = 0; o < air.size(); ++o)
+        if (remove[lab.labels[o]]) air[o] = 0;
+    return removed;
+}
+
 } // namespace
 
 std::uint32_t segmentationBytesPerVoxel(const SegmentOptions& options)
@@ -152,6 +204,23 @@ LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt
         throw InputError("segmentation options", "thresholds must be finite");
     if (opt.cleanseFluid && opt.fluidThresholdHU <= opt.airThresholdHU)
         throw InputError("segmentation options", "the fluid threshold must be above the air threshold");
+
+    // The seed's voxel, if any.
+    std::optional<std::size_t> seedOffset;
+    std::string seedName;
+    if (opt.seed) {
+        openvdb::Vec3d ijk = *opt.seed;
+        if (opt.seedIsWorld) ijk = volume.indexToWorld.inverse().transform(*opt.seed);
+        std::ostringstream where;
+        where << "seed (" << (*opt.seed)[0] << ", " << (*opt.seed)[1] << ", " << (*opt.seed)[2] << ")"
+              << (opt.seedIsWorld ? " mm" : "");
+        seedName = where.str();
+        for (int a = 0; a < 3; ++a) // before rounding to int: NaN or beyond int is undefined there
+            if (!(ijk[a] > -0.5 && ijk[a] < double(dims[a]) - 0.5))
+                throw EmptyResultError(seedName + " lies outside the volume");
+        seedOffset =
+            volume.offset(int(std::lround(ijk[0])), int(std::lround(ijk[1])), int(std::lround(ijk[2])));
+    }
 
     // 1. Candidate lumen voxels.
     Mask air(n, 0);
@@ -189,7 +258,10 @@ LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt
     const bool cleansing = opt.cleanseFluid && opt.maskPath.empty();
     Mask candidate;
     std::uint64_t fluidVoxels = 0;
+    std::vector<SegmentInfo> removedAir;
     if (cleansing) {
+        removedAir = removeOutsideAirAndLungs(air, volume, opt, seedOffset);
+        checkInterrupt(opt.interrupter, 10);
         Mask fluid(n, 0);
         for (std::size_t o = 0; o < n; ++o) fluid[o] = volume.hu[o] > opt.fluidThresholdHU;
         // The air/fluid level is a layer of intermediate (partial-volume) values; voxels near
@@ -217,30 +289,14 @@ LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt
 
     // The seed's component, if any.
     std::uint32_t seedLabel = 0;
-    if (opt.seed) {
-        openvdb::Vec3d ijk = *opt.seed;
-        if (opt.seedIsWorld) ijk = volume.indexToWorld.inverse().transform(*opt.seed);
-        std::ostringstream where;
-        where << "seed (" << (*opt.seed)[0] << ", " << (*opt.seed)[1] << ", " << (*opt.seed)[2] << ")"
-              << (opt.seedIsWorld ? " mm" : "");
-        for (int a = 0; a < 3; ++a) // before rounding to int: NaN or beyond int is undefined there
-            if (!(ijk[a] > -0.5 && ijk[a] < double(dims[a]) - 0.5))
-                throw EmptyResultError(where.str() + " lies outside the volume");
-        const openvdb::Coord c(int(std::lround(ijk[0])), int(std::lround(ijk[1])), int(std::lround(ijk[2])));
-        seedLabel = lab.labels[volume.offset(c.x(), c.y(), c.z())];
-        if (!seedLabel) throw EmptyResultError(where.str() + " is not in an air region");
+    if (seedOffset) {
+        seedLabel = lab.labels[*seedOffset];
+        if (!seedLabel) throw EmptyResultError(seedName + " is not in an air region");
     }
 
     // 3. Classify: outside, no air, lung (compact and large), small, colon.
-    // Outside air surrounds the body and reaches the faces of the two axes across the body; a
-    // scan's range along the body axis (the index axis closest to superior) cuts through the
-    // colon and lungs, so touching only those two faces does not make a component outside.
-    int bodyAxis = 2;
-    for (int a = 0; a < 3; ++a)
-        if (std::abs(volume.indexToWorld(a, 2)) / spacing[a] >
-            std::abs(volume.indexToWorld(bodyAxis, 2)) / spacing[bodyAxis])
-            bodyAxis = a;
-    const std::uint8_t acrossBodyFaces = std::uint8_t(0x3f & ~(3u << (2 * bodyAxis)));
+    // Outside air surrounds the body and reaches the faces of the two axes across the body.
+    const std::uint8_t acrossBodyFaces = facesAcrossBody(volume);
     std::vector<SegmentInfo> infos(lab.components.size());
     double largest = 0.0;
     for (std::uint32_t l = 1; l <= lab.components.size(); ++l) {
@@ -285,13 +341,15 @@ LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt
     }
     for (const SegmentInfo& s : infos)
         if (s.role != SegmentInfo::Role::Colon) out.rejected.push_back(s);
+    out.rejected.insert(out.rejected.end(), removedAir.begin(), removedAir.end());
     std::sort(out.rejected.begin(), out.rejected.end(),
               [](const SegmentInfo& a, const SegmentInfo& b) { return a.voxels > b.voxels; });
     if (out.rejected.size() > 16) out.rejected.resize(16);
 
     if (out.kept.empty()) {
         std::ostringstream s;
-        s << volume.source << ": no colon lumen found (" << lab.components.size() << " air components";
+        s << volume.source << ": no colon lumen found (" << lab.components.size() + removedAir.size()
+          << " air components";
         if (!out.rejected.empty())
             s << "; largest rejected: " << roleName(out.rejected[0].role) << ", " << out.rejected[0].volumeMl
               << " ml";

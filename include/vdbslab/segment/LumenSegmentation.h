@@ -26,6 +26,10 @@ struct SegmentOptions
     float airThresholdHU = -800.0f; ///< voxels below are air
     /// Electronic cleansing: tagged fluid (above fluidThresholdHU) touching the colon air counts
     /// as lumen, and the partial-volume layer between air and fluid is absorbed into the lumen.
+    /// Outside air and lungs are found on the air alone first, so that bone (also above the
+    /// threshold) near the skin cannot join the colon to the outside air. The layer is bridged
+    /// by 2 voxels on each side: on scans coarser than about 1.5 mm that also reaches bone near
+    /// the colon through its wall, which then joins the lumen (docs/reliability.md).
     bool cleanseFluid = false;
     float fluidThresholdHU = 200.0f;
     /// Keep only the component containing this voxel (index space, or world mm when seedIsWorld).
