@@ -54,7 +54,8 @@ py::dict resultDict(const ConvertOptions& o, const ConvertResult& r)
 }
 
 ConvertOptions makeOptions(float air, bool cleanse, float fluid, const py::object& seed, bool seedMm,
-                           const py::object& mask, double minMl, double band, double budget, bool fullFloat)
+                           const py::object& mask, double minMl, double neckMm, double band, double budget,
+                           bool fullFloat)
 {
     ConvertOptions o;
     o.airThresholdHU = air;
@@ -64,6 +65,8 @@ ConvertOptions makeOptions(float air, bool cleanse, float fluid, const py::objec
     o.seedIsWorld = seedMm;
     if (!mask.is_none()) o.maskPath = pathText(mask);
     o.minSegmentMl = minMl;
+    if (!(neckMm >= 0.0 && neckMm <= 100.0)) throw py::value_error("outside_neck_mm must be in [0, 100] mm");
+    o.outsideNeckMm = neckMm;
     if (!(band >= 0.0 && band <= 100.0)) throw py::value_error("wall_band must be in [0, 100] mm");
     o.wallBandMm = band;
     o.memoryBudgetBytes = gibBytes(budget, "memory_budget_gib");
@@ -120,14 +123,16 @@ CtVolume densifyGrid(const std::string& path, const std::string& requested, cons
 #define VDBSLAB_CONVERT_ARGS                                                                                 \
     py::kw_only(), py::arg("air") = -800.0f, py::arg("cleanse") = false, py::arg("fluid") = 200.0f,          \
                    py::arg("seed") = py::none(), py::arg("seed_mm") = false, py::arg("mask") = py::none(),   \
-                   py::arg("min_segment_ml") = 2.0, py::arg("wall_band") = 3.0,                              \
-                   py::arg("memory_budget_gib") = 8.0, py::arg("full_float") = false,                        \
-                   py::arg("progress") = py::none()
+                   py::arg("min_segment_ml") = 2.0, py::arg("outside_neck_mm") = 8.0,                        \
+                   py::arg("wall_band") = 3.0, py::arg("memory_budget_gib") = 8.0,                           \
+                   py::arg("full_float") = false, py::arg("progress") = py::none()
 
 const char* const kConvertDoc = R"(
 Options (as `vdbslab convert`): air (HU threshold, -800), cleanse (electronic cleansing of tagged
 fluid), fluid (its HU threshold, 200), seed ((i, j, k) voxel, or (x, y, z) mm with seed_mm: keep only
 that component), mask (a segmentation file on the same grid, non-zero = lumen), min_segment_ml (2),
+outside_neck_mm (8: air joined to the outside air only through a neck narrower than this, as the
+rectal catheter joins the colon, is cut off it; 0 keeps such necks),
 wall_band (mm of density kept around the lumen, 3), memory_budget_gib (8: the conversion's peak, about
 10 bytes a voxel; convert_array also counts the array given), full_float (store density
 as float32 instead of half), progress (callable(stage, percent); stages "reading", "segmenting",
@@ -142,10 +147,10 @@ void bindSegment(py::module_& m)
     m.def(
         "convert",
         [](py::object src, py::object dst, float air, bool cleanse, float fluid, py::object seed, bool seedMm,
-           py::object mask, double minMl, double band, double budget, bool fullFloat, py::object progress,
-           py::object series) {
+           py::object mask, double minMl, double neckMm, double band, double budget, bool fullFloat,
+           py::object progress, py::object series) {
             ConvertOptions o =
-                makeOptions(air, cleanse, fluid, seed, seedMm, mask, minMl, band, budget, fullFloat);
+                makeOptions(air, cleanse, fluid, seed, seedMm, mask, minMl, neckMm, band, budget, fullFloat);
             if (!series.is_none()) o.dicomSeries = series.cast<std::string>();
             o.input = pathText(src);
             o.output = pathText(dst);
@@ -165,10 +170,10 @@ void bindSegment(py::module_& m)
         "convert_array",
         [](const py::array& hu, py::object dst, py::object indexToWorld, py::object spacing,
            py::object origin, const std::string& source, float air, bool cleanse, float fluid,
-           py::object seed, bool seedMm, py::object mask, double minMl, double band, double budget,
-           bool fullFloat, py::object progress) {
+           py::object seed, bool seedMm, py::object mask, double minMl, double neckMm, double band,
+           double budget, bool fullFloat, py::object progress) {
             ConvertOptions o =
-                makeOptions(air, cleanse, fluid, seed, seedMm, mask, minMl, band, budget, fullFloat);
+                makeOptions(air, cleanse, fluid, seed, seedMm, mask, minMl, neckMm, band, budget, fullFloat);
             o.input = source;
             o.output = pathText(dst);
             // Checked before the array is copied: the caller's array stays alive beside the
@@ -195,10 +200,10 @@ void bindSegment(py::module_& m)
     m.def(
         "convert_grid",
         [](py::object vdbPath, py::object dst, py::object gridName, float air, bool cleanse, float fluid,
-           py::object seed, bool seedMm, py::object mask, double minMl, double band, double budget,
-           bool fullFloat, py::object progress) {
+           py::object seed, bool seedMm, py::object mask, double minMl, double neckMm, double band,
+           double budget, bool fullFloat, py::object progress) {
             ConvertOptions o =
-                makeOptions(air, cleanse, fluid, seed, seedMm, mask, minMl, band, budget, fullFloat);
+                makeOptions(air, cleanse, fluid, seed, seedMm, mask, minMl, neckMm, band, budget, fullFloat);
             o.input = pathText(vdbPath);
             o.output = pathText(dst);
             const std::string name = gridName.is_none() ? std::string() : gridName.cast<std::string>();

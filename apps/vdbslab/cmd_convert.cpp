@@ -87,6 +87,10 @@ void addConvertCommand(CLI::App& app, Context& ctx)
                     "Use this segmentation (same grid, non-zero = lumen) instead of thresholding");
     sub->add_option("--min-segment-ml", a->options.minSegmentMl, "Drop air components smaller than this (ml)")
         ->check(finiteRange(0.0, 1e9));
+    sub->add_option("--outside-neck", a->options.outsideNeckMm,
+                    "Cut air off the outside air where it joins only through a neck narrower than this "
+                    "(mm; the rectal catheter); 0 keeps such necks")
+        ->check(finiteRange(0.0, 100.0));
     sub->add_option("--wall-band", a->options.wallBandMm, "Keep density this many mm around the lumen")
         ->check(finiteRange(0.0, 100.0));
     sub->add_option("--memory-budget", a->budgetGiB,

@@ -26,6 +26,7 @@ struct PhantomArgs
     double noise = 15.0;
     bool fluid = false;
     bool collapsed = false;
+    bool rectalTube = false;
 };
 
 int runPhantom(const PhantomArgs& a, Context& ctx)
@@ -49,6 +50,7 @@ int runPhantom(const PhantomArgs& a, Context& ctx)
     opt.noiseSigmaHU = a.noise;
     opt.taggedFluid = a.fluid;
     opt.collapsedSegment = a.collapsed;
+    opt.rectalTube = a.rectalTube;
     Progress progress(ctx);
     opt.interrupter = &progress;
     checkWritable(a.output);
@@ -94,6 +96,8 @@ void addPhantomCommand(CLI::App& app, Context& ctx)
     sub->add_flag("--fluid", args->fluid, "Add tagged-fluid pools");
     sub->add_flag("--collapsed", args->collapsed,
                   "Collapse a stretch of the descending colon (two segments)");
+    sub->add_flag("--rectal-tube", args->rectalTube,
+                  "Add the rectal catheter: an air-filled tube from the rectum out through the skin");
     sub->callback([args, &ctx] { ctx.exitCode = runPhantom(*args, ctx); });
 }
 

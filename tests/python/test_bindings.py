@@ -99,6 +99,25 @@ def test_phantom_non_cubic_is_z_y_x():
     assert ph["spacing_mm"] == pytest.approx((2.0, 2.5, 3.0))
 
 
+def test_rectal_tube_is_cut_off_the_outside_air(tmp_path):
+    # The catheter joins the colon's air to the outside air: outside_neck_mm=0 keeps the join
+    # (no colon found); the default cuts it off, and the colon keeps at most the tube's inner part.
+    ph = vdbslab.phantom(size=192, rectal_tube=True, noise=0.0)
+    tube = ph["truth"]["rectal_tube"]
+    assert tube["air_voxels"] > 100 and tube["inner_radius_mm"] == pytest.approx(3.5)
+    with pytest.raises(vdbslab.EmptyResultError):
+        vdbslab.convert_array(ph["hu"], str(tmp_path / "a.vdb"), index_to_world=ph["index_to_world"],
+                              outside_neck_mm=0.0)
+    assert not (tmp_path / "a.vdb").exists()
+    r = vdbslab.convert_array(ph["hu"], str(tmp_path / "b.vdb"), index_to_world=ph["index_to_world"])
+    assert len(r["segments"]) == 1 and r["rejected"][0]["role"] == "outside"
+    lumen = ph["truth"]["lumen_voxels"]
+    assert 0.8 * lumen < r["lumen_voxels"] < lumen + tube["air_voxels"]
+    with pytest.raises(ValueError):
+        vdbslab.convert_array(ph["hu"], str(tmp_path / "c.vdb"), index_to_world=ph["index_to_world"],
+                              outside_neck_mm=-1.0)
+
+
 def test_progress_callback_is_called(phantom64, converted):
     _, _, p = phantom64
     assert "phantom" in p.stages() and "writing" in p.stages()

@@ -1,4 +1,5 @@
 #include <vdbslab/io/VolumeIO.h>
+#include <vdbslab/phantom/Phantom.h>
 #include <vdbslab/segment/DistanceTransform.h>
 #include <vdbslab/segment/LumenSegmentation.h>
 
@@ -186,6 +187,87 @@ TEST(LumenSegmentation, CleansingDoesNotJoinTheColonToTheOutsideThroughBone)
     so.seed = openvdb::Vec3d(30, 47, 48);
     EXPECT_EQ(segmentLumen(v, so).kept.size(), 1u);
     EXPECT_EQ(segmentLumen(v).kept.size(), 1u);
+}
+
+namespace {
+/// bodyWithTube's colon (axis i = 30.2, j = 47.5; radius 5 voxels) joined to the outside air by a
+/// channel of air along i at j, k in [j0, j0 + w) x [k0, k0 + h), from the skin (i < 5) to it.
+CtVolume colonJoinedToOutside(int j0, int w, int k0, int h)
+{
+    CtVolume v = test::bodyWithTube(96, 5.0, 18.0, {2.0, 2.0, 2.0});
+    for (int k = k0; k < k0 + h; ++k)
+        for (int j = j0; j < j0 + w; ++j)
+            for (int i = 0; i <= 27; ++i) v.hu[v.offset(i, j, k)] = -1000.0f;
+    return v;
+}
+} // namespace
+
+TEST(LumenSegmentation, RectalCatheterNeckIsCutOffTheOutsideAir)
+{
+    // A 4 x 4 mm channel (the catheter's lumen) makes the colon one component with the outside.
+    const CtVolume v = colonJoinedToOutside(47, 2, 60, 2);
+    SegmentOptions keep;
+    keep.outsideNeckMm = 0.0;
+    EXPECT_THROW(segmentLumen(v, keep), EmptyResultError);
+    const LumenSegmentation plain = segmentLumen(test::bodyWithTube(96, 5.0, 18.0, {2.0, 2.0, 2.0}));
+    for (const bool cleanse : {false, true}) {
+        SegmentOptions so;
+        so.cleanseFluid = cleanse;
+        const LumenSegmentation seg = segmentLumen(v, so);
+        ASSERT_EQ(seg.kept.size(), 1u) << cleanse;
+        // The colon, and of the channel at most its inner half: the cut lies where the grows from
+        // the colon's and the outside's eroded cores meet.
+        const double extra = double(seg.kept[0].voxels) - double(plain.kept[0].voxels);
+        EXPECT_GE(extra, 0.0) << cleanse;
+        EXPECT_LE(extra, 4.0 * 16) << cleanse;
+        auto acc = seg.lumen->getConstAccessor();
+        EXPECT_TRUE(acc.isValueOn(openvdb::Coord(30, 47, 48)));
+        EXPECT_FALSE(acc.isValueOn(openvdb::Coord(3, 47, 60)));  // the channel outside the body
+        EXPECT_FALSE(acc.isValueOn(openvdb::Coord(10, 47, 60))); // its outer half
+        ASSERT_FALSE(seg.rejected.empty());
+        EXPECT_EQ(seg.rejected[0].role, SegmentInfo::Role::Outside);
+        EXPECT_GT(seg.rejected[0].voxels, 96u * 96u * 96u / 10u);
+    }
+    // A seed in the colon finds it too; one in the outside air is still refused.
+    SegmentOptions seeded;
+    seeded.seed = openvdb::Vec3d(30, 47, 48);
+    EXPECT_EQ(segmentLumen(v, seeded).kept.size(), 1u);
+    seeded.seed = openvdb::Vec3d(1, 1, 48);
+    EXPECT_THROW(segmentLumen(v, seeded), EmptyResultError);
+    // Deterministic across thread counts.
+    SegmentOptions serial;
+    serial.threaded = false;
+    EXPECT_EQ(segmentLumen(v, serial).lumen->activeVoxelCount(), segmentLumen(v).lumen->activeVoxelCount());
+}
+
+TEST(LumenSegmentation, AirJoinedToTheOutsideOverAWideSlitStaysOutside)
+{
+    // A slit 2 mm thin but 128 mm long (air pressed between an arm and the body) is narrow like a
+    // catheter but meets the outside over far more than a catheter's cross-section.
+    const CtVolume v = colonJoinedToOutside(47, 1, 16, 64);
+    EXPECT_THROW(segmentLumen(v), EmptyResultError);
+    SegmentOptions bad;
+    bad.outsideNeckMm = std::nan("");
+    EXPECT_THROW(segmentLumen(v, bad), InputError);
+}
+
+TEST(LumenSegmentation, PhantomWithRectalTubeKeepsTheColonWithoutTheTube)
+{
+    PhantomOptions o;
+    o.dims = openvdb::Coord(192);
+    const LumenSegmentation plain = segmentLumen(makePhantom(o).volume);
+    o.rectalTube = true;
+    const Phantom ph = makePhantom(o);
+    SegmentOptions keep;
+    keep.outsideNeckMm = 0.0;
+    EXPECT_THROW(segmentLumen(ph.volume, keep), EmptyResultError); // the colon is outside air
+    const LumenSegmentation seg = segmentLumen(ph.volume);
+    ASSERT_EQ(seg.kept.size(), 1u);
+    // The colon's voxels and at most the tube's inner part.
+    EXPECT_GE(seg.kept[0].voxels, plain.kept[0].voxels);
+    EXPECT_LE(seg.kept[0].voxels, plain.kept[0].voxels + ph.truth.rectalTubeAirVoxels * 3 / 4);
+    const openvdb::Vec3d outer = seg.lumen->transform().worldToIndex(ph.truth.rectalTubeWorld->second);
+    EXPECT_FALSE(seg.lumen->tree().isValueOn(openvdb::Coord::round(outer)));
 }
 
 TEST(LumenSegmentation, RealColonIsOneSegmentNotTheOutsideAir)

@@ -337,6 +337,33 @@ TEST(Phantom, CollapsedSegmentSplitsTheLumenInTwo)
     }
 }
 
+TEST(Phantom, RectalTubeJoinsTheColonToTheOutsideAir)
+{
+    PhantomOptions o = clean(192, 1);
+    const Phantom plain = makePhantom(o);
+    o.rectalTube = true;
+    const Phantom ph = makePhantom(o);
+    const PhantomTruth& t = ph.truth;
+    ASSERT_TRUE(t.rectalTubeWorld.has_value());
+    EXPECT_FALSE(plain.truth.rectalTubeWorld.has_value());
+    EXPECT_GT(t.rectalTubeAirVoxels, 100u);
+    EXPECT_EQ(t.lumenAirVoxels, plain.truth.lumenAirVoxels); // the colon is painted as before
+    const Components c = airComponents(ph.volume);
+    const int colon = labelAt(c, ph.volume, t.centerlineWorld[t.centerlineWorld.size() / 2]);
+    ASSERT_GT(colon, 0);
+    EXPECT_TRUE(c.border[std::size_t(colon)]); // the tube's air reaches the outside air
+    EXPECT_EQ(labelAt(c, ph.volume, t.rectalTubeWorld->second), colon);
+    EXPECT_LT(sampleWorld(ph.volume, 0.5 * (t.rectalTubeWorld->first + t.rectalTubeWorld->second)), -800.0);
+    // Without the tube the colon is its own component.
+    const Components p = airComponents(plain.volume);
+    EXPECT_FALSE(
+        p.border[std::size_t(labelAt(p, plain.volume, t.centerlineWorld[t.centerlineWorld.size() / 2]))]);
+    const nlohmann::json j = nlohmann::json::parse(phantomTruthToJson(ph));
+    ASSERT_TRUE(j.contains("rectal_tube"));
+    EXPECT_EQ(j["rectal_tube"]["air_voxels"].get<std::uint64_t>(), t.rectalTubeAirVoxels);
+    EXPECT_FALSE(nlohmann::json::parse(phantomTruthToJson(plain)).contains("rectal_tube"));
+}
+
 TEST(Phantom, TaggedFluidPoolsInDependentLumen)
 {
     PhantomOptions o = clean(128, 6);

@@ -38,6 +38,7 @@ std::string parametersJson(const ConvertOptions& o)
                                    {"seed", seedText},
                                    {"seed_is_world", o.seedIsWorld},
                                    {"min_segment_ml", o.minSegmentMl},
+                                   {"outside_neck_mm", o.outsideNeckMm},
                                    {"wall_band_mm", o.wallBandMm},
                                    {"density_half_float", o.densityHalfFloat}};
     return params.dump();
@@ -62,6 +63,7 @@ SegmentOptions segmentOptions(const ConvertOptions& o)
     so.fluidThresholdHU = o.fluidThresholdHU;
     so.maskPath = o.maskPath;
     so.minSegmentMl = o.minSegmentMl;
+    so.outsideNeckMm = o.outsideNeckMm;
     so.seed = o.seed;
     so.seedIsWorld = o.seedIsWorld;
     so.memoryBudgetBytes = o.memoryBudgetBytes;

@@ -276,6 +276,50 @@ std::pair<std::uint64_t, std::uint64_t> paintColon(Slice& sl, const ColonModel& 
     return {air, fluid};
 }
 
+/// The rectal catheter, in anatomy mm: from inside the rectum's blind end down, back and to the
+/// side, clear of the spine and the femoral heads, out through the skin into the outside air.
+struct RectalTube
+{
+    Vec3d a, b; // axis ends: in the rectum, outside the body
+    double inner = 3.5, outer = 5.0;
+    static constexpr float kPlasticHU = 120.0f;
+};
+
+RectalTube makeRectalTube(const ColonModel& colon)
+{
+    RectalTube t;
+    const auto& s = colon.samples;
+    t.a = s[std::min<std::size_t>(s.size() - 1, 4)].p; // a few mm up the rectum from its end
+    t.b = Vec3d(s.front().p.x() + 70.0, -140.0, s.front().p.z() - 20.0);
+    return t;
+}
+
+/// Paints the tube into one slice after the colon: its lumen as air, its wall as plastic where the
+/// colon left no air (inside the rectum the tube is open). Returns the air voxels it added.
+std::uint64_t paintRectalTube(Slice& sl, const RectalTube& t)
+{
+    const Vec3d ab = t.b - t.a;
+    const double len2 = ab.lengthSqr();
+    std::uint64_t added = 0;
+    if (sl.z < std::min(t.a.z(), t.b.z()) - t.outer || sl.z > std::max(t.a.z(), t.b.z()) + t.outer) return 0;
+    for (int j = 0; j < sl.ny; ++j)
+        for (int i = 0; i < sl.nx; ++i) {
+            const Vec3d p((*sl.ax)[std::size_t(i)], (*sl.ay)[std::size_t(j)], sl.z);
+            const double u = std::clamp((p - t.a).dot(ab) / len2, 0.0, 1.0);
+            const double d = (p - (t.a + u * ab)).length();
+            if (d >= t.outer) continue;
+            float& v = sl.hu[std::size_t(j) * std::size_t(sl.nx) + std::size_t(i)];
+            if (v == hu::kAir) continue;
+            if (d < t.inner) {
+                v = hu::kAir;
+                ++added;
+            } else {
+                v = RectalTube::kPlasticHU;
+            }
+        }
+    return added;
+}
+
 /// Runs f(k) for k in [0, n), in chunks so the interrupter is polled from the calling thread.
 template <typename F>
 void forEachSlice(int n, const PhantomOptions& options, int percentFrom, int percentTo, const F& f)
@@ -456,7 +500,10 @@ Phantom makePhantom(const PhantomOptions& options)
     std::vector<double> ax(std::size_t(dims.x())), ay(std::size_t(dims.y()));
     for (int i = 0; i < dims.x(); ++i) ax[std::size_t(i)] = F.toAnatomy(0, i);
     for (int j = 0; j < dims.y(); ++j) ay[std::size_t(j)] = F.toAnatomy(1, j);
-    std::vector<std::uint64_t> airCount(std::size_t(dims.z()), 0), fluidCount(std::size_t(dims.z()), 0);
+    std::vector<std::uint64_t> airCount(std::size_t(dims.z()), 0), fluidCount(std::size_t(dims.z()), 0),
+        tubeCount(std::size_t(dims.z()), 0);
+    const std::optional<RectalTube> tube =
+        options.rectalTube ? std::optional<RectalTube>(makeRectalTube(colon)) : std::nullopt;
     const std::size_t sliceSize = std::size_t(dims.x()) * std::size_t(dims.y());
     tbb::enumerable_thread_specific<ColonScratch> scratches;
     forEachSlice(dims.z(), options, 0, 60, [&](int k) {
@@ -466,6 +513,7 @@ Phantom makePhantom(const PhantomOptions& options)
         const auto counts = paintColon(sl, colon, scratches.local());
         airCount[std::size_t(k)] = counts.first;
         fluidCount[std::size_t(k)] = counts.second;
+        if (tube) tubeCount[std::size_t(k)] = paintRectalTube(sl, *tube);
     });
     blurVolume(vol, options.blurSigmaVoxels, options);
     addNoise(vol, options.noiseSigmaHU, options.seed, options);
@@ -492,7 +540,9 @@ Phantom makePhantom(const PhantomOptions& options)
     for (int k = 0; k < dims.z(); ++k) {
         t.lumenAirVoxels += airCount[std::size_t(k)];
         t.fluidVoxels += fluidCount[std::size_t(k)];
+        t.rectalTubeAirVoxels += tubeCount[std::size_t(k)];
     }
+    if (tube) t.rectalTubeWorld = std::make_pair(F.toWorld(tube->a), F.toWorld(tube->b));
     return ph;
 }
 
@@ -548,6 +598,11 @@ std::string phantomTruthToJson(const Phantom& phantom)
     j["lung_centers_world_mm"] = lungs;
     j["lumen_voxels"] = t.lumenAirVoxels;
     j["fluid_voxels"] = t.fluidVoxels;
+    if (t.rectalTubeWorld)
+        j["rectal_tube"] = {{"from_world_mm", vec(t.rectalTubeWorld->first)},
+                            {"to_world_mm", vec(t.rectalTubeWorld->second)},
+                            {"inner_radius_mm", r3(3.5 * t.anatomyScale)},
+                            {"air_voxels", t.rectalTubeAirVoxels}};
     j["total_voxels"] = v.voxelCount();
     j["hu"] = {{"lumen_air", hu::kAir}, {"outside_air", hu::kAir},        {"lung", hu::kLung},
                {"fat", hu::kFat},       {"soft_tissue", hu::kSoftTissue}, {"tagged_fluid", hu::kTaggedFluid},

@@ -9,6 +9,7 @@
 #include <vdbslab/segment/LumenSegmentation.h>
 
 #include "segment/ConnectedComponents.h"
+#include "segment/OutsideAirNecks.h"
 
 #include <openvdb/tools/Dense.h>
 
@@ -150,7 +151,8 @@ std::vector<SegmentInfo> removeOutsideAirAndLungs(Mask& air, const CtVolume& vol
     const openvdb::Coord dims = volume.dims;
     const openvdb::Vec3d spacing = volume.spacing();
     const std::uint8_t acrossBody = facesAcrossBody(volume);
-    const Labelling lab = labelComponents(air, dims, nullptr);
+    Labelling lab = labelComponents(air, dims, nullptr);
+    splitOffOutsideAirNecks(lab, air, dims, spacing, acrossBody, opt.outsideNeckMm, opt.threaded);
     const std::uint32_t seedLabel = seedOffset ? lab.labels[*seedOffset] : 0u;
     std::vector<SegmentInfo> removed;
     std::vector<std::uint8_t> remove(lab.components.size() + 1, 0);
@@ -202,6 +204,8 @@ LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt
     const openvdb::Vec3d spacing = volume.spacing();
     if (!std::isfinite(opt.airThresholdHU) || (opt.cleanseFluid && !std::isfinite(opt.fluidThresholdHU)))
         throw InputError("segmentation options", "thresholds must be finite");
+    if (!(opt.outsideNeckMm >= 0.0 && opt.outsideNeckMm <= 100.0))
+        throw InputError("segmentation options", "the outside neck width must be between 0 and 100 mm");
     if (opt.cleanseFluid && opt.fluidThresholdHU <= opt.airThresholdHU)
         throw InputError("segmentation options", "the fluid threshold must be above the air threshold");
 
@@ -282,6 +286,9 @@ LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt
 
     // 2. Components.
     Labelling lab = labelComponents(cleansing ? candidate : air, dims, nullptr);
+    checkInterrupt(opt.interrupter, 30);
+    splitOffOutsideAirNecks(lab, cleansing ? candidate : air, dims, spacing, facesAcrossBody(volume),
+                            opt.outsideNeckMm, opt.threaded);
     checkInterrupt(opt.interrupter, 40);
     std::vector<std::uint64_t> airCount(lab.components.size(), 0);
     for (std::size_t o = 0; o < n; ++o)

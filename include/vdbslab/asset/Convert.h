@@ -42,6 +42,7 @@ struct ConvertOptions
     std::string seedText;
     std::string maskPath;
     double minSegmentMl = 2.0;
+    double outsideNeckMm = 8.0; ///< SegmentOptions::outsideNeckMm (the rectal catheter's neck)
 
     // Asset (AssetOptions).
     double wallBandMm = 3.0;

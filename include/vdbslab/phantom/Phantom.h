@@ -7,7 +7,9 @@
 #include <openvdb/openvdb.h>
 
 #include <cstdint>
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace vdbslab {
@@ -22,6 +24,9 @@ struct PhantomOptions
     double blurSigmaVoxels = 0.6;  ///< partial-volume blur (Gaussian)
     bool taggedFluid = false;      ///< pools of tagged fluid (~+500 HU) in dependent parts
     bool collapsedSegment = false; ///< a collapsed stretch splitting the colon in two segments
+    /// The rectal catheter of CT colonography: an air-filled tube (3.5 mm inner, 5 mm outer radius)
+    /// from the rectum out through the skin, which joins the colon's air to the outside air.
+    bool rectalTube = false;
     Interrupter* interrupter = nullptr;
     bool threaded = true;
 };
@@ -73,6 +78,10 @@ struct PhantomTruth
     std::vector<openvdb::Vec3d> lungCentersWorld; ///< the two lungs (air that is not colon)
     std::uint64_t lumenAirVoxels = 0;             ///< voxels painted as colon air (before blur/noise)
     std::uint64_t fluidVoxels = 0;                ///< voxels painted as tagged fluid
+    /// With rectalTube: the tube's axis from its end in the rectum to its end outside the body
+    /// (RAS mm), and the voxels it painted as air that the colon did not (not in lumenAirVoxels).
+    std::optional<std::pair<openvdb::Vec3d, openvdb::Vec3d>> rectalTubeWorld;
+    std::uint64_t rectalTubeAirVoxels = 0;
 };
 
 struct Phantom

@@ -6,6 +6,8 @@
 // colon is one component, a collapsed colon several. Lungs are told apart by shape, not position:
 // a colon segment is a tube, so its volume V is large against the cube of its largest inscribed
 // radius r (V / r^3 = pi L / r for a tube of length L), whereas a lung is compact (V / r^3 ~ 10).
+// Before classifying, air joined to the outside only through a thin neck (the rectal catheter) is
+// split off it (segment/OutsideAirNecks.h).
 #pragma once
 
 #include <vdbslab/Volume.h>
@@ -42,6 +44,10 @@ struct SegmentOptions
     double minFractionOfLargest = 0.02; ///< ... and those below this fraction of the largest
     double lungMinMl = 150.0;           ///< compact components at least this big are lungs
     double tubeMinElongation = 25.0;    ///< V / r^3 below this is "compact"
+    /// Air joined to the outside air only through necks narrower than this (mm) and at most
+    /// pi * outsideNeckMm^2 in cross-section is split off before classifying: the rectal catheter
+    /// of CT colonography joins the colon's air to the air around the body. 0 keeps the necks.
+    double outsideNeckMm = 8.0;
     /// Memory budget for reading `maskPath` beside the volume (ReadOptions::memoryBudgetBytes).
     std::uint64_t memoryBudgetBytes = std::uint64_t(8) << 30;
     Interrupter* interrupter = nullptr;
