@@ -27,7 +27,8 @@ void bindPhantom(py::module_& m)
     m.def(
         "phantom",
         [](py::object path, int size, py::object dims, py::object spacing, std::uint32_t seed, bool fluid,
-           bool collapsed, bool rectalTube, double noise, py::object truthPath, py::object progress) {
+           bool collapsed, bool rectalTube, double noise, py::object truthPath, double budget,
+           py::object progress) {
             PhantomOptions opt;
             opt.dims = openvdb::Coord(size);
             if (!dims.is_none()) {
@@ -43,6 +44,7 @@ void bindPhantom(py::module_& m)
             opt.taggedFluid = fluid;
             opt.collapsedSegment = collapsed;
             opt.rectalTube = rectalTube;
+            opt.memoryBudgetBytes = gibBytes(budget, "memory_budget_gib");
             const std::string out = path.is_none() ? std::string() : pathText(path);
             const std::string truthOut =
                 out.empty() ? std::string()
@@ -77,12 +79,14 @@ void bindPhantom(py::module_& m)
         py::arg("path") = py::none(), py::arg("size") = 128, py::arg("dims") = py::none(),
         py::arg("spacing") = py::none(), py::arg("seed") = 1, py::arg("fluid") = false,
         py::arg("collapsed") = false, py::arg("rectal_tube") = false, py::arg("noise") = 15.0,
-        py::arg("truth_path") = py::none(), py::arg("progress") = py::none(),
+        py::arg("truth_path") = py::none(), py::arg("memory_budget_gib") = 8.0,
+        py::arg("progress") = py::none(),
         R"(Makes the synthetic CT colonography phantom (the built-in test data).
 
 size: voxels per axis (or dims=(x, y, z)); spacing: mm per voxel (default: a 380 mm field of
 view); fluid: tagged fluid pools; collapsed: a collapsed stretch (two segments); rectal_tube:
-the rectal catheter, an air-filled tube from the rectum out through the skin; noise: HU sigma.
+the rectal catheter, an air-filled tube from the rectum out through the skin; noise: HU sigma;
+memory_budget_gib: phantoms that would need more (7 bytes a voxel) raise ResourceError first.
 With path (.nii, .nii.gz, .mha, .nrrd) the volume is written there and the ground truth JSON
 next to it (truth_path, default <path stem>.truth.json), as `vdbslab phantom` does.
 Returns a dict like read_volume's (hu [z, y, x] float32, dims, spacing_mm, index_to_world,

@@ -4,6 +4,7 @@
 #include "RenderCli.h"
 
 #include <vdbslab/asset/Asset.h>
+#include <vdbslab/asset/Convert.h>
 #include <vdbslab/bench/FlythroughBench.h>
 #include <vdbslab/phantom/Phantom.h>
 #include <vdbslab/render/Image.h>
@@ -25,6 +26,7 @@ struct BenchArgs
 {
     std::string asset;
     int phantom = 0;
+    double budgetGiB = 8.0;
     int frames = 300;
     std::string res = "512x512";
     double fov = 60.0;
@@ -55,6 +57,11 @@ int runBench(const BenchArgs& a, const Context& ctx)
     if (a.phantom > 0) {
         PhantomOptions po;
         po.dims = openvdb::Coord(a.phantom);
+        // Converted in memory next: counted as a conversion's peak (ConvertOptions' defaults).
+        ConvertOptions co;
+        co.memoryBudgetBytes = std::uint64_t(a.budgetGiB * 1024.0 * 1024.0 * 1024.0);
+        po.memoryBudgetBytes = co.memoryBudgetBytes;
+        po.workBytesPerVoxel = conversionReadOptions(co).workBytesPerVoxel;
         const Phantom ph = makePhantom(po);
         asset = buildAsset(ph.volume, segmentLumen(ph.volume));
         source = "the built-in phantom " + std::to_string(a.phantom) + "^3";
@@ -129,8 +136,13 @@ void addBenchCommand(CLI::App& app, Context& ctx)
     CLI::App* sub =
         app.add_subcommand("bench", "Speed against error along a fly-through (reference vs slab renderer)");
     sub->add_option("asset", a->asset, "Asset (.vdb); or --phantom N");
-    sub->add_option("--phantom", a->phantom, "Make the built-in phantom at N^3 instead")
-        ->check(CLI::Range(32, 1024));
+    CLI::Option* phantom =
+        sub->add_option("--phantom", a->phantom, "Make the built-in phantom at N^3 instead")
+            ->check(CLI::Range(32, 1024));
+    sub->add_option("--memory-budget", a->budgetGiB,
+                    "Refuse a --phantom whose making and conversion would need more than this many GiB")
+        ->check(finiteRange(0.001, 1e6))
+        ->needs(phantom);
     sub->add_option("--frames", a->frames, "Frames along the centerline")
         ->check(CLI::Range(1, 100000))
         ->capture_default_str();

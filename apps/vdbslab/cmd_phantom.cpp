@@ -27,6 +27,7 @@ struct PhantomArgs
     bool fluid = false;
     bool collapsed = false;
     bool rectalTube = false;
+    double budgetGiB = 8.0;
 };
 
 int runPhantom(const PhantomArgs& a, Context& ctx)
@@ -51,6 +52,7 @@ int runPhantom(const PhantomArgs& a, Context& ctx)
     opt.taggedFluid = a.fluid;
     opt.collapsedSegment = a.collapsed;
     opt.rectalTube = a.rectalTube;
+    opt.memoryBudgetBytes = std::uint64_t(a.budgetGiB * 1024.0 * 1024.0 * 1024.0);
     Progress progress(ctx);
     opt.interrupter = &progress;
     checkWritable(a.output);
@@ -96,6 +98,9 @@ void addPhantomCommand(CLI::App& app, Context& ctx)
     sub->add_flag("--fluid", args->fluid, "Add tagged-fluid pools");
     sub->add_flag("--collapsed", args->collapsed,
                   "Collapse a stretch of the descending colon (two segments)");
+    sub->add_option("--memory-budget", args->budgetGiB,
+                    "Refuse phantoms that would need more than this many GiB (7 bytes a voxel)")
+        ->check(finiteRange(0.001, 1e6));
     sub->add_flag("--rectal-tube", args->rectalTube,
                   "Add the rectal catheter: an air-filled tube from the rectum out through the skin");
     sub->callback([args, &ctx] { ctx.exitCode = runPhantom(*args, ctx); });

@@ -344,6 +344,25 @@ TEST(BadInput, PhantomInvalidDims)
     EXPECT_EQ(seed.output.rfind("--seed", 0), 0u) << seed.output;
 }
 
+TEST(BadInput, PhantomAndBenchPhantomOverTheMemoryBudget)
+{
+    // Refused before anything is allocated: one line, exit 5, no file and no folder.
+    const std::string out = outputPath("huge.nii.gz");
+    const CommandResult r = runCli("-q phantom " + quote(out) + " --size 1200 --memory-budget 1");
+    EXPECT_EQ(r.exitCode, 5) << r.output;
+    EXPECT_EQ(countLines(r.output), 1) << r.output;
+    EXPECT_NE(r.output.find("memory budget"), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(out));
+    EXPECT_FALSE(fs::exists(outputPath("huge.truth.json")));
+    const std::string dir = outputPath("huge-bench");
+    const CommandResult b = runCli("-q bench --phantom 1024 -o " + quote(dir) + " --frames 2");
+    EXPECT_EQ(b.exitCode, 5) << b.output; // 1024^3 at 10 bytes a voxel: over the default 8 GiB
+    EXPECT_EQ(countLines(b.output), 1) << b.output;
+    EXPECT_FALSE(fs::exists(dir));
+    // The budget is for the phantom only: without --phantom it means nothing (a usage error).
+    EXPECT_EQ(runCli("-q bench x.vdb --memory-budget 1 -o " + quote(dir)).exitCode, 2);
+}
+
 TEST(BadInput, OptionsThatMeanNothingAlone)
 {
     // --fluid without --cleanse, --seed-mm without --seed: usage errors, not options ignored.

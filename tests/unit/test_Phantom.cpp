@@ -337,6 +337,15 @@ TEST(Phantom, CollapsedSegmentSplitsTheLumenInTwo)
     }
 }
 
+TEST(Phantom, RefusesWhatTheMemoryBudgetCannotHold)
+{
+    PhantomOptions o = opts(64);
+    o.memoryBudgetBytes = std::uint64_t(64) * 64 * 64 * (4 + o.workBytesPerVoxel) - 1;
+    EXPECT_THROW(makePhantom(o), ResourceError);
+    o.memoryBudgetBytes += 1;
+    EXPECT_EQ(makePhantom(o).volume.dims, openvdb::Coord(64));
+}
+
 TEST(Phantom, RectalTubeJoinsTheColonToTheOutsideAir)
 {
     PhantomOptions o = clean(192, 1);

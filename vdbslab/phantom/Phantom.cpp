@@ -5,6 +5,7 @@
 // anatomy at every resolution. The volume is painted slice by slice (each z-slice independently,
 // in parallel), then blurred (separable Gaussian, partial volume) and given noise seeded per slice
 // from (seed, k), so the result does not depend on the number of threads.
+#include <vdbslab/io/VolumeIO.h>
 #include <vdbslab/phantom/Phantom.h>
 #include <vdbslab/util/Error.h>
 
@@ -454,6 +455,10 @@ void validate(const PhantomOptions& o)
         msg << "dimensions " << d.x() << "x" << d.y() << "x" << d.z() << " exceed 2^31 voxels";
         throw InputError("phantom", msg.str());
     }
+    ReadOptions budget;
+    budget.memoryBudgetBytes = o.memoryBudgetBytes;
+    budget.workBytesPerVoxel = o.workBytesPerVoxel;
+    checkMemoryBudget(std::uint64_t(count), budget, "phantom");
     for (int a = 0; a < 3; ++a)
         if (!std::isfinite(o.spacingMm[a]) || o.spacingMm[a] < 0.0 || o.spacingMm[a] > 1e4) {
             msg << "invalid spacing " << o.spacingMm[0] << "," << o.spacingMm[1] << "," << o.spacingMm[2]

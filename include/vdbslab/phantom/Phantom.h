@@ -27,6 +27,12 @@ struct PhantomOptions
     /// The rectal catheter of CT colonography: an air-filled tube (3.5 mm inner, 5 mm outer radius)
     /// from the rectum out through the skin, which joins the colon's air to the outside air.
     bool rectalTube = false;
+    /// Phantoms whose floats, with workBytesPerVoxel more a voxel for what the caller does with
+    /// them next, would need more memory than this are refused before anything is allocated
+    /// (ResourceError). The default work is writing it as int16 (2 bytes) and 1 byte of slack:
+    /// `vdbslab phantom` peaks at 5.9 bytes a voxel at 384^3 (over the process's own memory).
+    std::uint64_t memoryBudgetBytes = std::uint64_t(8) << 30;
+    std::uint32_t workBytesPerVoxel = 3;
     Interrupter* interrupter = nullptr;
     bool threaded = true;
 };
