@@ -5,39 +5,6 @@
 
 namespace vdbslab {
 
-namespace {
-
-struct UnionFind
-{
-    std::vector<std::uint32_t> parent{0}; // label 0 is "off"
-
-    std::uint32_t make()
-    {
-        parent.push_back(std::uint32_t(parent.size()));
-        return parent.back();
-    }
-    std::uint32_t find(std::uint32_t x)
-    {
-        while (parent[x] != x) {
-            parent[x] = parent[parent[x]]; // path halving
-            x = parent[x];
-        }
-        return x;
-    }
-    std::uint32_t unite(std::uint32_t a, std::uint32_t b)
-    {
-        a = find(a);
-        b = find(b);
-        if (a == b) return a;
-        // The smaller root wins, so the final numbering follows raster order.
-        if (a < b) std::swap(a, b);
-        parent[a] = b;
-        return b;
-    }
-};
-
-} // namespace
-
 Labelling labelComponents(const std::vector<std::uint8_t>& mask, const openvdb::Coord& dims,
                           Interrupter* interrupter)
 {

@@ -11,6 +11,8 @@
 #include <openvdb/openvdb.h>
 
 #include <cstdint>
+#include <numeric>
+#include <utility>
 #include <vector>
 
 namespace vdbslab {
@@ -27,6 +29,37 @@ struct Labelling
 {
     std::vector<std::uint32_t> labels; ///< 0 = off; else 1 + index into components; i fastest
     std::vector<Component> components;
+};
+
+/// Union-find over labels with path halving; the smaller root wins a union, so numbering by roots
+/// follows the order the labels were made in (raster order in labelComponents).
+struct UnionFind
+{
+    std::vector<std::uint32_t> parent;
+
+    explicit UnionFind(std::size_t n = 1) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
+    std::uint32_t make()
+    {
+        parent.push_back(std::uint32_t(parent.size()));
+        return parent.back();
+    }
+    std::uint32_t find(std::uint32_t x)
+    {
+        while (parent[x] != x) {
+            parent[x] = parent[parent[x]];
+            x = parent[x];
+        }
+        return x;
+    }
+    std::uint32_t unite(std::uint32_t a, std::uint32_t b)
+    {
+        a = find(a);
+        b = find(b);
+        if (a == b) return a;
+        if (a < b) std::swap(a, b);
+        parent[a] = b;
+        return b;
+    }
 };
 
 /// Labels the 6-connected components of `mask` (dims voxels, i fastest). Deterministic: labels

@@ -62,22 +62,6 @@ void erodeAxis(std::vector<std::uint8_t>& m, const openvdb::Coord& d, int axis, 
         for (std::size_t a = 0; a < outer; ++a) part(a);
 }
 
-struct UnionFind
-{
-    std::vector<std::uint32_t> parent;
-    explicit UnionFind(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
-    std::uint32_t find(std::uint32_t x)
-    {
-        while (parent[x] != x) x = parent[x] = parent[parent[x]];
-        return x;
-    }
-    void unite(std::uint32_t a, std::uint32_t b)
-    {
-        a = find(a), b = find(b);
-        if (a != b) parent[std::max(a, b)] = std::min(a, b); // the smaller id leads: raster order
-    }
-};
-
 } // namespace
 
 std::size_t splitOffOutsideAirNecks(Labelling& lab, std::vector<std::uint8_t>& labelled,
