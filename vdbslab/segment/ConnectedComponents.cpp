@@ -54,14 +54,7 @@ Labelling labelComponents(const std::vector<std::uint8_t>& mask, const openvdb::
                 std::uint32_t& l = lab[row + i];
                 if (!l) continue;
                 l = compact[l];
-                Component& c = out.components[l - 1];
-                const openvdb::Coord ijk{int(i), int(j), int(k)};
-                if (c.voxels++ == 0)
-                    c.bbox = openvdb::CoordBBox(ijk, ijk);
-                else
-                    c.bbox.expand(ijk);
-                c.faces |= std::uint8_t((i == 0) | (i + 1 == nx) << 1 | (j == 0) << 2 | (j + 1 == ny) << 3 |
-                                        (k == 0) << 4 | (k + 1 == nz) << 5);
+                out.components[l - 1].add(i, j, k, dims);
             }
         }
     }

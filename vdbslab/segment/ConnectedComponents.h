@@ -17,12 +17,30 @@
 
 namespace vdbslab {
 
+/// The faces of a `dims` volume that voxel (i, j, k) lies on: bit 2a is the low face of axis a,
+/// bit 2a+1 the high face.
+inline std::uint8_t facesOfVoxel(std::size_t i, std::size_t j, std::size_t k, const openvdb::Coord& dims)
+{
+    return std::uint8_t((i == 0) | (i + 1 == std::size_t(dims.x())) << 1 | (j == 0) << 2 |
+                        (j + 1 == std::size_t(dims.y())) << 3 | (k == 0) << 4 |
+                        (k + 1 == std::size_t(dims.z())) << 5);
+}
+
 struct Component
 {
     std::uint64_t voxels = 0;
     openvdb::CoordBBox bbox; ///< index bounds (inclusive)
-    /// Faces of the volume it touches: bit 2a is the low face of axis a, bit 2a+1 the high face.
-    std::uint8_t faces = 0;
+    std::uint8_t faces = 0;  ///< faces of the volume it touches (facesOfVoxel's bits)
+
+    void add(std::size_t i, std::size_t j, std::size_t k, const openvdb::Coord& dims)
+    {
+        const openvdb::Coord ijk{int(i), int(j), int(k)};
+        if (voxels++ == 0)
+            bbox = openvdb::CoordBBox(ijk, ijk);
+        else
+            bbox.expand(ijk);
+        faces |= facesOfVoxel(i, j, k, dims);
+    }
 };
 
 struct Labelling

@@ -126,6 +126,17 @@ double maxInscribedRadius(const Labelling& lab, std::uint32_t label, const openv
     return dist.empty() ? 0.0 : double(*std::max_element(dist.begin(), dist.end()));
 }
 
+/// Fills s's largest inscribed radius and elongation (V / r^3) from component `label`; true when
+/// that makes it a lung (large and compact, see LumenSegmentation.h).
+bool measureShapeIsLung(SegmentInfo& s, const Labelling& lab, std::uint32_t label, const openvdb::Coord& dims,
+                        const openvdb::Vec3d& spacing, const SegmentOptions& opt)
+{
+    s.maxRadiusMm = maxInscribedRadius(lab, label, dims, spacing, opt.threaded);
+    const double r = std::max(s.maxRadiusMm, 1e-3);
+    s.elongation = s.volumeMl * 1000.0 / (r * r * r);
+    return s.volumeMl >= opt.lungMinMl && s.elongation < opt.tubeMinElongation;
+}
+
 /// The index axis closest to the body's (superior) axis: a scan's range along it cuts through the
 /// colon and lungs, so only the faces of the two other axes mark a component as outside air.
 std::uint8_t facesAcrossBody(const CtVolume& volume)
@@ -145,12 +156,11 @@ std::uint8_t facesAcrossBody(const CtVolume& volume)
 /// through the fluid candidates, and the colon would be rejected with it. Clears their voxels in
 /// `air` (except the seed's component, rejected later with its own message) and returns them.
 std::vector<SegmentInfo> removeOutsideAirAndLungs(Mask& air, const CtVolume& volume,
-                                                  const SegmentOptions& opt,
+                                                  const SegmentOptions& opt, std::uint8_t acrossBody,
                                                   std::optional<std::size_t> seedOffset)
 {
     const openvdb::Coord dims = volume.dims;
     const openvdb::Vec3d spacing = volume.spacing();
-    const std::uint8_t acrossBody = facesAcrossBody(volume);
     Labelling lab = labelComponents(air, dims, nullptr);
     splitOffOutsideAirNecks(lab, air, dims, spacing, acrossBody, opt.outsideNeckMm, opt.threaded);
     const std::uint32_t seedLabel = seedOffset ? lab.labels[*seedOffset] : 0u;
@@ -161,11 +171,8 @@ std::vector<SegmentInfo> removeOutsideAirAndLungs(Mask& air, const CtVolume& vol
         SegmentInfo s = describe(lab.components[l - 1], spacing);
         if (lab.components[l - 1].faces & acrossBody) {
             s.role = SegmentInfo::Role::Outside;
-        } else if (s.volumeMl >= opt.lungMinMl) {
-            s.maxRadiusMm = maxInscribedRadius(lab, l, dims, spacing, opt.threaded);
-            const double r = std::max(s.maxRadiusMm, 1e-3);
-            s.elongation = s.volumeMl * 1000.0 / (r * r * r);
-            if (s.elongation >= opt.tubeMinElongation) continue;
+        } else if (s.volumeMl >= opt.lungMinMl) { // the radius only for what may be a lung
+            if (!measureShapeIsLung(s, lab, l, dims, spacing, opt)) continue;
             s.role = SegmentInfo::Role::Lung;
         } else {
             continue;
@@ -209,6 +216,8 @@ LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt
     if (opt.cleanseFluid && opt.fluidThresholdHU <= opt.airThresholdHU)
         throw InputError("segmentation options", "the fluid threshold must be above the air threshold");
 
+    // Outside air surrounds the body and reaches the faces of the two axes across the body.
+    const std::uint8_t acrossBodyFaces = facesAcrossBody(volume);
     // The seed's voxel, if any.
     std::optional<std::size_t> seedOffset;
     std::string seedName;
@@ -264,7 +273,7 @@ LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt
     std::uint64_t fluidVoxels = 0;
     std::vector<SegmentInfo> removedAir;
     if (cleansing) {
-        removedAir = removeOutsideAirAndLungs(air, volume, opt, seedOffset);
+        removedAir = removeOutsideAirAndLungs(air, volume, opt, acrossBodyFaces, seedOffset);
         checkInterrupt(opt.interrupter, 10);
         Mask fluid(n, 0);
         for (std::size_t o = 0; o < n; ++o) fluid[o] = volume.hu[o] > opt.fluidThresholdHU;
@@ -287,7 +296,7 @@ LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt
     // 2. Components.
     Labelling lab = labelComponents(cleansing ? candidate : air, dims, nullptr);
     checkInterrupt(opt.interrupter, 30);
-    splitOffOutsideAirNecks(lab, cleansing ? candidate : air, dims, spacing, facesAcrossBody(volume),
+    splitOffOutsideAirNecks(lab, cleansing ? candidate : air, dims, spacing, acrossBodyFaces,
                             opt.outsideNeckMm, opt.threaded);
     checkInterrupt(opt.interrupter, 40);
     std::vector<std::uint64_t> airCount(lab.components.size(), 0);
@@ -302,8 +311,6 @@ LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt
     }
 
     // 3. Classify: outside, no air, lung (compact and large), small, colon.
-    // Outside air surrounds the body and reaches the faces of the two axes across the body.
-    const std::uint8_t acrossBodyFaces = facesAcrossBody(volume);
     std::vector<SegmentInfo> infos(lab.components.size());
     double largest = 0.0;
     for (std::uint32_t l = 1; l <= lab.components.size(); ++l) {
@@ -318,10 +325,7 @@ LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt
         else if (s.volumeMl < opt.minSegmentMl && l != seedLabel)
             s.role = SegmentInfo::Role::Small;
         else {
-            s.maxRadiusMm = maxInscribedRadius(lab, l, dims, spacing, opt.threaded);
-            const double r = std::max(s.maxRadiusMm, 1e-3);
-            s.elongation = s.volumeMl * 1000.0 / (r * r * r);
-            if (s.volumeMl >= opt.lungMinMl && s.elongation < opt.tubeMinElongation && l != seedLabel)
+            if (measureShapeIsLung(s, lab, l, dims, spacing, opt) && l != seedLabel)
                 s.role = SegmentInfo::Role::Lung;
             else
                 largest = std::max(largest, s.volumeMl);

@@ -103,10 +103,7 @@ std::size_t splitOffOutsideAirNecks(Labelling& lab, std::vector<std::uint8_t>& l
     auto offsetOf = [&](std::uint64_t c) {
         return (c & kMask) + nx * (((c >> 21) & kMask) + ny * (c >> 42));
     };
-    auto facesOf = [&](std::size_t i, std::size_t j, std::size_t k) {
-        return std::uint8_t((i == 0) | (i + 1 == nx) << 1 | (j == 0) << 2 | (j + 1 == ny) << 3 |
-                            (k == 0) << 4 | (k + 1 == nz) << 5);
-    };
+    auto facesOf = [&](std::size_t i, std::size_t j, std::size_t k) { return facesOfVoxel(i, j, k, dims); };
     std::vector<std::uint32_t> origin;      // per piece: the outside component it came from
     std::vector<std::uint8_t> coreFaces;    // per piece: the faces its eroded core touches
     std::vector<std::uint64_t> front, next; // the flood's runs to visit, then step 3's fronts
@@ -264,13 +261,7 @@ std::size_t splitOffOutsideAirNecks(Labelling& lab, std::vector<std::uint8_t>& l
             for (std::size_t i = 0, o = nx * (j + ny * k); i < nx; ++i, ++o) {
                 const std::uint32_t l = labels[o];
                 if (!l || (l <= nComp && !isOut[l])) continue;
-                Component& c = lab.components[l - 1];
-                const openvdb::Coord ijk{int(i), int(j), int(k)};
-                if (c.voxels++ == 0)
-                    c.bbox = openvdb::CoordBBox(ijk, ijk);
-                else
-                    c.bbox.expand(ijk);
-                c.faces |= facesOf(i, j, k);
+                lab.components[l - 1].add(i, j, k, dims);
             }
     restoreMask();
     return added;
