@@ -7,6 +7,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstdint>
 #include <functional>
 #include <ostream>
 #include <string>
@@ -82,6 +83,11 @@ bool parseTriple(const std::string& text, double out[3]);
 /// through (every comparison with NaN is false), which then reached the library as an internal
 /// error; this one refuses NaN and infinities as usage errors and prints its bounds compactly.
 CLI::Validator finiteRange(double lo, double hi);
+/// A --memory-budget in GiB as bytes.
+inline std::uint64_t gibToBytes(double gib)
+{
+    return std::uint64_t(gib * 1024.0 * 1024.0 * 1024.0);
+}
 
 /// What a command that writes into a folder undoes when it fails (a bad input, a full disk,
 /// Ctrl-C): the files it wrote, and the folders it made when they are left empty, so no half

@@ -59,7 +59,7 @@ int runBench(const BenchArgs& a, const Context& ctx)
         po.dims = openvdb::Coord(a.phantom);
         // Converted in memory next: counted as a conversion's peak (ConvertOptions' defaults).
         ConvertOptions co;
-        co.memoryBudgetBytes = std::uint64_t(a.budgetGiB * 1024.0 * 1024.0 * 1024.0);
+        co.memoryBudgetBytes = gibToBytes(a.budgetGiB);
         po.memoryBudgetBytes = co.memoryBudgetBytes;
         po.workBytesPerVoxel = conversionReadOptions(co).workBytesPerVoxel;
         const Phantom ph = makePhantom(po);

@@ -35,7 +35,7 @@ int runConvert(const ConvertArgs& a, Context& ctx)
         o.seed = openvdb::Vec3d(v[0], v[1], v[2]);
     }
     o.densityHalfFloat = !a.fullFloat;
-    o.memoryBudgetBytes = std::uint64_t(a.budgetGiB * 1024.0 * 1024.0 * 1024.0);
+    o.memoryBudgetBytes = gibToBytes(a.budgetGiB);
     o.interrupter = &progress;
     o.onStage = [&progress](const char* stage, bool end) { end ? progress.end() : progress.start(stage); };
     const ConvertResult r = convertVolume(o);

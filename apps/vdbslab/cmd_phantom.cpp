@@ -52,7 +52,7 @@ int runPhantom(const PhantomArgs& a, Context& ctx)
     opt.taggedFluid = a.fluid;
     opt.collapsedSegment = a.collapsed;
     opt.rectalTube = a.rectalTube;
-    opt.memoryBudgetBytes = std::uint64_t(a.budgetGiB * 1024.0 * 1024.0 * 1024.0);
+    opt.memoryBudgetBytes = gibToBytes(a.budgetGiB);
     Progress progress(ctx);
     opt.interrupter = &progress;
     checkWritable(a.output);

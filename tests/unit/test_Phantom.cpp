@@ -355,6 +355,7 @@ TEST(Phantom, RectalTubeJoinsTheColonToTheOutsideAir)
     const PhantomTruth& t = ph.truth;
     ASSERT_TRUE(t.rectalTubeWorld.has_value());
     EXPECT_FALSE(plain.truth.rectalTubeWorld.has_value());
+    EXPECT_DOUBLE_EQ(t.rectalTubeInnerRadiusMm, 3.5 * t.anatomyScale);
     EXPECT_GT(t.rectalTubeAirVoxels, 100u);
     EXPECT_EQ(t.lumenAirVoxels, plain.truth.lumenAirVoxels); // the colon is painted as before
     const Components c = airComponents(ph.volume);

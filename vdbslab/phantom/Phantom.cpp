@@ -547,7 +547,10 @@ Phantom makePhantom(const PhantomOptions& options)
         t.fluidVoxels += fluidCount[std::size_t(k)];
         t.rectalTubeAirVoxels += tubeCount[std::size_t(k)];
     }
-    if (tube) t.rectalTubeWorld = std::make_pair(F.toWorld(tube->a), F.toWorld(tube->b));
+    if (tube) {
+        t.rectalTubeWorld = std::make_pair(F.toWorld(tube->a), F.toWorld(tube->b));
+        t.rectalTubeInnerRadiusMm = tube->inner * F.scale;
+    }
     return ph;
 }
 
@@ -606,7 +609,7 @@ std::string phantomTruthToJson(const Phantom& phantom)
     if (t.rectalTubeWorld)
         j["rectal_tube"] = {{"from_world_mm", vec(t.rectalTubeWorld->first)},
                             {"to_world_mm", vec(t.rectalTubeWorld->second)},
-                            {"inner_radius_mm", r3(3.5 * t.anatomyScale)},
+                            {"inner_radius_mm", r3(t.rectalTubeInnerRadiusMm)},
                             {"air_voxels", t.rectalTubeAirVoxels}};
     j["total_voxels"] = v.voxelCount();
     j["hu"] = {{"lumen_air", hu::kAir}, {"outside_air", hu::kAir},        {"lung", hu::kLung},

@@ -88,6 +88,7 @@ struct PhantomTruth
     /// (RAS mm), and the voxels it painted as air that the colon did not (not in lumenAirVoxels).
     std::optional<std::pair<openvdb::Vec3d, openvdb::Vec3d>> rectalTubeWorld;
     std::uint64_t rectalTubeAirVoxels = 0;
+    double rectalTubeInnerRadiusMm = 0.0; ///< its lumen's radius (with rectalTube)
 };
 
 struct Phantom
