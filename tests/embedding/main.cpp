@@ -138,6 +138,16 @@ double renderIntoOwnFramebuffer(const openvdb::FloatGrid::Ptr& tube, const vdbsl
     o.compositor = vdbslab::CompositorKind::Cpu;
     vdbslab::SlabRenderer inMemory(tube, lumen, sets, tf, o);
     const vdbslab::Image mem = inMemory.render(camera);
+    {
+        // A renderer on its own headless context, made and used while the host's is current,
+        // must leave the host's current (until 2026-12-23 it replaced it with its own).
+        const EGLContext host = eglGetCurrentContext();
+        o.compositor = vdbslab::CompositorKind::Gl;
+        vdbslab::SlabRenderer headless(tube, lumen, sets, tf, o);
+        headless.render(camera);
+        if (eglGetCurrentContext() != host)
+            throw std::runtime_error("a headless GL renderer left the host's context not current");
+    }
     double diff = 0.0;
     covered = 0;
     for (int y = 0; y < camera.height; ++y)

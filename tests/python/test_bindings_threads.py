@@ -108,6 +108,28 @@ def test_threads_share_a_slab_renderer(asset_path):
             assert np.array_equal(out[w][i], serial[i]), (w, i)
 
 
+def test_a_gl_slab_renderer_changes_threads(asset_path):
+    """A headless GL context is current only during a call: a thread pool's workers may take turns."""
+    a = vdbslab.Asset.open(asset_path)
+    cams = cameras(a, 4)
+    try:
+        gl = vdbslab.SlabRenderer(a, compositor="gl")
+    except Exception as e:  # noqa: BLE001 - no OpenGL 3.3 context on this machine
+        pytest.skip(f"no GL compositor here: {e}")
+    alone = [gl.render(c) for c in cams]
+    moved = [None] * len(cams)
+
+    def frame(i):
+        def run():
+            moved[i] = gl.render(cams[i])
+        return run
+
+    for i in range(len(cams)):  # one after another, each on a new thread
+        run_threads([frame(i)])
+    for i in range(len(cams)):
+        assert np.array_equal(moved[i], alone[i]), i
+
+
 def test_threads_share_a_reference_renderer(asset_path):
     a = vdbslab.Asset.open(asset_path)
     sizes = [(32, 32), (40, 24), (24, 48)]

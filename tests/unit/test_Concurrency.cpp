@@ -1,6 +1,7 @@
 // Concurrency contract (docs/reliability.md): one asset, its slab sets and one ReferenceRenderer
 // may be shared by any number of threads; a SlabRenderer (its caches are per-renderer state) is
-// used by one thread at a time. Two threads rendering side by side must give the images one thread
+// used by one thread at a time, and may change threads between calls (also on the GL compositor).
+// Two threads rendering side by side must give the images one thread
 // gives alone. Built and run under ThreadSanitizer too (scripts/sanitize.sh, VDBSLAB_SANITIZE=thread),
 // with TBB held to one worker per thread: Debian's libtbb is not instrumented, so TSan cannot see
 // its task hand-offs, while what is tested here - the lazy skip-structure build, asset reading,
@@ -13,6 +14,7 @@
 #include <vdbslab/segment/Centerline.h>
 #include <vdbslab/segment/LumenSegmentation.h>
 #include <vdbslab/slab/SlabSet.h>
+#include <vdbslab/util/Error.h>
 
 #include <gtest/gtest.h>
 #include <openvdb/openvdb.h>
@@ -139,6 +141,53 @@ TEST(Concurrency, TwoSlabRenderersOnOneAssetInTwoThreads)
     });
     std::thread t2([&] {
         for (const Camera& c : s.cameras) second.push_back(r2->render(c));
+    });
+    t1.join();
+    t2.join();
+    expectSameImages(alone, first);
+    expectSameImages(alone, second);
+}
+
+TEST(Concurrency, GlSlabRendererMovesBetweenThreads)
+{
+    // Mesa's llvmpipe is not instrumented either, and its own worker threads would be reported.
+    if (kThreadSanitizer) GTEST_SKIP() << "the GL driver is not instrumented for ThreadSanitizer";
+    const Scene& s = scene();
+    SlabOptions so;
+    so.thickness = 8;
+    const auto sets = std::make_shared<const SlabSets>(buildSlabSets(*s.asset.lumen, so));
+    SlabRenderOptions o;
+    o.compositor = CompositorKind::Gl;
+    auto make = [&] {
+        return std::make_unique<SlabRenderer>(s.asset.density, s.asset.lumen, sets,
+                                              TransferFunction::preset("ctc"), o);
+    };
+    std::unique_ptr<SlabRenderer> r;
+    try {
+        r = make();
+    } catch (const Error& e) {
+        GTEST_SKIP() << "no OpenGL 3.3 context here: " << e.what();
+    }
+    std::vector<Image> alone;
+    for (const Camera& c : s.cameras) alone.push_back(r->render(c));
+    // Made and first used on this thread, then two frames on each of two other threads in turn
+    // (a thread pool's workers), then destroyed on a third: each call makes the headless context
+    // current only while it runs. Before 2026-12-23 the second thread failed in eglMakeCurrent.
+    std::vector<Image> moved(s.cameras.size());
+    for (std::size_t i = 0; i < s.cameras.size(); ++i)
+        std::thread([&] { moved[i] = r->render(s.cameras[i]); }).join();
+    std::thread([&] { r.reset(); }).join();
+    expectSameImages(alone, moved);
+
+    // Two GL renderers side by side, each with its own context.
+    auto r1 = make(), r2 = make();
+    std::vector<Image> first, second;
+    std::thread t1([&] {
+        for (const Camera& c : s.cameras) first.push_back(r1->render(c));
+    });
+    std::thread t2([&] {
+        for (auto it = s.cameras.rbegin(); it != s.cameras.rend(); ++it)
+            second.insert(second.begin(), r2->render(*it));
     });
     t1.join();
     t2.join();

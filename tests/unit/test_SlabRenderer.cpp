@@ -403,6 +403,15 @@ TEST(SlabRenderer, GlAndCpuCompositorsAgree)
     }
 }
 
+TEST(SlabRenderer, HeadlessGlRendererRefusesAHostFramebuffer)
+{
+    std::string why;
+    const std::unique_ptr<SlabRenderer> gl = makeGlRenderer(cpuOptions(WarpMode::Mesh), why);
+    if (!gl) GTEST_SKIP() << why;
+    // Its own context has no framebuffer of the host's: the name would draw nowhere.
+    EXPECT_THROW(gl->renderToFramebuffer(scene().cameras[0], 1), Error);
+}
+
 TEST(SlabRenderer, TextureCacheKeepsGlUploadsDown)
 {
     const Scene& s = scene();

@@ -145,6 +145,23 @@ struct GlMeshBuffer
     }
 };
 
+/// What is current on the calling thread, to put back after using the own context.
+struct CallerContext
+{
+    EGLDisplay display = eglGetCurrentDisplay();
+    EGLContext context = eglGetCurrentContext();
+    EGLSurface draw = eglGetCurrentSurface(EGL_DRAW), read = eglGetCurrentSurface(EGL_READ);
+
+    /// Makes the caller's context current again, or releases `own`'s when the caller had none.
+    void restore(EGLDisplay own) const
+    {
+        if (context != EGL_NO_CONTEXT)
+            eglMakeCurrent(display, draw, read, context);
+        else
+            eglMakeCurrent(own, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
+    }
+};
+
 } // namespace
 
 struct GlCompositor::Impl
@@ -179,12 +196,44 @@ struct GlCompositor::Impl
         return p;
     }
 
-    void makeCurrent()
+    /// Makes the own context current on the calling thread for one call, then puts back what was
+    /// current before (the caller's EGL context, or none). Without it the context stayed current on
+    /// the thread that made it: any other thread then failed (EGL_BAD_ACCESS), so a renderer could
+    /// not change threads between frames (a Python thread pool, a GUI's worker), and a host's own
+    /// context on the calling thread was replaced by ours. Costs two eglMakeCurrent a call
+    /// (docs/slab-renderer.md). Embedded (not owned): the caller's context is used as it is.
+    class Current
     {
-        if (owned && eglGetCurrentContext() != context &&
-            !eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, context))
-            fail("eglMakeCurrent failed");
-    }
+    public:
+        /// `mustSwitch` false: report failure through ok() instead of throwing (the destructor).
+        explicit Current(Impl& im, bool mustSwitch = true) : mDisplay(im.display)
+        {
+            if (!im.owned || mCaller.context == im.context) return; // embedded, or ours already (nested)
+            if (eglMakeCurrent(im.display, EGL_NO_SURFACE, EGL_NO_SURFACE, im.context)) {
+                mSwitched = true;
+                return;
+            }
+            mOk = false;
+            if (!mustSwitch) return;
+            const EGLint err = eglGetError();
+            if (err == EGL_BAD_ACCESS)
+                fail("the headless GL context is current on another thread: a renderer is used by one "
+                     "thread at a time");
+            fail("eglMakeCurrent failed (EGL error " + std::to_string(err) + ")");
+        }
+        ~Current()
+        {
+            if (mSwitched) mCaller.restore(mDisplay);
+        }
+        Current(const Current&) = delete;
+        Current& operator=(const Current&) = delete;
+        bool ok() const { return mOk; }
+
+    private:
+        CallerContext mCaller;
+        EGLDisplay mDisplay;
+        bool mSwitched = false, mOk = true;
+    };
 
     void init()
     {
@@ -282,20 +331,25 @@ struct GlCompositor::Impl
     ~Impl()
     {
         // Embedded (not owned): the caller's context must be current when the renderer dies.
-        if (owned && context != EGL_NO_CONTEXT) makeCurrent();
-        textures.clear();
-        buffers.clear();
-        if (program) glDeleteProgram(program);
-        if (litProgram) glDeleteProgram(litProgram);
-        if (blitProgram) glDeleteProgram(blitProgram);
-        if (vao) glDeleteVertexArrays(1, &vao);
-        if (ibo) glDeleteBuffers(1, &ibo);
-        if (colour) glDeleteTextures(1, &colour);
-        if (fbo) glDeleteFramebuffers(1, &fbo);
-        if (owned && context != EGL_NO_CONTEXT) {
-            eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
-            eglDestroyContext(display, context);
+        Current current(*this, false);
+        if (!current.ok()) {
+            // Owned, but another thread holds the context (against the contract): deleting names
+            // here would hit whatever context this thread has. The GL objects die with the context
+            // in eglDestroyContext; the caches' host-side records are left to leak.
+            new LruCache<GlTexture>(std::move(textures));
+            new LruCache<GlMeshBuffer>(std::move(buffers));
+        } else {
+            textures.clear();
+            buffers.clear();
+            if (program) glDeleteProgram(program);
+            if (litProgram) glDeleteProgram(litProgram);
+            if (blitProgram) glDeleteProgram(blitProgram);
+            if (vao) glDeleteVertexArrays(1, &vao);
+            if (ibo) glDeleteBuffers(1, &ibo);
+            if (colour) glDeleteTextures(1, &colour);
+            if (fbo) glDeleteFramebuffers(1, &fbo);
         }
+        if (owned && context != EGL_NO_CONTEXT) eglDestroyContext(display, context);
     }
 };
 
@@ -483,6 +537,7 @@ GlCompositor::~GlCompositor() = default;
 
 std::unique_ptr<GlCompositor> GlCompositor::createHeadless()
 {
+    const CallerContext caller; // tryDisplay makes each context it tries current
     auto im = std::make_unique<Impl>();
     EGLContext ctx = EGL_NO_CONTEXT;
     EGLDisplay d = EGL_NO_DISPLAY;
@@ -502,7 +557,13 @@ std::unique_ptr<GlCompositor> GlCompositor::createHeadless()
     if (d == EGL_NO_DISPLAY)
         fail("no EGL display gives an OpenGL 3.3 core context (device, surfaceless, default)");
     im->display = d, im->context = ctx, im->owned = true;
-    im->init();
+    try {
+        im->init();
+    } catch (...) {
+        caller.restore(d);
+        throw;
+    }
+    caller.restore(d);
     return std::unique_ptr<GlCompositor>(new GlCompositor(std::move(im)));
 }
 
@@ -527,14 +588,14 @@ bool GlCompositor::isSoftware() const
 
 void GlCompositor::setCacheBudget(std::size_t bytes)
 {
-    mImpl->makeCurrent();
+    Impl::Current current(*mImpl);
     mImpl->textures = LruCache<GlTexture>(bytes);
     mImpl->buffers = LruCache<GlMeshBuffer>(bytes);
 }
 
 void GlCompositor::clearCache()
 {
-    mImpl->makeCurrent();
+    Impl::Current current(*mImpl);
     mImpl->textures.clear();
     mImpl->buffers.clear();
 }
@@ -543,7 +604,7 @@ void GlCompositor::composite(const CameraMap& cam, const std::vector<DrawItem>& 
                              CompositeStats& stats, const Image* front, const ShadingParameters* deferred)
 {
     Impl& im = *mImpl;
-    im.makeCurrent();
+    Impl::Current current(im);
     im.drawOwn(cam, items, stats, front, deferred);
     const std::size_t pixels = std::size_t(cam.width) * cam.height;
     if (out.width == cam.width && out.height == cam.height && out.rgba.size() == 4 * pixels &&
@@ -559,7 +620,7 @@ void GlCompositor::compositeInto(unsigned int fbo, const CameraMap& cam, const s
                                  const std::function<bool(Image&)>& beforeBlit)
 {
     Impl& im = *mImpl;
-    im.makeCurrent();
+    Impl::Current current(im);
     GLint previous = 0;
     glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &previous);
     im.drawOwn(cam, items, stats, front, deferred);
@@ -578,7 +639,7 @@ void GlCompositor::compositeInto(unsigned int fbo, const CameraMap& cam, const s
 void GlCompositor::present(unsigned int fbo, const Image& frame)
 {
     Impl& im = *mImpl;
-    im.makeCurrent();
+    Impl::Current current(im);
     GLint previous = 0;
     glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &previous);
     im.ensureFramebuffer(frame.width, frame.height);

@@ -540,6 +540,10 @@ void SlabRenderer::renderToFramebuffer(const Camera& camera, unsigned int fbo, S
 {
     Impl& im = *mImpl;
     if (!im.gl) throw Error("slab renderer: rendering into a GL framebuffer needs the GL compositor");
+    // A headless compositor's context is not the host's: `fbo` would name nothing there.
+    if (!mOptions.useCurrentGlContext)
+        throw Error("slab renderer: rendering into the host's GL framebuffer needs a renderer made for "
+                    "its context (SlabRenderOptions::useCurrentGlContext)");
     camera.validate();
     // The sets render() would draw. One: composite straight into the framebuffer. Two (a blend
     // or a fade): the frame is render()'s, composited in memory, then drawn over `fbo`.

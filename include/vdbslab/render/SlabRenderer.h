@@ -222,8 +222,10 @@ public:
     SlabRenderer(const SlabRenderer&) = delete;
     SlabRenderer& operator=(const SlabRenderer&) = delete;
 
-    /// Renders one frame into memory. Not thread-safe (the caches are state); one renderer per
-    /// thread. Deterministic for a given sequence of frames, independent of the thread count.
+    /// Renders one frame into memory. Not thread-safe (the caches are state): one thread at a
+    /// time, which may change between calls (a headless GL context is current only during a
+    /// call, and the caller's EGL context is current again after it). Deterministic for a given sequence of
+    /// frames, independent of the thread count.
     Image render(const Camera& camera, SlabFrameStats* stats = nullptr);
     /// The same frame into `out`, reusing its storage when it already has the camera's size (a
     /// viewer's frame loop then allocates and clears no 5 MB image per 512^2 frame: the CPU
@@ -232,7 +234,8 @@ public:
 
     /// Embedding: composites into the caller's framebuffer object `fbo` of the GL context that is
     /// current on this thread (viewport = camera size, y up as GL expects), blending over what is
-    /// there with premultiplied alpha. Needs a GL 3.3 core context; throws Error otherwise.
+    /// there with premultiplied alpha. Needs a renderer made with `useCurrentGlContext` and a
+    /// GL 3.3 core context; throws Error otherwise.
     void renderToFramebuffer(const Camera& camera, unsigned int fbo, SlabFrameStats* stats = nullptr);
 
     /// Prefetch (the paper's future work, sec. 9): ray casts into the host cache (L2) the slab
