@@ -49,6 +49,7 @@ struct RenderArgs
     float refine = 0.0f;          ///< with pitch > 1: refine threshold (premultiplied RGBA, 0..1)
     std::string diskCache;        ///< slab renderer: L3 disk database folder (empty: none)
     double diskCacheMiB = 4096.0; ///< its budget
+    double budgetGiB = 8.0;       ///< --memory-budget: the asset and the frame's images
 };
 
 void addRenderOptions(CLI::App* sub, RenderArgs& a);
@@ -59,6 +60,10 @@ openvdb::Vec3d parseVec(const std::string& text, const char* what);
 openvdb::Vec3d parseDirection(const std::string& text, const char* what);
 /// `to - from` for a view direction; refused (naming both flags) when the points coincide.
 openvdb::Vec3d directionBetween(const openvdb::Vec3d& from, const openvdb::Vec3d& to, const char* flags);
+/// Throws ResourceError (exit 5) before anything is rendered when the asset's grids and one frame
+/// of --res on the chosen renderer would need more than --memory-budget. `exr`: an EXR is written
+/// (its float channels take 4 bytes a pixel more than a PNG's).
+void checkFrameMemory(const RenderArgs& a, const Asset& asset, bool exr);
 /// Camera from the common options and a position/direction.
 Camera makeCamera(const RenderArgs& a, const openvdb::Vec3d& eye, const openvdb::Vec3d& dir,
                   const openvdb::Vec3d& up);

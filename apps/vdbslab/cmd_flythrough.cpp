@@ -41,6 +41,7 @@ int runFly(const FlyArgs& a, const Context& ctx)
 {
     const auto threads = limitThreads(a.cpus);
     const Asset asset = readAsset(a.asset);
+    checkFrameMemory(a, asset, !a.noWrite && a.format == "exr");
     if (!a.noWrite) checkFolderWritable(a.outDir); // made once the path and renderer stand
 
     std::vector<Pose> poses;

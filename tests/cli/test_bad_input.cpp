@@ -363,6 +363,34 @@ TEST(BadInput, PhantomAndBenchPhantomOverTheMemoryBudget)
     EXPECT_EQ(runCli("-q bench x.vdb --memory-budget 1 -o " + quote(dir)).exitCode, 2);
 }
 
+TEST(BadInput, FramesOverTheMemoryBudget)
+{
+    // The largest --res (16384^2) needs about 9 GiB on the reference renderer, 15 on the slab
+    // renderer: over the default 8 GiB, refused before a frame is allocated: one line, exit 5,
+    // no image, no frames folder. --memory-budget moves the bound both ways.
+    const std::string nii = outputPath("budget-phantom.nii.gz"), vdb = outputPath("budget-phantom.vdb");
+    ASSERT_EQ(runCli("-q phantom " + quote(nii) + " --size 48").exitCode, 0);
+    ASSERT_EQ(runCli("-q convert " + quote(nii) + " " + quote(vdb)).exitCode, 0);
+    ASSERT_EQ(runCli("-q centerline " + quote(vdb) + " --store").exitCode, 0);
+    const std::string png = outputPath("budget.png"), dir = outputPath("budget-frames");
+    for (const std::string& args :
+         {"render " + quote(vdb) + " -o " + quote(png) + " --res 16384x16384",
+          "render " + quote(vdb) + " -o " + quote(png) + " --res 12000x12000 --renderer slab",
+          "render " + quote(vdb) + " -o " + quote(png) + " --res 64x64 --memory-budget 0.01",
+          "flythrough " + quote(vdb) + " -o " + quote(dir) + " --res 16384x16384 --frames 2"}) {
+        const CommandResult r = runCli("-q " + args);
+        EXPECT_EQ(r.exitCode, 5) << args << ": " << r.output;
+        EXPECT_EQ(countLines(r.output), 1) << r.output;
+        EXPECT_NE(r.output.find("memory budget"), std::string::npos) << r.output;
+        EXPECT_FALSE(fs::exists(png));
+        EXPECT_FALSE(fs::exists(dir));
+    }
+    const CommandResult ok =
+        runCli("-q render " + quote(vdb) + " -o " + quote(png) + " --res 64x64 --memory-budget 1");
+    EXPECT_EQ(ok.exitCode, 0) << ok.output;
+    EXPECT_TRUE(fs::exists(png));
+}
+
 TEST(BadInput, OptionsThatMeanNothingAlone)
 {
     // --fluid without --cleanse, --seed-mm without --seed: usage errors, not options ignored.
