@@ -161,6 +161,58 @@ TEST(LumenSegmentation, CleansingAddsTaggedFluidAndBridgesTheLevel)
     EXPECT_TRUE(std::isfinite(cleansed.cleansedAboveHU));
 }
 
+TEST(LumenSegmentation, CleansingKeepsPoolsAndFilledStretchesButNotBoneBesideThem)
+{
+    // Tube along k (axis i = 30.2, j = 47.5, radius 5 voxels, k 12..83), 2 mm voxels: a pool in
+    // its dependent half over k 20..35, the whole cross-section filled over k 56..63 (16 mm long,
+    // radius 10 mm), and a bone (+900 HU) beside the pool, 2 voxels of wall from the tube's air
+    // (i <= 35 at j = 47): within the bridge's reach of 4 voxels, so it joined the lumen before.
+    CtVolume v = test::bodyWithTube(96, 5.0, 0.0, {2.0, 2.0, 2.0});
+    const double ci = 47.5 - 96 * 0.18, cj = 47.5;
+    for (int k = 20; k < 64; ++k)
+        for (int j = 40; j <= 55; ++j)
+            for (int i = 22; i <= 39; ++i) {
+                float& h = v.hu[v.offset(i, j, k)];
+                if (h > -900.0f || (i - ci) * (i - ci) + (j - cj) * (j - cj) > 25.0) continue;
+                if (k >= 56 || (k < 36 && j < 47)) h = 500.0f;
+            }
+    for (int k = 20; k < 36; ++k)
+        for (int j = 40; j <= 55; ++j)
+            for (int i = 38; i <= 44; ++i) v.hu[v.offset(i, j, k)] = 900.0f;
+    ASSERT_LT(v.hu[v.offset(35, 47, 30)], -900.0f);
+    ASSERT_GT(v.hu[v.offset(36, 47, 30)], -900.0f);
+    SegmentOptions so;
+    so.cleanseFluid = true;
+    const LumenSegmentation seg = segmentLumen(v, so);
+    ASSERT_EQ(seg.kept.size(), 1u); // the filled stretch joins the tube's two air parts
+    auto acc = seg.lumen->getConstAccessor();
+    EXPECT_TRUE(acc.isValueOn(openvdb::Coord(30, 44, 30)));  // the pool
+    EXPECT_TRUE(acc.isValueOn(openvdb::Coord(30, 47, 60)));  // the filled stretch
+    EXPECT_TRUE(acc.isValueOn(openvdb::Coord(30, 47, 75)));  // the air beyond it
+    EXPECT_FALSE(acc.isValueOn(openvdb::Coord(41, 47, 30))); // the bone
+    EXPECT_FALSE(acc.isValueOn(openvdb::Coord(38, 47, 30)));
+}
+
+TEST(LumenSegmentation, CleansingAPhantomWithoutFluidAddsNoBone)
+{
+    // At 2.97 mm voxels the bridge reached the spine and pelvis through the wall: 21613 voxels of
+    // bone joined a 38358-voxel lumen until 2026-12-24. With fluid, the pools are kept.
+    PhantomOptions o;
+    o.dims = openvdb::Coord(128);
+    SegmentOptions so;
+    so.cleanseFluid = true;
+    const CtVolume dry = makePhantom(o).volume;
+    const LumenSegmentation plain = segmentLumen(dry), cleansed = segmentLumen(dry, so);
+    EXPECT_EQ(cleansed.lumen->activeVoxelCount(), plain.lumen->activeVoxelCount());
+    EXPECT_EQ(cleansed.fluidVoxels, 0u);
+    o.taggedFluid = true;
+    const Phantom wet = makePhantom(o);
+    const LumenSegmentation pools = segmentLumen(wet.volume, so);
+    // The pools, their level and partial-volume rim: 1.37 times the truth's fluid at this size.
+    EXPECT_GE(pools.fluidVoxels, wet.truth.fluidVoxels);
+    EXPECT_LE(pools.fluidVoxels, wet.truth.fluidVoxels * 3 / 2);
+}
+
 TEST(LumenSegmentation, CleansingDoesNotJoinTheColonToTheOutsideThroughBone)
 {
     // A bone (+900 HU, above the fluid threshold) 2 voxels from the skin and 2 from the colon air:
@@ -183,6 +235,9 @@ TEST(LumenSegmentation, CleansingDoesNotJoinTheColonToTheOutsideThroughBone)
     bool sawOutside = false;
     for (const auto& r : seg.rejected) sawOutside |= r.role == SegmentInfo::Role::Outside;
     EXPECT_TRUE(sawOutside);
+    // Nor is the bone lumen: it has no level (segment/FluidLevels.h). Before 2026-12-24 it was.
+    EXPECT_FALSE(acc.isValueOn(openvdb::Coord(20, 47, 48)));
+    EXPECT_EQ(seg.fluidVoxels, 0u);
     // The same with a seed in the tube, and without cleansing (no fluid candidates to bridge).
     so.seed = openvdb::Vec3d(30, 47, 48);
     EXPECT_EQ(segmentLumen(v, so).kept.size(), 1u);

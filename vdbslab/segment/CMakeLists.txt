@@ -1,1 +1,1 @@
-target_sources(vdbslab PRIVATE ConnectedComponents.cpp OutsideAirNecks.cpp DistanceTransform.cpp LumenSegmentation.cpp Centerline.cpp CenterlineIO.cpp CenterlinePath.cpp)
+target_sources(vdbslab PRIVATE ConnectedComponents.cpp OutsideAirNecks.cpp FluidLevels.cpp DistanceTransform.cpp LumenSegmentation.cpp Centerline.cpp CenterlineIO.cpp CenterlinePath.cpp)

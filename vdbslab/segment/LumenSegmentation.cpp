@@ -9,6 +9,7 @@
 #include <vdbslab/segment/LumenSegmentation.h>
 
 #include "segment/ConnectedComponents.h"
+#include "segment/FluidLevels.h"
 #include "segment/OutsideAirNecks.h"
 
 #include <openvdb/tools/Dense.h>
@@ -278,8 +279,10 @@ LumenSegmentation segmentLumen(const CtVolume& volume, const SegmentOptions& opt
         Mask fluid(n, 0);
         for (std::size_t o = 0; o < n; ++o) fluid[o] = volume.hu[o] > opt.fluidThresholdHU;
         // The air/fluid level is a layer of intermediate (partial-volume) values; voxels near
-        // both air and fluid bridge it.
+        // both air and fluid bridge it. Bone (above the threshold too) without a level is left out.
         candidate = dilateBox(air, dims, 2, opt.threaded); // near air, then the candidates
+        removeFluidWithoutALevel(fluid, candidate, dims);
+        checkInterrupt(opt.interrupter, 12);
         const Mask nearFluid = dilateBox(fluid, dims, 2, opt.threaded);
         for (std::size_t o = 0; o < n; ++o)
             candidate[o] = air[o] || fluid[o] || (candidate[o] && nearFluid[o]);

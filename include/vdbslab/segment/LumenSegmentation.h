@@ -30,8 +30,9 @@ struct SegmentOptions
     /// as lumen, and the partial-volume layer between air and fluid is absorbed into the lumen.
     /// Outside air and lungs are found on the air alone first, so that bone (also above the
     /// threshold) near the skin cannot join the colon to the outside air. The layer is bridged
-    /// by 2 voxels on each side: on scans coarser than about 1.5 mm that also reaches bone near
-    /// the colon through its wall, which then joins the lumen (docs/reliability.md).
+    /// by 2 voxels on each side, which on coarse scans reaches bone near the colon through its
+    /// wall; components above the threshold that do not meet the air over a level (segment/
+    /// FluidLevels.h: contact with the air below a quarter of V^(2/3)) are bone, not fluid.
     bool cleanseFluid = false;
     float fluidThresholdHU = 200.0f;
     /// Keep only the component containing this voxel (index space, or world mm when seedIsWorld).
