@@ -15,6 +15,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <sstream>
 #include <thread>
 #include <vector>
 
@@ -38,6 +39,29 @@ struct BenchArgs
     double memoryMib = 0.0;
 };
 
+/// Refuses (ResourceError, exit 5) a --res whose frames the rows would hold beyond `budget`, before
+/// any work. Counted in bytes a pixel: the reference's frames, the one before, a spare and the
+/// error measures' scratch, 128 for the run; 40 for each reference row and 80 for each slab row
+/// (its frame, the one before, its renderer's composited, hole-fill, blended and exact-layer
+/// frames), all rows side by side (passes split rows by their caches' bounds, not their frames);
+/// and 256 MiB for the process. Measured slope of the peak between 1024^2 and 2048^2 on the 128^3
+/// phantom (2026-12-24): 620 bytes a pixel for the default sweep (counted 888), 356 for `switch`
+/// (608), 236 for `tolerance` (368).
+void checkBenchFrameMemory(const std::vector<BenchConfig>& rows, int width, int height, std::uint64_t budget)
+{
+    std::uint64_t perPixel = 128;
+    for (const BenchConfig& c : rows) perPixel += c.reference ? 40 : 80;
+    const long double bytes =
+        (long double)width * height * perPixel + (long double)(std::uint64_t(256) << 20);
+    if (bytes <= (long double)budget) return;
+    std::ostringstream s;
+    s << "a " << width << "x" << height << " bench of " << rows.size() << " rows needs "
+      << double(bytes / (1024.0L * 1024 * 1024)) << " GiB for its frames (" << perPixel
+      << " bytes a pixel), more than the memory budget of " << double(budget) / (1024.0 * 1024 * 1024)
+      << " GiB (raise it with --memory-budget GiB, or fewer rows with --sweep)";
+    throw ResourceError(s.str());
+}
+
 int runBench(const BenchArgs& a, const Context& ctx)
 {
     const auto threads = limitThreads(a.cpus);
@@ -51,6 +75,7 @@ int runBench(const BenchArgs& a, const Context& ctx)
     }
     BenchOptions o;
     parseResolution(a.res, o.width, o.height);
+    checkBenchFrameMemory(configs, o.width, o.height, gibToBytes(a.budgetGiB));
     checkFolderWritable(a.outDir); // made once the input is read: a bad input leaves no folder
     Asset asset;
     std::string source = a.asset;
@@ -136,13 +161,13 @@ void addBenchCommand(CLI::App& app, Context& ctx)
     CLI::App* sub =
         app.add_subcommand("bench", "Speed against error along a fly-through (reference vs slab renderer)");
     sub->add_option("asset", a->asset, "Asset (.vdb); or --phantom N");
-    CLI::Option* phantom =
-        sub->add_option("--phantom", a->phantom, "Make the built-in phantom at N^3 instead")
-            ->check(CLI::Range(32, 1024));
+    sub->add_option("--phantom", a->phantom, "Make the built-in phantom at N^3 instead")
+        ->check(CLI::Range(32, 1024));
     sub->add_option("--memory-budget", a->budgetGiB,
-                    "Refuse a --phantom whose making and conversion would need more than this many GiB")
+                    "Refuse a --res whose frames, or a --phantom whose making and conversion, would need "
+                    "more than this many GiB")
         ->check(finiteRange(0.001, 1e6))
-        ->needs(phantom);
+        ->capture_default_str();
     sub->add_option("--frames", a->frames, "Frames along the centerline")
         ->check(CLI::Range(1, 100000))
         ->capture_default_str();
