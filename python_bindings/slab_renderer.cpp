@@ -234,7 +234,7 @@ returns how many (the paper's future work; frames are the same with or without i
     m.def(
         "bench",
         [](std::shared_ptr<PyAsset> asset, int frames, int width, int height, double fov,
-           const std::string& sweep, const std::string& preset, double memoryMib) {
+           const std::string& sweep, const std::string& preset, double memoryMib, double budgetGiB) {
             if (!asset) throw py::type_error("bench: asset must be a vdbslab.Asset");
             if (!(memoryMib >= 0.0 && memoryMib <= 1e9))
                 throw py::value_error("bench: memory_mib must be in [0, 1e9]");
@@ -242,6 +242,7 @@ returns how many (the paper's future work; frames are the same with or without i
             o.frames = frames, o.width = width, o.height = height, o.fovDeg = fov, o.preset = preset;
             o.memoryBudgetBytes = std::uint64_t(memoryMib * double(1 << 20)); // in range: checked above
             o.configs = benchSweep(sweep);
+            checkBenchFrameMemory(o.configs, width, height, gibBytes(budgetGiB, "memory_budget_gib"));
             PyInterrupter intr;
             o.interrupter = &intr;
             const Asset a = asset->snapshot();
@@ -251,13 +252,15 @@ returns how many (the paper's future work; frames are the same with or without i
         },
         py::arg("asset"), py::arg("frames") = 300, py::arg("width") = 512, py::arg("height") = 512,
         py::arg("fov") = 60.0, py::arg("sweep") = "default", py::arg("preset") = BenchOptions{}.preset,
-        py::arg("memory_mib") = 0.0,
+        py::arg("memory_mib") = 0.0, py::arg("memory_budget_gib") = 8.0,
         R"(The fly-through benchmark (`vdbslab bench`): every frame along the centerline by the exact
 reference and by each configuration of the sweep families in `sweep` (comma-separated: default,
 thickness, tolerance, step, grid, switch, pitch, prefetch, disk, warm, shading, or all; as `vdbslab bench --sweep`),
 all with the transfer function `preset` ('ctc' or 'soft-tissue', as `--preset`). Rows whose cache
 budgets exceed `memory_mib` together run in later passes along the path (0: three fifths of the
-memory available; as `--memory-mib`).
+memory available; as `--memory-mib`). A width x height whose frames would need more than
+`memory_budget_gib` (as `--memory-budget`: 128 bytes a pixel, 40 a reference row, 80 a slab row)
+raises ResourceError before any work.
 Returns the bench.json dictionary:
 {'reference_median_ms', 'frames', 'preset', 'configs': [{'config', 'median_ms', 'fps', 'psnr_median_db'
 (None when identical to the reference), 'ssim_median', ..., 'per_frame': [{'ms', 'psnr_db',

@@ -15,7 +15,6 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
-#include <sstream>
 #include <thread>
 #include <vector>
 
@@ -38,29 +37,6 @@ struct BenchArgs
     int peers = 3;
     double memoryMib = 0.0;
 };
-
-/// Refuses (ResourceError, exit 5) a --res whose frames the rows would hold beyond `budget`, before
-/// any work. Counted in bytes a pixel: the reference's frames, the one before, a spare and the
-/// error measures' scratch, 128 for the run; 40 for each reference row and 80 for each slab row
-/// (its frame, the one before, its renderer's composited, hole-fill, blended and exact-layer
-/// frames), all rows side by side (passes split rows by their caches' bounds, not their frames);
-/// and 256 MiB for the process. Measured slope of the peak between 1024^2 and 2048^2 on the 128^3
-/// phantom (2026-12-24): 620 bytes a pixel for the default sweep (counted 888), 356 for `switch`
-/// (608), 236 for `tolerance` (368).
-void checkBenchFrameMemory(const std::vector<BenchConfig>& rows, int width, int height, std::uint64_t budget)
-{
-    std::uint64_t perPixel = 128;
-    for (const BenchConfig& c : rows) perPixel += c.reference ? 40 : 80;
-    const long double bytes =
-        (long double)width * height * perPixel + (long double)(std::uint64_t(256) << 20);
-    if (bytes <= (long double)budget) return;
-    std::ostringstream s;
-    s << "a " << width << "x" << height << " bench of " << rows.size() << " rows needs "
-      << double(bytes / (1024.0L * 1024 * 1024)) << " GiB for its frames (" << perPixel
-      << " bytes a pixel), more than the memory budget of " << double(budget) / (1024.0 * 1024 * 1024)
-      << " GiB (raise it with --memory-budget GiB, or fewer rows with --sweep)";
-    throw ResourceError(s.str());
-}
 
 int runBench(const BenchArgs& a, const Context& ctx)
 {

@@ -77,6 +77,42 @@ int statedBytesPerVoxel(const std::string& input, const std::string& extra)
 
 } // namespace
 
+TEST(MemoryBudget, FramePeaksStayWithinWhatTheBudgetsCount)
+{
+    // render, flythrough and bench count bytes a pixel of their frames (docs/cli.md); what they say
+    // a run needs, under a budget too small for it, holds the run's measured peak, the process's
+    // own memory included, and is not far above it.
+    if (!kMeasuresPeaks) GTEST_SKIP() << "a sanitizer build measures no peaks of ours";
+    const std::string nii = outputPath("frames.nii.gz"), vdb = outputPath("frames.vdb");
+    ASSERT_EQ(runCli("-q phantom " + quote(nii) + " --size 64").exitCode, 0);
+    ASSERT_EQ(runCli("-q convert " + quote(nii) + " " + quote(vdb)).exitCode, 0);
+    ASSERT_EQ(runCli("-q centerline " + quote(vdb) + " --store").exitCode, 0);
+    const std::vector<std::vector<std::string>> runs = {
+        {"render", vdb, "-o", outputPath("frames.png"), "--res", "2048x2048"},
+        {"render", vdb, "-o", outputPath("frames.exr"), "--res", "2048x2048", "--renderer", "slab"},
+        {"flythrough", vdb, "-o", outputPath("frames-fly"), "--frames", "2", "--res", "2048x2048",
+         "--renderer", "slab"},
+        {"bench", vdb, "-o", outputPath("frames-bench"), "--frames", "2", "--peers", "0", "--res",
+         "1024x1024", "--sweep", "tolerance"}};
+    for (const std::vector<std::string>& args : runs) {
+        std::string line;
+        for (const std::string& a : args) line += " " + quote(a);
+        SCOPED_TRACE(line);
+        const CommandResult refused = runCli("-q" + line + " --memory-budget 0.001");
+        ASSERT_EQ(refused.exitCode, 5) << refused.output;
+        std::smatch m;
+        ASSERT_TRUE(std::regex_search(refused.output, m, std::regex("needs ([0-9.e+]+) GiB")))
+            << refused.output;
+        const double stated = std::stod(m[1]) * 1024.0 * 1024.0 * 1024.0;
+        int rc = 0;
+        const double peak = double(peakBytesOf(args, rc));
+        ASSERT_EQ(rc, 0);
+        std::printf("[memory]%s: peak %.0f MB, stated %.0f MB\n", line.c_str(), peak / 1e6, stated / 1e6);
+        EXPECT_LE(peak, stated);
+        EXPECT_GE(peak, 0.5 * stated);
+    }
+}
+
 TEST(MemoryBudget, ConversionPeakStaysWithinWhatTheBudgetCounts)
 {
     // 256 x 256 x 192 voxels (12.6 M): the arrays dominate the process's own 140-odd MB. A
@@ -92,8 +128,7 @@ TEST(MemoryBudget, ConversionPeakStaysWithinWhatTheBudgetCounts)
     const std::uint64_t base = peakBytesOf({"convert", tiny, outputPath("tiny.vdb")}, rc);
     ASSERT_EQ(rc, 0);
 
-    // (Cleansing finds no lumen in the smaller phantom, which has no fluid: its bone bridges the
-    // colon to the outside air at 3 mm voxels.)
+    // (The sanitizer build, which compares no peaks, converts without cleansing only.)
     const std::vector<std::string> variants =
         kMeasuresPeaks ? std::vector<std::string>{"", "--cleanse"} : std::vector<std::string>{""};
     for (const std::string& extra : variants) {

@@ -327,6 +327,11 @@ def test_bench_report(asset):
         assert [f["psnr_db"] for f in a["per_frame"]] == [f["psnr_db"] for f in b["per_frame"]]
     with pytest.raises(vdbslab.Error, match="unknown sweep"):
         vdbslab.bench(asset, frames=2, sweep="warp")
+    # Frames the budget cannot hold (the default sweep at 4096^2: 14 GiB) are refused before any work.
+    with pytest.raises(vdbslab.ResourceError, match="for its frames"):
+        vdbslab.bench(asset, frames=2, width=4096, height=4096)
+    with pytest.raises(vdbslab.ResourceError, match="for its frames"):
+        vdbslab.bench(asset, frames=2, width=24, height=24, memory_budget_gib=0.01)
     with pytest.raises(ValueError, match="memory_mib"):
         vdbslab.bench(asset, frames=2, memory_mib=-1)
 

@@ -9,6 +9,7 @@
 #include <vdbslab/asset/Asset.h>
 #include <vdbslab/segment/Centerline.h>
 #include <vdbslab/slab/SlabSet.h>
+#include <vdbslab/util/Error.h>
 
 #include "bench/BenchMemory.h"
 #include "bench/Quantile.h"
@@ -577,6 +578,38 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     }
     report.peakRssBytes = std::max(runPeak, peakRss());
     return report;
+}
+
+namespace {
+constexpr std::uint64_t kBenchProcessBytes = std::uint64_t(256) << 20;
+
+std::uint64_t benchFrameBytesPerPixel(const std::vector<BenchConfig>& rows)
+{
+    std::uint64_t perPixel = 128;
+    for (const BenchConfig& c : rows) perPixel += c.reference ? 40 : 80;
+    return perPixel;
+}
+} // namespace
+
+std::uint64_t benchFrameBytes(const std::vector<BenchConfig>& rows, int width, int height)
+{
+    return std::uint64_t(std::max(width, 0)) * std::uint64_t(std::max(height, 0)) *
+               benchFrameBytesPerPixel(rows) +
+           kBenchProcessBytes;
+}
+
+void checkBenchFrameMemory(const std::vector<BenchConfig>& rows, int width, int height,
+                           std::uint64_t budgetBytes)
+{
+    const std::uint64_t bytes = benchFrameBytes(rows, width, height);
+    if (bytes <= budgetBytes) return;
+    const double gib = 1024.0 * 1024.0 * 1024.0;
+    std::ostringstream s;
+    s << "a " << width << "x" << height << " bench of " << rows.size() << " rows needs "
+      << double(bytes) / gib << " GiB for its frames (" << benchFrameBytesPerPixel(rows)
+      << " bytes a pixel), more than the memory budget of " << double(budgetBytes) / gib
+      << " GiB (raise it with --memory-budget GiB, or fewer rows with --sweep)";
+    throw ResourceError(s.str());
 }
 
 void summarizeTemporalStability(BenchResult& r, const std::vector<double>& referenceChange)

@@ -224,8 +224,8 @@ public:
 
     /// Renders one frame into memory. Not thread-safe (the caches are state): one thread at a
     /// time, which may change between calls (a headless GL context is current only during a
-    /// call, and the caller's EGL context is current again after it). Deterministic for a given sequence of
-    /// frames, independent of the thread count.
+    /// call, and the caller's EGL context is current again after it). Deterministic for a given
+    /// sequence of frames, independent of the thread count.
     Image render(const Camera& camera, SlabFrameStats* stats = nullptr);
     /// The same frame into `out`, reusing its storage when it already has the camera's size (a
     /// viewer's frame loop then allocates and clears no 5 MB image per 512^2 frame: the CPU
