@@ -1,4 +1,5 @@
-// Slab renderer against the exact reference along a phantom fly-through (docs/slab-renderer.md):
+// Slab renderer against the exact reference along a fly-through of the phantom or an asset
+// (docs/slab-renderer.md):
 // a parameter sweep over runFlythroughBench (the library's bench, also `vdbslab bench`), printing
 // its markdown table: ms/frame (median, p95), fps, speedup, error vs the reference (PSNR, SSIM),
 // slabs visible / cast, cache hit rates, triangles.
@@ -6,6 +7,7 @@
 //   bench_slab_render [--size 256] [--frames 300] [--res 512] [--warps plane,portal,mesh,mipmesh]
 //                     [--caches host+texture] [--compositors cpu] [--tolerance 3]
 //                     [--per-slab-direction 0|1] [--exact-layers 0,1] [--thickness d]
+//                     [--blends 10] [--asset ASSET.vdb (instead of the phantom)]
 #include <vdbslab/asset/Asset.h>
 #include <vdbslab/bench/FlythroughBench.h>
 #include <vdbslab/phantom/Phantom.h>
@@ -41,7 +43,7 @@ int main(int argc, char** argv)
     double tolerance = 3.0;
     bool perSlab = false;
     std::string warps = "plane,portal,mesh,mipmesh", caches = "host+texture", compositors = "cpu,gl",
-                exact = "0";
+                exact = "0", blends = "", assetPath;
     for (int i = 1; i + 1 < argc; i += 2) {
         const std::string k = argv[i], v = argv[i + 1];
         if (k == "--size")
@@ -64,6 +66,10 @@ int main(int argc, char** argv)
             perSlab = v == "1";
         else if (k == "--exact-layers")
             exact = v;
+        else if (k == "--blends")
+            blends = v;
+        else if (k == "--asset")
+            assetPath = v;
         else {
             std::fprintf(stderr, "unknown option %s\n", k.c_str());
             return 2;
@@ -71,15 +77,21 @@ int main(int argc, char** argv)
     }
     openvdb::initialize();
     const auto t0 = std::chrono::steady_clock::now();
-    PhantomOptions po;
-    po.dims = openvdb::Coord(size);
-    const Phantom ph = makePhantom(po);
-    const Asset asset = buildAsset(ph.volume, segmentLumen(ph.volume));
+    Asset asset;
+    if (assetPath.empty()) {
+        PhantomOptions po;
+        po.dims = openvdb::Coord(size);
+        const Phantom ph = makePhantom(po);
+        asset = buildAsset(ph.volume, segmentLumen(ph.volume));
+    } else {
+        asset = readAsset(assetPath);
+    }
+    const std::string source = assetPath.empty() ? "the phantom " + std::to_string(size) + "^3" : assetPath;
     SlabOptions so;
     so.thickness = thickness;
     auto sets = std::make_shared<const SlabSets>(buildSlabSets(*asset.lumen, so));
     const Centerline cl = computeCenterline(*asset.lumen);
-    std::printf("phantom %d^3, thickness %d, tolerance %.1f deg, %s directions, prepared in %.1f s\n\n", size,
+    std::printf("%s, thickness %d, tolerance %.1f deg, %s directions, prepared in %.1f s\n\n", source.c_str(),
                 sets->thickness, tolerance, perSlab ? "per-slab" : "view",
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
 
@@ -90,19 +102,25 @@ int main(int argc, char** argv)
     for (const std::string& comp : split(compositors))
         for (const std::string& cache : split(caches))
             for (const std::string& warp : split(warps))
-                for (const std::string& e : split(exact)) {
-                    BenchConfig c;
-                    c.name = comp + " / " + cache + " / " + warp + " / exact " + e;
-                    c.slab.warp = parseWarpMode(warp);
-                    c.slab.cache = parseCacheMode(cache);
-                    c.slab.compositor = parseCompositor(comp);
-                    c.slab.toleranceDeg = tolerance;
-                    c.slab.perSlabDirection = perSlab;
-                    c.slab.exactLayers = std::stoi(e);
-                    o.configs.push_back(c);
-                }
+                for (const std::string& e : split(exact))
+                    for (const std::string& b :
+                         blends.empty() ? std::vector<std::string>{""} : split(blends)) {
+                        BenchConfig c;
+                        c.name = comp + " / " + cache + " / " + warp + " / exact " + e;
+                        c.slab.warp = parseWarpMode(warp);
+                        c.slab.cache = parseCacheMode(cache);
+                        c.slab.compositor = parseCompositor(comp);
+                        c.slab.toleranceDeg = tolerance;
+                        c.slab.perSlabDirection = perSlab;
+                        c.slab.exactLayers = std::stoi(e);
+                        if (!b.empty()) { // else the renderer's default
+                            c.name += " / blend " + b;
+                            c.slab.switchBlendDegrees = std::stod(b);
+                        }
+                        o.configs.push_back(c);
+                    }
     BenchReport rep = runFlythroughBench(asset, sets, cl.paths.at(0), o);
-    rep.source = "the phantom " + std::to_string(size) + "^3";
+    rep.source = source;
     std::printf("%s", benchMarkdown(rep).c_str());
     return 0;
 }
