@@ -5,6 +5,7 @@
 #include <vdbslab/render/ImageMetrics.h>
 
 #include <vdbslab/render/Camera.h>
+#include <vdbslab/render/FrameMemory.h>
 #include <vdbslab/render/Image.h>
 #include <vdbslab/render/ReferenceRenderer.h>
 #include <vdbslab/render/TransferFunction.h>
@@ -25,6 +26,7 @@ struct PyRenderer
     ReferenceRenderStats stats;
     double milliseconds = 0.0;
     int width = 0, height = 0;
+    std::uint64_t memoryBudgetBytes = 0; ///< a frame over it is refused (FrameMemory.h)
 };
 
 /// Up vector the CLI would use: the given one, or the most perpendicular world axis when it is
@@ -145,16 +147,20 @@ orthographic window width in mm (its height is frame * height / width). Image ro
     py::class_<PyRenderer>(m, "ReferenceRenderer", R"(The exact reference ray caster of an asset's density.
 
 ReferenceRenderer(asset, step=0.5, preset='ctc', exhaustive=False, shading=True, tile=32,
-termination_alpha=0.99, threaded=True, pixel_pitch=1, refine_threshold=0, beams=True, cpu_dispatch=True). step: sample distance in voxels of the smallest spacing;
+termination_alpha=0.99, threaded=True, pixel_pitch=1, refine_threshold=0, beams=True, cpu_dispatch=True,
+memory_budget_gib=8). step: sample distance in voxels of the smallest spacing;
 preset: transfer function ('ctc' endoluminal, 'soft-tissue', a .json file of control points, or the points [[HU, r, g, b, opacity], ...]: transfer_function()); exhaustive: no empty-space skipping
 (same bits, slower); beams: packets of 8x8 rays cross the air as one beam (same bits, faster; off
 to measure them); cpu_dispatch: run the march built for AVX2 where the CPU has it (same bits;
 march_instruction_set() says which runs; off to measure it); pixel_pitch: one ray per pitch x pitch pixels, upsampled (a preview speed);
 refine_threshold: with pixel_pitch > 1, adaptive refinement: rays are cast level by level where
-the coarser image bends by more than this (premultiplied RGBA, 0..1).)")
+the coarser image bends by more than this (premultiplied RGBA, 0..1); memory_budget_gib: render()
+raises ResourceError, before any work, for a camera whose frame with the asset would need more
+(the count of `vdbslab render --memory-budget`, docs/python.md).)")
         .def(py::init([](std::shared_ptr<PyAsset> asset, double step, const py::object& preset,
                          bool exhaustive, bool shading, int tile, float terminationAlpha, bool threaded,
-                         int pixelPitch, float refineThreshold, bool beams, bool cpuDispatch) {
+                         int pixelPitch, float refineThreshold, bool beams, bool cpuDispatch,
+                         double budgetGiB) {
                  if (!asset) throw py::type_error("ReferenceRenderer: asset must be a vdbslab.Asset");
                  auto r = std::make_unique<PyRenderer>();
                  r->asset = asset;
@@ -172,18 +178,23 @@ the coarser image bends by more than this (premultiplied RGBA, 0..1).)")
                  r->options.beamSkipping = beams;
                  r->options.cpuDispatch = cpuDispatch;
                  r->options.validate(); // here, not at the first render
+                 r->memoryBudgetBytes = gibBytes(budgetGiB, "memory_budget_gib");
                  return r;
              }),
              py::arg("asset"), py::arg("step") = 0.5, py::arg("preset") = "ctc",
              py::arg("exhaustive") = false, py::arg("shading") = true, py::arg("tile") = 32,
              py::arg("termination_alpha") = 0.99f, py::arg("threaded") = true, py::arg("pixel_pitch") = 1,
-             py::arg("refine_threshold") = 0.0f, py::arg("beams") = true, py::arg("cpu_dispatch") = true)
+             py::arg("refine_threshold") = 0.0f, py::arg("beams") = true, py::arg("cpu_dispatch") = true,
+             py::arg("memory_budget_gib") = 8.0)
         .def_static("march_instruction_set", &ReferenceRenderer::marchInstructionSet,
                     "The march renders with cpu_dispatch run: 'avx2' (GCC and Clang builds for x86-64, CPUs "
                     "with AVX2) or 'baseline'.")
         .def(
             "render",
             [](PyRenderer& self, const Camera& camera, bool withDepth) -> py::object {
+                camera.validate();
+                checkFrameMemory(RendererKind::Reference, camera.width, camera.height, self.asset->asset,
+                                 self.memoryBudgetBytes, "raise the renderer's memory_budget_gib");
                 PyInterrupter intr;
                 ReferenceRenderOptions opt = self.options;
                 opt.interrupter = &intr;

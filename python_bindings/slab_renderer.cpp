@@ -3,6 +3,7 @@
 #include "common.h"
 
 #include <vdbslab/bench/FlythroughBench.h>
+#include <vdbslab/render/FrameMemory.h>
 #include <vdbslab/render/SlabRenderer.h>
 #include <vdbslab/segment/Centerline.h>
 
@@ -21,6 +22,7 @@ struct PySlabRenderer
     std::mutex mutex;
     SlabFrameStats stats; ///< of the last frame; set with the GIL held
     double milliseconds = 0.0;
+    std::uint64_t memoryBudgetBytes = 0; ///< a frame over it is refused (FrameMemory.h)
 };
 
 py::dict statsDict(const PySlabRenderer& r)
@@ -77,7 +79,8 @@ exact_layers=0, step=0.5, preset='ctc', per_slab_direction=False, threaded=True,
 exact_pixel_pitch=1, shading=True, exact_refine_threshold=0, disk_cache='', disk_cache_bytes=4 GiB,
 mesh_merge=1.0, switch_blend_degrees=None, switch_fade_frames=0, deferred_shading=True,
 hole_fill=0.5, thickness=0, mesh_grid=4, pixel_spacing=0.5, margin=2, termination_alpha=0.99,
-mipmesh_error_px=1.0, host_cache_bytes=512 MiB, texture_cache_bytes=256 MiB). warp: 'plane',
+mipmesh_error_px=1.0, host_cache_bytes=512 MiB, texture_cache_bytes=256 MiB, memory_budget_gib=8).
+warp: 'plane',
 'portal', 'mesh', 'mipmesh'; cache: 'none', 'host', 'host+texture'; compositor: 'auto' (GL on a
 hardware driver, else cpu), 'cpu', 'gl'; tolerance: slab image reuse, degrees; exact_layers: layers
 nearest the eye ray cast exactly in perspective, with one ray per exact_pixel_pitch^2 pixels
@@ -101,9 +104,11 @@ warps' vertex spacing in slab image pixels (4: 2 voxels, the paper's 2x2 grid); 
 image pixel spacing in voxels (the paper's 0.5); margin: voxels the slab boxes grow by (the wall
 beyond the lumen); termination_alpha: where the slab casts and the CPU compositor stop;
 mipmesh_error_px: the mipmesh's largest projected geometric error; host_cache_bytes,
-texture_cache_bytes: the L2 and GL texture cache budgets. Keeps caches between frames: calls
-from several threads take turns (one renderer per thread renders in parallel; a GL compositor
-renders only on the thread that created it).)")
+texture_cache_bytes: the L2 and GL texture cache budgets; memory_budget_gib: render() raises
+ResourceError, before any work, for a camera whose frame with the asset would need more (the
+count of `vdbslab render --memory-budget`; the caches' budgets are apart). Keeps caches between
+frames: calls from several threads take turns (one renderer per thread renders in parallel; any
+thread may use a renderer, a GL one too).)")
         .def(py::init([](std::shared_ptr<PyAsset> asset, const std::string& warp, const std::string& cache,
                          const std::string& compositor, double tolerance, int exactLayers, double step,
                          const py::object& preset, bool perSlabDirection, bool threaded, int exactPixelPitch,
@@ -111,7 +116,8 @@ renders only on the thread that created it).)")
                          std::uint64_t diskCacheBytes, double meshMerge, py::object switchBlendDegrees,
                          int switchFadeFrames, bool deferredShading, float holeFill, int thickness,
                          int meshGrid, double pixelSpacing, int margin, float terminationAlpha,
-                         double mipmeshError, std::uint64_t hostCacheBytes, std::uint64_t textureCacheBytes) {
+                         double mipmeshError, std::uint64_t hostCacheBytes, std::uint64_t textureCacheBytes,
+                         double budgetGiB) {
                  if (!asset) throw py::type_error("SlabRenderer: asset must be a vdbslab.Asset");
                  SlabRenderOptions o;
                  o.warp = parseWarpMode(warp);
@@ -149,6 +155,7 @@ renders only on the thread that created it).)")
                  if (thickness < 0) throw py::value_error("SlabRenderer: thickness must be >= 0 voxels");
                  auto r = std::make_unique<PySlabRenderer>();
                  r->asset = asset;
+                 r->memoryBudgetBytes = gibBytes(budgetGiB, "memory_budget_gib");
                  const TransferFunction tf = transferFunctionArg(preset);
                  PyInterrupter intr; // building slab sets of a large lumen takes a while
                  intr.run([&] {
@@ -174,10 +181,14 @@ renders only on the thread that created it).)")
              py::arg("termination_alpha") = SlabRenderOptions{}.terminationAlpha,
              py::arg("mipmesh_error_px") = SlabRenderOptions{}.mipmeshScreenErrorPx,
              py::arg("host_cache_bytes") = std::uint64_t(SlabRenderOptions{}.hostCacheBytes),
-             py::arg("texture_cache_bytes") = std::uint64_t(SlabRenderOptions{}.textureCacheBytes))
+             py::arg("texture_cache_bytes") = std::uint64_t(SlabRenderOptions{}.textureCacheBytes),
+             py::arg("memory_budget_gib") = 8.0)
         .def(
             "render",
             [](PySlabRenderer& self, const Camera& camera, bool withDepth) -> py::object {
+                camera.validate();
+                checkFrameMemory(RendererKind::Slab, camera.width, camera.height, self.asset->asset,
+                                 self.memoryBudgetBytes, "raise the renderer's memory_budget_gib");
                 Image img;
                 SlabFrameStats stats;
                 double milliseconds = 0.0;
@@ -242,7 +253,8 @@ returns how many (the paper's future work; frames are the same with or without i
             o.frames = frames, o.width = width, o.height = height, o.fovDeg = fov, o.preset = preset;
             o.memoryBudgetBytes = std::uint64_t(memoryMib * double(1 << 20)); // in range: checked above
             o.configs = benchSweep(sweep);
-            checkBenchFrameMemory(o.configs, width, height, gibBytes(budgetGiB, "memory_budget_gib"));
+            checkBenchFrameMemory(o.configs, width, height, gibBytes(budgetGiB, "memory_budget_gib"),
+                                  "raise memory_budget_gib, or run fewer rows with sweep");
             PyInterrupter intr;
             o.interrupter = &intr;
             const Asset a = asset->snapshot();

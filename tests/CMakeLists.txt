@@ -40,7 +40,7 @@ vdbslab_unit_test(test_slab_set unit/test_SlabSet.cpp)
 vdbslab_unit_test(test_slab_figure unit/test_SlabFigure.cpp)
 vdbslab_unit_test(test_visibility unit/test_Visibility.cpp)
 vdbslab_unit_test(test_centerline unit/test_Centerline.cpp)
-vdbslab_unit_test(test_camera unit/test_Camera.cpp)
+vdbslab_unit_test(test_camera unit/test_Camera.cpp unit/test_FrameMemory.cpp)
 vdbslab_unit_test(test_transfer_function unit/test_TransferFunction.cpp unit/test_TransferFunctionFile.cpp)
 vdbslab_unit_test(test_reference_renderer unit/test_ReferenceRenderer.cpp unit/test_ReferenceRendererAccuracy.cpp
   unit/test_SkipStructure.cpp unit/test_RayBeam.cpp unit/test_RayPacket.cpp unit/test_LightingBatch.cpp)

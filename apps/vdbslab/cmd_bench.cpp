@@ -51,7 +51,8 @@ int runBench(const BenchArgs& a, const Context& ctx)
     }
     BenchOptions o;
     parseResolution(a.res, o.width, o.height);
-    checkBenchFrameMemory(configs, o.width, o.height, gibToBytes(a.budgetGiB));
+    checkBenchFrameMemory(configs, o.width, o.height, gibToBytes(a.budgetGiB),
+                          "raise it with --memory-budget GiB, or run fewer rows with --sweep");
     checkFolderWritable(a.outDir); // made once the input is read: a bad input leaves no folder
     Asset asset;
     std::string source = a.asset;

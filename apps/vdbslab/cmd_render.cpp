@@ -3,6 +3,7 @@
 #include "RenderCli.h"
 
 #include <vdbslab/render/DefaultView.h>
+#include <vdbslab/render/FrameMemory.h>
 #include <vdbslab/render/Image.h>
 #include <vdbslab/render/TransferFunction.h>
 #include <vdbslab/util/AtomicFile.h>
@@ -119,26 +120,8 @@ void checkFrameMemory(const RenderArgs& a, const Asset& asset, bool exr)
 {
     int w = 0, h = 0;
     parseResolution(a.res, w, h);
-    // Bytes a pixel at the peak of one frame and its writing, the slope of the peak resident set
-    // between 2048^2 and 4096^2 on the 128^3 phantom (2026-12-23): the reference 35.2 (PNG) and
-    // 39.3 (EXR), the slab renderer 54.9 and 58.9 (its composited and hole-fill frames, deferred
-    // normals); counted with a few bytes to spare, and 256 MiB for the process itself (libraries,
-    // thread pools, GL). At 12000^2 the slab renderer's peak was 7.73 GiB against 8.03 counted,
-    // the reference's with an EXR 5.54 against 5.88. The slab caches have their own budgets.
-    const std::uint64_t perPixel = (a.renderer == "slab" ? 58 : 38) + (exr ? 4 : 0);
-    std::uint64_t fixedBytes = std::uint64_t(256) << 20;
-    if (asset.density) fixedBytes += asset.density->memUsage();
-    if (asset.lumen) fixedBytes += asset.lumen->memUsage();
-    const long double bytes = (long double)w * h * perPixel + fixedBytes;
-    const std::uint64_t budget = gibToBytes(a.budgetGiB);
-    if (bytes <= (long double)budget) return;
-    std::ostringstream s;
-    s << "a " << w << "x" << h << " frame of the " << a.renderer << " renderer needs "
-      << double(bytes / (1024.0L * 1024 * 1024)) << " GiB (" << perPixel
-      << " bytes a pixel, and the asset and the process " << double(fixedBytes) / (1024.0 * 1024 * 1024)
-      << " GiB), more than the memory budget of " << a.budgetGiB
-      << " GiB (raise it with --memory-budget GiB)";
-    throw ResourceError(s.str());
+    vdbslab::checkFrameMemory(a.renderer == "slab" ? RendererKind::Slab : RendererKind::Reference, w, h,
+                              asset, gibToBytes(a.budgetGiB), "raise it with --memory-budget GiB", exr);
 }
 
 void parseResolution(const std::string& text, int& w, int& h)

@@ -336,6 +336,33 @@ def test_bench_report(asset):
         vdbslab.bench(asset, frames=2, memory_mib=-1)
 
 
+def test_renderers_refuse_frames_over_their_memory_budget(asset):
+    """A camera whose frame would need more than memory_budget_gib is refused before any work."""
+    view = asset.default_view()
+
+    def camera(n):
+        return vdbslab.Camera(eye=view["eye"], direction=view["direction"], up=view["up"], width=n, height=n)
+
+    # 0.3 GiB (307 MiB) holds 256 MiB for the process, the 64^3 asset's grids and a 512^2 slab
+    # frame (58 bytes a pixel: 14.5 MiB), not a 1024^2 one (58 MiB).
+    slab = vdbslab.SlabRenderer(asset, compositor="cpu", memory_budget_gib=0.3)
+    assert slab.render(camera(512)).shape == (512, 512, 4)
+    with pytest.raises(vdbslab.ResourceError, match=r"1024x1024 frame of the slab renderer .*memory_budget_gib"):
+        slab.render(camera(1024))
+    reference = vdbslab.ReferenceRenderer(asset, memory_budget_gib=0.3)
+    assert reference.render(camera(1024)).shape == (1024, 1024, 4)  # 38 bytes a pixel: 38 MiB
+    with pytest.raises(vdbslab.ResourceError, match="2048x2048 frame of the reference renderer"):
+        reference.render(camera(2048))
+    # The default budget (8 GiB) refuses the largest camera at once (65536^2: 148 GiB).
+    with pytest.raises(vdbslab.ResourceError, match="65536x65536"):
+        vdbslab.ReferenceRenderer(asset).render(camera(65536))
+    for bad in (0, -1, float("nan")):
+        with pytest.raises(ValueError, match="memory_budget_gib"):
+            vdbslab.ReferenceRenderer(asset, memory_budget_gib=bad)
+        with pytest.raises(ValueError, match="memory_budget_gib"):
+            vdbslab.SlabRenderer(asset, memory_budget_gib=bad)
+
+
 def test_slab_renderer_tuning_options(asset):
     """The slab renderer's tuning options reach it: the image changes, the budgets act, bad values raise."""
     view = asset.default_view()

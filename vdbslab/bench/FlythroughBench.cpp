@@ -4,6 +4,7 @@
 // Rows whose caches would not fit in memory together fly the path in later passes
 // (bench/BenchMemory.h), each with the reference rendered again.
 #include <vdbslab/bench/FlythroughBench.h>
+#include <vdbslab/render/FrameMemory.h>
 #include <vdbslab/render/TransferFunctionFile.h>
 
 #include <vdbslab/asset/Asset.h>
@@ -581,8 +582,6 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
 }
 
 namespace {
-constexpr std::uint64_t kBenchProcessBytes = std::uint64_t(256) << 20;
-
 std::uint64_t benchFrameBytesPerPixel(const std::vector<BenchConfig>& rows)
 {
     std::uint64_t perPixel = 128;
@@ -595,20 +594,21 @@ std::uint64_t benchFrameBytes(const std::vector<BenchConfig>& rows, int width, i
 {
     return std::uint64_t(std::max(width, 0)) * std::uint64_t(std::max(height, 0)) *
                benchFrameBytesPerPixel(rows) +
-           kBenchProcessBytes;
+           kProcessBytes;
 }
 
 void checkBenchFrameMemory(const std::vector<BenchConfig>& rows, int width, int height,
-                           std::uint64_t budgetBytes)
+                           std::uint64_t budgetBytes, const std::string& hint)
 {
     const std::uint64_t bytes = benchFrameBytes(rows, width, height);
     if (bytes <= budgetBytes) return;
     const double gib = 1024.0 * 1024.0 * 1024.0;
     std::ostringstream s;
+    s.precision(4);
     s << "a " << width << "x" << height << " bench of " << rows.size() << " rows needs "
       << double(bytes) / gib << " GiB for its frames (" << benchFrameBytesPerPixel(rows)
-      << " bytes a pixel), more than the memory budget of " << double(budgetBytes) / gib
-      << " GiB (raise it with --memory-budget GiB, or fewer rows with --sweep)";
+      << " bytes a pixel), more than the memory budget of " << double(budgetBytes) / gib << " GiB (" << hint
+      << ")";
     throw ResourceError(s.str());
 }
 

@@ -171,14 +171,15 @@ BenchReport runFlythroughBench(const Asset& asset, const BenchOptions& options);
 /// reference's frames (its frame, the one before, a spare, the error measures' scratch), 40 for
 /// each reference row and 80 for each slab row (its frame, the one before, its renderer's
 /// composited, hole-fill, blended and exact-layer frames), all rows side by side (passes split
-/// rows by their caches' bounds, not their frames), and 256 MiB for the process. Measured: 620
+/// rows by their caches' bounds, not their frames), and kProcessBytes (FrameMemory.h). Measured: 620
 /// bytes a pixel for the default sweep (counted 888), 356 for `switch` (608), 236 for
 /// `tolerance` (368), the slope of the peak between 1024^2 and 2048^2 (2026-12-24).
 std::uint64_t benchFrameBytes(const std::vector<BenchConfig>& rows, int width, int height);
-/// Throws ResourceError when benchFrameBytes exceeds `budgetBytes` (the CLI's and Python's
-/// `bench` call it before any work; runFlythroughBench does not).
+/// Throws ResourceError when benchFrameBytes exceeds `budgetBytes`; `hint` ends the message in
+/// parentheses (how to raise the budget or run fewer rows). The CLI's and Python's `bench` call it before any
+/// work; runFlythroughBench does not.
 void checkBenchFrameMemory(const std::vector<BenchConfig>& rows, int width, int height,
-                           std::uint64_t budgetBytes);
+                           std::uint64_t budgetBytes, const std::string& hint);
 
 /// Fills r's popping figures (popMedian ... popSwitchLocalWorst, planeCrossings, setSwitches)
 /// from its per-frame `change` and `events` and the reference's per-frame change (frame 0 is the
