@@ -253,8 +253,8 @@ returns how many (the paper's future work; frames are the same with or without i
             o.frames = frames, o.width = width, o.height = height, o.fovDeg = fov, o.preset = preset;
             o.memoryBudgetBytes = std::uint64_t(memoryMib * double(1 << 20)); // in range: checked above
             o.configs = benchSweep(sweep);
-            checkBenchFrameMemory(o.configs, width, height, gibBytes(budgetGiB, "memory_budget_gib"),
-                                  "raise memory_budget_gib, or run fewer rows with sweep");
+            o.frameBudgetBytes = gibBytes(budgetGiB, "memory_budget_gib");
+            checkBenchFrameMemory(o.configs, width, height, o.frameBudgetBytes, "raise memory_budget_gib");
             PyInterrupter intr;
             o.interrupter = &intr;
             const Asset a = asset->snapshot();
@@ -270,9 +270,10 @@ reference and by each configuration of the sweep families in `sweep` (comma-sepa
 thickness, tolerance, step, grid, switch, pitch, prefetch, disk, warm, shading, or all; as `vdbslab bench --sweep`),
 all with the transfer function `preset` ('ctc' or 'soft-tissue', as `--preset`). Rows whose cache
 budgets exceed `memory_mib` together run in later passes along the path (0: three fifths of the
-memory available; as `--memory-mib`). A width x height whose frames would need more than
-`memory_budget_gib` (as `--memory-budget`: 128 bytes a pixel, 40 a reference row, 80 a slab row)
-raises ResourceError before any work.
+memory available; as `--memory-mib`), and so do rows whose frames exceed `memory_budget_gib`
+beside the reference's (as `--memory-budget`: 128 bytes a pixel for the reference's, 40 a
+reference row, 80 a slab row, and 256 MiB); a width x height at which even one row alone would
+not fit raises ResourceError before any work.
 Returns the bench.json dictionary:
 {'reference_median_ms', 'frames', 'preset', 'configs': [{'config', 'median_ms', 'fps', 'psnr_median_db'
 (None when identical to the reference), 'ssim_median', ..., 'per_frame': [{'ms', 'psnr_db',

@@ -51,8 +51,9 @@ int runBench(const BenchArgs& a, const Context& ctx)
     }
     BenchOptions o;
     parseResolution(a.res, o.width, o.height);
-    checkBenchFrameMemory(configs, o.width, o.height, gibToBytes(a.budgetGiB),
-                          "raise it with --memory-budget GiB, or run fewer rows with --sweep");
+    o.frameBudgetBytes = gibToBytes(a.budgetGiB); // rows beyond it run in later passes
+    checkBenchFrameMemory(configs, o.width, o.height, o.frameBudgetBytes,
+                          "raise it with --memory-budget GiB");
     checkFolderWritable(a.outDir); // made once the input is read: a bad input leaves no folder
     Asset asset;
     std::string source = a.asset;
@@ -141,8 +142,9 @@ void addBenchCommand(CLI::App& app, Context& ctx)
     sub->add_option("--phantom", a->phantom, "Make the built-in phantom at N^3 instead")
         ->check(CLI::Range(32, 1024));
     sub->add_option("--memory-budget", a->budgetGiB,
-                    "Refuse a --res whose frames, or a --phantom whose making and conversion, would need "
-                    "more than this many GiB")
+                    "Run the rows whose frames would not fit this many GiB side by side in later passes; "
+                    "refuse a --res at which one row alone, or a --phantom whose making and conversion, "
+                    "would need more")
         ->check(finiteRange(0.001, 1e6))
         ->capture_default_str();
     sub->add_option("--frames", a->frames, "Frames along the centerline")

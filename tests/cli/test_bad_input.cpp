@@ -359,15 +359,16 @@ TEST(BadInput, PhantomAndBenchPhantomOverTheMemoryBudget)
     EXPECT_EQ(b.exitCode, 5) << b.output; // 1024^3 at 10 bytes a voxel: over the default 8 GiB
     EXPECT_EQ(countLines(b.output), 1) << b.output;
     EXPECT_FALSE(fs::exists(dir));
-    // The budget bounds the frames too, with or without --phantom: the default sweep's 10 rows hold
-    // 888 bytes a pixel of frames, 14 GiB at 4096^2. Checked before the input is read.
+    // The budget bounds the frames too, with or without --phantom: rows that do not fit side by
+    // side run in passes, but even one row at a time the reference's frames and a slab row's hold
+    // 208 bytes a pixel, 52 GiB at 16384^2. Checked before the input is read.
     for (const std::string& args :
-         {std::string("x.vdb --res 4096x4096"), std::string("x.vdb --res 512x512 --memory-budget 0.2"),
-          std::string("--phantom 64 --res 4096x4096")}) {
+         {std::string("x.vdb --res 16384x16384"), std::string("x.vdb --res 512x512 --memory-budget 0.2"),
+          std::string("--phantom 64 --res 16384x16384")}) {
         const CommandResult f = runCli("-q bench " + args + " -o " + quote(dir) + " --frames 2");
         EXPECT_EQ(f.exitCode, 5) << args << ": " << f.output;
         EXPECT_EQ(countLines(f.output), 1) << f.output;
-        EXPECT_NE(f.output.find("for its frames"), std::string::npos) << f.output;
+        EXPECT_NE(f.output.find("for its frames, one row at a time"), std::string::npos) << f.output;
         EXPECT_FALSE(fs::exists(dir));
     }
 }

@@ -3,10 +3,15 @@
 // resident memory stays within that need.
 #include "CliTestUtil.h"
 
+#include <algorithm>
 #include <cstring>
 #include <fcntl.h>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <regex>
+#include <set>
+#include <string>
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -104,9 +109,30 @@ TEST(MemoryBudget, FramePeaksStayWithinWhatTheBudgetsCount)
         ASSERT_TRUE(std::regex_search(refused.output, m, std::regex("needs ([0-9.e+]+) GiB")))
             << refused.output;
         const double stated = std::stod(m[1]) * 1024.0 * 1024.0 * 1024.0;
+        // The bench states the least its frames need, one row at a time: under a budget of that
+        // (and the rounding of the figure) its three rows run in three passes and keep within it.
+        std::vector<std::string> run = args;
+        const bool bench = args[0] == "bench";
+        if (bench) run.insert(run.end(), {"--memory-budget", std::to_string(std::stod(m[1]) * 1.001)});
         int rc = 0;
-        const double peak = double(peakBytesOf(args, rc));
+        double peak = double(peakBytesOf(run, rc));
         ASSERT_EQ(rc, 0);
+        if (bench) {
+            std::ifstream json(args.at(3) + "/bench.json"); // the -o folder
+            const std::string text((std::istreambuf_iterator<char>(json)), std::istreambuf_iterator<char>());
+            std::set<std::string> passes;
+            const std::regex pass("\"pass\": *([0-9]+)");
+            for (auto it = std::sregex_iterator(text.begin(), text.end(), pass); it != std::sregex_iterator();
+                 ++it)
+                passes.insert((*it)[1]);
+            EXPECT_EQ(passes.size(), 3u) << text.substr(0, 2000);
+            // The bench resets the kernel's high-water mark before each frame (to measure each
+            // row's transient memory), so the exit's maximum resident set is only the last
+            // window's; the run's own peak is the most of every window.
+            std::smatch p;
+            ASSERT_TRUE(std::regex_search(text, p, std::regex("\"peak_rss_bytes\": *([0-9]+)")));
+            peak = std::max(peak, std::stod(p[1]));
+        }
         std::printf("[memory]%s: peak %.0f MB, stated %.0f MB\n", line.c_str(), peak / 1e6, stated / 1e6);
         EXPECT_LE(peak, stated);
         EXPECT_GE(peak, 0.5 * stated);

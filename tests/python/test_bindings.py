@@ -328,10 +328,18 @@ def test_bench_report(asset):
     with pytest.raises(vdbslab.Error, match="unknown sweep"):
         vdbslab.bench(asset, frames=2, sweep="warp")
     # Frames the budget cannot hold (the default sweep at 4096^2: 14 GiB) are refused before any work.
-    with pytest.raises(vdbslab.ResourceError, match="for its frames"):
-        vdbslab.bench(asset, frames=2, width=4096, height=4096)
-    with pytest.raises(vdbslab.ResourceError, match="for its frames"):
+    # Frames the budget cannot hold even one row at a time (at 16384^2: 208 bytes a pixel, 52 GiB)
+    # are refused before any work.
+    with pytest.raises(vdbslab.ResourceError, match="for its frames, one row at a time"):
+        vdbslab.bench(asset, frames=2, width=16384, height=16384)
+    with pytest.raises(vdbslab.ResourceError, match="memory_budget_gib"):
         vdbslab.bench(asset, frames=2, width=24, height=24, memory_budget_gib=0.01)
+    # Frames that do not fit side by side run in passes: 256 MiB for the process, 128 bytes a pixel
+    # for the reference's frames and 80 for one slab row's hold one row at a time, not two.
+    least = (256 * 2**20 + 64 * 64 * (128 + 80) + 1000) / 2**30
+    split = vdbslab.bench(asset, frames=2, width=64, height=64, sweep="tolerance", memory_budget_gib=least)
+    assert [c["pass"] for c in split["configs"]] == [0, 1, 2]
+    assert split["frame_budget_bytes"] == int(least * 2**30)
     with pytest.raises(ValueError, match="memory_mib"):
         vdbslab.bench(asset, frames=2, memory_mib=-1)
 

@@ -20,6 +20,21 @@ TEST(BenchMemory, PassesKeepTheRowOrderAndTheBudget)
     EXPECT_EQ(packPasses({0, 0}, 1), Passes({{0, 1}})); // reference rows hold no caches
 }
 
+TEST(BenchMemory, PassesKeepTheRowsFramesWithinTheirBudget)
+{
+    using Passes = std::vector<std::vector<std::size_t>>;
+    const std::vector<std::uint64_t> bounds{0, 5, 5, 12, 0, 3};
+    const std::vector<std::uint64_t> frames{4, 8, 8, 8, 4, 8};
+    EXPECT_EQ(packPasses(bounds, 0, frames, 0), Passes({{0, 1, 2, 3, 4, 5}}));
+    EXPECT_EQ(packPasses(bounds, 0, frames, 40), Passes({{0, 1, 2, 3, 4, 5}})); // 40 exactly
+    EXPECT_EQ(packPasses(bounds, 0, frames, 20), Passes({{0, 1, 2}, {3, 4, 5}}));
+    EXPECT_EQ(packPasses(bounds, 0, frames, 8), Passes({{0}, {1}, {2}, {3}, {4}, {5}}));
+    EXPECT_EQ(packPasses(bounds, 0, frames, 1), Passes({{0}, {1}, {2}, {3}, {4}, {5}})); // each alone
+    // Both budgets: a pass splits where either would be exceeded.
+    EXPECT_EQ(packPasses(bounds, 10, frames, 16), Passes({{0, 1}, {2}, {3, 4}, {5}}));
+    EXPECT_EQ(packPasses({0, 0}, 1, {4, 4}, 4), Passes({{0}, {1}})); // reference rows' frames count
+}
+
 TEST(BenchMemory, CacheBoundsFollowTheCacheMode)
 {
     SlabRenderOptions o;

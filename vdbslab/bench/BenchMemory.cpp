@@ -31,18 +31,23 @@ std::uint64_t cacheBoundBytes(const SlabRenderOptions& o)
 }
 
 std::vector<std::vector<std::size_t>> packPasses(const std::vector<std::uint64_t>& bounds,
-                                                 std::uint64_t budget)
+                                                 std::uint64_t budget,
+                                                 const std::vector<std::uint64_t>& frameBytes,
+                                                 std::uint64_t frameBudget)
 {
     std::vector<std::vector<std::size_t>> passes;
-    std::uint64_t used = 0;
+    std::uint64_t used = 0, framesUsed = 0;
     for (std::size_t i = 0; i < bounds.size(); ++i) {
+        const std::uint64_t frames = i < frameBytes.size() ? frameBytes[i] : 0;
         const bool fits = budget == 0 || used + bounds[i] <= budget || bounds[i] == 0;
-        if (passes.empty() || (!fits && !passes.back().empty() && used > 0)) {
+        const bool framesFit = frameBudget == 0 || framesUsed + frames <= frameBudget;
+        if (passes.empty() || (!fits && !passes.back().empty() && used > 0) ||
+            (!framesFit && !passes.back().empty() && framesUsed > 0)) {
             passes.emplace_back();
-            used = 0;
+            used = 0, framesUsed = 0;
         }
         passes.back().push_back(i);
-        used += bounds[i];
+        used += bounds[i], framesUsed += frames;
     }
     return passes;
 }

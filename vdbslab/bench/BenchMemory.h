@@ -21,10 +21,13 @@ std::uint64_t procBytes(const char* file, const char* key);
 std::uint64_t cacheBoundBytes(const SlabRenderOptions& options);
 
 /// Rows (in order, never reordered: a disk-reading row follows the row that fills its database)
-/// packed into passes whose bounds sum to at most `budget`; a row over the budget alone runs
-/// in a pass of its own, and rows bounded by 0 (reference rows) join the current pass. A budget
-/// of 0 means no limit: one pass.
+/// packed into passes whose cache bounds sum to at most `budget` and whose frames (`frameBytes`,
+/// per row; none where shorter) to at most `frameBudget`; a row over a budget alone runs in a
+/// pass of its own, and rows bounded by 0 (reference rows) join the current pass as far as their
+/// frames fit. A budget of 0 means no limit: one pass.
 std::vector<std::vector<std::size_t>> packPasses(const std::vector<std::uint64_t>& bounds,
-                                                 std::uint64_t budget);
+                                                 std::uint64_t budget,
+                                                 const std::vector<std::uint64_t>& frameBytes = {},
+                                                 std::uint64_t frameBudget = 0);
 
 } // namespace vdbslab::bench_detail

@@ -61,6 +61,7 @@ std::string benchJson(const BenchReport& rep)
     j["reference_median_ms"] = rep.referenceMedianMs;
     j["peak_rss_bytes"] = rep.peakRssBytes;
     j["memory_budget_bytes"] = rep.memoryBudgetBytes;
+    j["frame_budget_bytes"] = rep.frameBudgetBytes;
     j["pass_reference_median_ms"] = rep.passReferenceMedianMs;
     j["reference_change"] = rep.referenceChange;
     j["peer_frames"] = rep.peerFrames;
@@ -139,8 +140,11 @@ std::string benchMarkdown(const BenchReport& rep)
     if (rep.passReferenceMedianMs.size() > 1) {
         s << "The rows ran in " << rep.passReferenceMedianMs.size()
           << " passes along the path, as many side by "
-          << "side as " << double(rep.memoryBudgetBytes) / double(1 << 20)
-          << " MiB of cache budgets hold; each pass rendered the reference again (the same frames: reference "
+          << "side as " << double(rep.memoryBudgetBytes) / double(1 << 20) << " MiB of cache budgets";
+        if (rep.frameBudgetBytes > 0)
+            s << " and " << double(rep.frameBudgetBytes) / double(1 << 20)
+              << " MiB for the frames (the reference's and the process's included)";
+        s << " hold; each pass rendered the reference again (the same frames: reference "
              "median ";
         for (std::size_t i = 0; i < rep.passReferenceMedianMs.size(); ++i)
             s << (i ? ", " : "") << rep.passReferenceMedianMs[i];

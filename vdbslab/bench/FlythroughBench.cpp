@@ -370,7 +370,20 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
     std::vector<std::uint64_t> bounds(o.configs.size(), 0);
     for (std::size_t c = 0; c < o.configs.size(); ++c)
         if (!o.configs[c].reference) bounds[c] = bench_detail::cacheBoundBytes(rowOptions[c]);
-    std::vector<std::vector<std::size_t>> passes = bench_detail::packPasses(bounds, budget);
+    // The frames too, where a frame budget is given: the rows' frames beside the reference's.
+    std::vector<std::uint64_t> frameBytes(o.configs.size(), 0);
+    std::uint64_t frameBudget = 0;
+    if (o.frameBudgetBytes > 0) {
+        checkBenchFrameMemory(o.configs, o.width, o.height, o.frameBudgetBytes,
+                              "raise the bench's frame budget");
+        for (std::size_t c = 0; c < o.configs.size(); ++c)
+            frameBytes[c] = benchRowFrameBytes(o.configs[c], o.width, o.height);
+        // At least 1 (0 would mean no limit); the check above leaves room for the largest row.
+        frameBudget = std::max<std::uint64_t>(
+            o.frameBudgetBytes - benchReferenceFrameBytes(o.width, o.height) - kProcessBytes, 1);
+    }
+    std::vector<std::vector<std::size_t>> passes =
+        bench_detail::packPasses(bounds, budget, frameBytes, frameBudget);
     if (passes.empty()) passes.emplace_back(); // no rows: the reference alone
 
     BenchReport report;
@@ -441,6 +454,8 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
                 BenchResult& r = report.results[c];
                 Image img = std::move(spare[c]);
                 SlabFrameStats st;
+                // The peak since the last reset (the reference's frame, a pass's set-up) first.
+                runPeak = std::max(runPeak, peakRss());
                 if (rssWindows) rssWindows = resetPeakRss();
                 const std::uint64_t rssBefore = bench_detail::procBytes("/proc/self/status", "VmRSS:");
                 t0 = Clock::now();
@@ -502,6 +517,7 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
             quantile(std::vector<double>(refMs.begin() + (refMs.size() > 1), refMs.end()), 0.5));
     report.referenceMedianMs = report.passReferenceMedianMs.at(0);
     report.memoryBudgetBytes = budget;
+    report.frameBudgetBytes = o.frameBudgetBytes;
     if (o.peerFrames > 0) { // after the sweep, so that no peer shares the machine with it
         const int n = std::min<int>(o.peerFrames, int(poses.size()));
         std::vector<Camera> cams;
@@ -582,33 +598,56 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
 }
 
 namespace {
-std::uint64_t benchFrameBytesPerPixel(const std::vector<BenchConfig>& rows)
+std::uint64_t pixels(int width, int height)
 {
-    std::uint64_t perPixel = 128;
-    for (const BenchConfig& c : rows) perPixel += c.reference ? 40 : 80;
-    return perPixel;
+    return std::uint64_t(std::max(width, 0)) * std::uint64_t(std::max(height, 0));
+}
+
+std::uint64_t largestRowFrameBytes(const std::vector<BenchConfig>& rows, int width, int height)
+{
+    std::uint64_t most = 0;
+    for (const BenchConfig& c : rows) most = std::max(most, benchRowFrameBytes(c, width, height));
+    return most;
 }
 } // namespace
 
+std::uint64_t benchReferenceFrameBytes(int width, int height)
+{
+    return pixels(width, height) * 128;
+}
+
+std::uint64_t benchRowFrameBytes(const BenchConfig& row, int width, int height)
+{
+    return pixels(width, height) * (row.reference ? 40 : 80);
+}
+
 std::uint64_t benchFrameBytes(const std::vector<BenchConfig>& rows, int width, int height)
 {
-    return std::uint64_t(std::max(width, 0)) * std::uint64_t(std::max(height, 0)) *
-               benchFrameBytesPerPixel(rows) +
+    std::uint64_t bytes = benchReferenceFrameBytes(width, height) + kProcessBytes;
+    for (const BenchConfig& c : rows) bytes += benchRowFrameBytes(c, width, height);
+    return bytes;
+}
+
+std::uint64_t benchLeastFrameBytes(const std::vector<BenchConfig>& rows, int width, int height)
+{
+    return benchReferenceFrameBytes(width, height) + largestRowFrameBytes(rows, width, height) +
            kProcessBytes;
 }
 
 void checkBenchFrameMemory(const std::vector<BenchConfig>& rows, int width, int height,
                            std::uint64_t budgetBytes, const std::string& hint)
 {
-    const std::uint64_t bytes = benchFrameBytes(rows, width, height);
+    const std::uint64_t bytes = benchLeastFrameBytes(rows, width, height);
     if (bytes <= budgetBytes) return;
     const double gib = 1024.0 * 1024.0 * 1024.0;
+    const std::uint64_t px = std::max<std::uint64_t>(pixels(width, height), 1);
     std::ostringstream s;
     s.precision(4);
-    s << "a " << width << "x" << height << " bench of " << rows.size() << " rows needs "
-      << double(bytes) / gib << " GiB for its frames (" << benchFrameBytesPerPixel(rows)
-      << " bytes a pixel), more than the memory budget of " << double(budgetBytes) / gib << " GiB (" << hint
-      << ")";
+    s << "a " << width << "x" << height << " bench needs " << double(bytes) / gib
+      << " GiB for its frames, one row at a time (" << benchReferenceFrameBytes(width, height) / px
+      << " bytes a pixel for the reference's and " << largestRowFrameBytes(rows, width, height) / px
+      << " for its largest row), more than the memory budget of " << double(budgetBytes) / gib << " GiB ("
+      << hint << ")";
     throw ResourceError(s.str());
 }
 

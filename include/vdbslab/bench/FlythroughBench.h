@@ -93,6 +93,11 @@ struct BenchOptions
     /// speedup taken against its own pass's reference. 0: three fifths of the memory available
     /// at the start (/proc/meminfo), or one pass where that is unknown.
     std::uint64_t memoryBudgetBytes = 0;
+    /// The most the frames may hold, with kProcessBytes (the CLI's `--memory-budget`): rows whose
+    /// frames (benchRowFrameBytes) would not fit beside the reference's (benchReferenceFrameBytes)
+    /// run in later passes, as for the caches; runFlythroughBench throws ResourceError where one
+    /// row alone would not fit (checkBenchFrameMemory). 0: no limit.
+    std::uint64_t frameBudgetBytes = 0;
 };
 
 struct BenchResult
@@ -139,7 +144,7 @@ struct BenchResult
     /// frames' time), and the share of L2 hits that a prefetch had cast.
     double prefetchedPerFrame = 0, prefetchHitShare = 0;
     double diskHitsPerFrame = 0; ///< slab rows: images read from the L3 disk database per frame (mean)
-    int pass = 0;                ///< the pass along the path it ran in (BenchOptions::memoryBudgetBytes)
+    int pass = 0;                ///< the pass along the path it ran in (BenchOptions' budgets)
 };
 
 struct BenchReport
@@ -150,6 +155,7 @@ struct BenchReport
     double referenceMedianMs = 0; ///< the reference with skipping, the speedup's unit (first pass)
     std::vector<double> passReferenceMedianMs; ///< the same in each pass along the path
     std::uint64_t memoryBudgetBytes = 0;       ///< the budget the passes were packed to (0: none)
+    std::uint64_t frameBudgetBytes = 0;        ///< BenchOptions::frameBudgetBytes (0: none)
     std::vector<double> referenceChange;       ///< per frame, as BenchResult::change
     std::uint64_t peakRssBytes = 0;            ///< the whole run's
     std::vector<BenchResult> results;
@@ -167,17 +173,22 @@ BenchReport runFlythroughBench(const Asset& asset, std::shared_ptr<const SlabSet
 /// stored or built slab sets (the CLI's and Python's `bench`).
 BenchReport runFlythroughBench(const Asset& asset, const BenchOptions& options);
 
-/// The most the bench's frames hold for `rows` at width x height, in bytes: per pixel 128 for the
-/// reference's frames (its frame, the one before, a spare, the error measures' scratch), 40 for
-/// each reference row and 80 for each slab row (its frame, the one before, its renderer's
-/// composited, hole-fill, blended and exact-layer frames), all rows side by side (passes split
-/// rows by their caches' bounds, not their frames), and kProcessBytes (FrameMemory.h). Measured: 620
-/// bytes a pixel for the default sweep (counted 888), 356 for `switch` (608), 236 for
-/// `tolerance` (368), the slope of the peak between 1024^2 and 2048^2 (2026-12-24).
+/// The bench's frames at width x height, in bytes: those of the reference that every pass
+/// renders, 128 a pixel (its frame, the one before, a spare, the error measures' scratch), and a
+/// row's, 40 a pixel for a reference row and 80 for a slab row (its frame, the one before, its
+/// renderer's composited, hole-fill, blended and exact-layer frames).
+std::uint64_t benchReferenceFrameBytes(int width, int height);
+std::uint64_t benchRowFrameBytes(const BenchConfig& row, int width, int height);
+/// What the frames of `rows` hold side by side in one pass, with kProcessBytes (FrameMemory.h).
+/// Measured: 620 bytes a pixel for the default sweep (counted 888), 356 for `switch` (608), 236
+/// for `tolerance` (368), the slope of the peak between 1024^2 and 2048^2 (2026-12-24).
 std::uint64_t benchFrameBytes(const std::vector<BenchConfig>& rows, int width, int height);
-/// Throws ResourceError when benchFrameBytes exceeds `budgetBytes`; `hint` ends the message in
-/// parentheses (how to raise the budget or run fewer rows). The CLI's and Python's `bench` call it before any
-/// work; runFlythroughBench does not.
+/// The least they need: the reference's frames, the largest row's alone and kProcessBytes; under
+/// a frame budget between the two, the rows run in as many passes as it takes.
+std::uint64_t benchLeastFrameBytes(const std::vector<BenchConfig>& rows, int width, int height);
+/// Throws ResourceError when benchLeastFrameBytes exceeds `budgetBytes`; `hint` ends the message
+/// in parentheses (how to raise the budget). The CLI's and Python's `bench` call it before any
+/// work, and runFlythroughBench with a frameBudgetBytes.
 void checkBenchFrameMemory(const std::vector<BenchConfig>& rows, int width, int height,
                            std::uint64_t budgetBytes, const std::string& hint);
 
