@@ -193,7 +193,7 @@ raises ResourceError, before any work, for a camera whose frame with the asset w
             "render",
             [](PyRenderer& self, const Camera& camera, bool withDepth) -> py::object {
                 camera.validate();
-                checkFrameMemory(RendererKind::Reference, camera.width, camera.height, self.asset->asset,
+                checkFrameMemory(referenceFrameCost(), camera.width, camera.height, self.asset->asset,
                                  self.memoryBudgetBytes, "raise the renderer's memory_budget_gib");
                 PyInterrupter intr;
                 ReferenceRenderOptions opt = self.options;

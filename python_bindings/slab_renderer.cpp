@@ -187,8 +187,9 @@ thread may use a renderer, a GL one too).)")
             "render",
             [](PySlabRenderer& self, const Camera& camera, bool withDepth) -> py::object {
                 camera.validate();
-                checkFrameMemory(RendererKind::Slab, camera.width, camera.height, self.asset->asset,
-                                 self.memoryBudgetBytes, "raise the renderer's memory_budget_gib");
+                checkFrameMemory(slabFrameCost(self.renderer->options()), camera.width, camera.height,
+                                 self.asset->asset, self.memoryBudgetBytes,
+                                 "raise the renderer's memory_budget_gib");
                 Image img;
                 SlabFrameStats stats;
                 double milliseconds = 0.0;
@@ -272,7 +273,7 @@ all with the transfer function `preset` ('ctc' or 'soft-tissue', as `--preset`).
 budgets exceed `memory_mib` together run in later passes along the path (0: three fifths of the
 memory available; as `--memory-mib`), and so do rows whose frames exceed `memory_budget_gib`
 beside the reference's (as `--memory-budget`: 128 bytes a pixel for the reference's, 40 a
-reference row, 80 a slab row, and 256 MiB); a width x height at which even one row alone would
+reference row, 84 a slab row, 20 more with exact layers, and 256 MiB); a width x height at which even one row alone would
 not fit raises ResourceError before any work.
 Returns the bench.json dictionary:
 {'reference_median_ms', 'frames', 'preset', 'configs': [{'config', 'median_ms', 'fps', 'psnr_median_db'

@@ -21,6 +21,13 @@ FrameRenderer::FrameRenderer(const RenderArgs& a, const Asset& asset, Interrupte
         if (!mReferenceOptions.exhaustive) mReference->skipStructure(); // built once, not per frame
         return;
     }
+    auto sets = std::make_shared<const SlabSets>(slabSetsOf(asset, a.thickness, interrupter));
+    mSlab = std::make_unique<SlabRenderer>(asset.density, asset.lumen, std::move(sets), tf,
+                                           slabRenderOptions(a, interrupter));
+}
+
+SlabRenderOptions slabRenderOptions(const RenderArgs& a, Interrupter* interrupter)
+{
     SlabRenderOptions o;
     o.warp = parseWarpMode(a.warp);
     o.cache = parseCacheMode(a.cache);
@@ -38,8 +45,7 @@ FrameRenderer::FrameRenderer(const RenderArgs& a, const Asset& asset, Interrupte
     o.diskCachePath = a.diskCache;
     o.diskCacheBytes = std::uint64_t(a.diskCacheMiB * 1048576.0);
     o.interrupter = interrupter; // Ctrl-C stops a slab frame's casts too
-    auto sets = std::make_shared<const SlabSets>(slabSetsOf(asset, a.thickness, interrupter));
-    mSlab = std::make_unique<SlabRenderer>(asset.density, asset.lumen, std::move(sets), tf, o);
+    return o;
 }
 
 void FrameRenderer::render(const Camera& camera, Image& out)

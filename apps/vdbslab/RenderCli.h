@@ -70,5 +70,7 @@ Camera makeCamera(const RenderArgs& a, const openvdb::Vec3d& eye, const openvdb:
 /// Limits TBB to `cpus` threads for the lifetime of the returned object (0 = no limit).
 std::shared_ptr<void> limitThreads(int cpus);
 ReferenceRenderOptions renderOptions(const RenderArgs& a, Interrupter* interrupter);
+/// The slab renderer's options from the common ones (FrameRenderer.cpp).
+SlabRenderOptions slabRenderOptions(const RenderArgs& a, Interrupter* interrupter);
 
 } // namespace vdbslab::cli

@@ -120,8 +120,10 @@ void checkFrameMemory(const RenderArgs& a, const Asset& asset, bool exr)
 {
     int w = 0, h = 0;
     parseResolution(a.res, w, h);
-    vdbslab::checkFrameMemory(a.renderer == "slab" ? RendererKind::Slab : RendererKind::Reference, w, h,
-                              asset, gibToBytes(a.budgetGiB), "raise it with --memory-budget GiB", exr);
+    const FrameCost cost =
+        a.renderer == "slab" ? slabFrameCost(slabRenderOptions(a, nullptr), exr) : referenceFrameCost(exr);
+    vdbslab::checkFrameMemory(cost, w, h, asset, gibToBytes(a.budgetGiB),
+                              "raise it with --memory-budget GiB");
 }
 
 void parseResolution(const std::string& text, int& w, int& h)

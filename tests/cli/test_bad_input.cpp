@@ -360,8 +360,9 @@ TEST(BadInput, PhantomAndBenchPhantomOverTheMemoryBudget)
     EXPECT_EQ(countLines(b.output), 1) << b.output;
     EXPECT_FALSE(fs::exists(dir));
     // The budget bounds the frames too, with or without --phantom: rows that do not fit side by
-    // side run in passes, but even one row at a time the reference's frames and a slab row's hold
-    // 208 bytes a pixel, 52 GiB at 16384^2. Checked before the input is read.
+    // side run in passes, but even one row at a time the reference's frames and the default
+    // sweep's largest row (exact layers) hold 232 bytes a pixel, 58 GiB at 16384^2. Checked
+    // before the input is read.
     for (const std::string& args :
          {std::string("x.vdb --res 16384x16384"), std::string("x.vdb --res 512x512 --memory-budget 0.2"),
           std::string("--phantom 64 --res 16384x16384")}) {
@@ -375,9 +376,10 @@ TEST(BadInput, PhantomAndBenchPhantomOverTheMemoryBudget)
 
 TEST(BadInput, FramesOverTheMemoryBudget)
 {
-    // The largest --res (16384^2) needs about 9 GiB on the reference renderer, 15 on the slab
+    // The largest --res (16384^2) needs about 10.5 GiB on the reference renderer, 16.5 on the slab
     // renderer: over the default 8 GiB, refused before a frame is allocated: one line, exit 5,
-    // no image, no frames folder. --memory-budget moves the bound both ways.
+    // no image, no frames folder. Exact layers add a frame (10500^2: 7.0 GiB without, 9.1 with).
+    // --memory-budget moves the bound both ways.
     const std::string nii = outputPath("budget-phantom.nii.gz"), vdb = outputPath("budget-phantom.vdb");
     ASSERT_EQ(runCli("-q phantom " + quote(nii) + " --size 48").exitCode, 0);
     ASSERT_EQ(runCli("-q convert " + quote(nii) + " " + quote(vdb)).exitCode, 0);
@@ -386,6 +388,8 @@ TEST(BadInput, FramesOverTheMemoryBudget)
     for (const std::string& args :
          {"render " + quote(vdb) + " -o " + quote(png) + " --res 16384x16384",
           "render " + quote(vdb) + " -o " + quote(png) + " --res 12000x12000 --renderer slab",
+          "render " + quote(vdb) + " -o " + quote(png) +
+              " --res 10500x10500 --renderer slab --exact-layers 1",
           "render " + quote(vdb) + " -o " + quote(png) + " --res 64x64 --memory-budget 0.01",
           "flythrough " + quote(vdb) + " -o " + quote(dir) + " --res 16384x16384 --frames 2"}) {
         const CommandResult r = runCli("-q " + args);

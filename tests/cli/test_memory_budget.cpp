@@ -139,6 +139,49 @@ TEST(MemoryBudget, FramePeaksStayWithinWhatTheBudgetsCount)
     }
 }
 
+TEST(MemoryBudget, FramePeaksGrowNoFasterThanTheCountsPerPixel)
+{
+    // The process's own memory hides a per-pixel count that is too small at these sizes (256 MiB
+    // is counted for it, about 140 MB is used), so the counts' slopes are checked too: between
+    // 1024^2 and 2048^2, what each run's peak grows by against what its stated need grows by.
+    // Exact layers add a frame of their own (a count of 58 bytes a pixel, without it, fell short).
+    if (!kMeasuresPeaks) GTEST_SKIP() << "a sanitizer build measures no peaks of ours";
+    const std::string nii = outputPath("slopes.nii.gz"), vdb = outputPath("slopes.vdb");
+    ASSERT_EQ(runCli("-q phantom " + quote(nii) + " --size 64").exitCode, 0);
+    ASSERT_EQ(runCli("-q convert " + quote(nii) + " " + quote(vdb)).exitCode, 0);
+    ASSERT_EQ(runCli("-q centerline " + quote(vdb) + " --store").exitCode, 0);
+    for (const std::vector<std::string>& options :
+         {std::vector<std::string>{"--renderer", "slab", "--compositor", "cpu"},
+          std::vector<std::string>{"--renderer", "slab", "--compositor", "cpu", "--exact-layers", "2"},
+          std::vector<std::string>{"--renderer", "slab", "--compositor", "cpu", "--switch-fade", "4"}}) {
+        double stated[2] = {0, 0}, peak[2] = {0, 0};
+        std::string line;
+        for (const std::string& o : options) line += " " + o;
+        SCOPED_TRACE(line);
+        for (int k = 0; k < 2; ++k) {
+            const std::string res = k == 0 ? "1024x1024" : "2048x2048";
+            std::vector<std::string> args = {"flythrough", vdb, "-o",    outputPath("slopes-fly"),
+                                             "--frames",   "8", "--res", res};
+            args.insert(args.end(), options.begin(), options.end());
+            std::string cmd;
+            for (const std::string& a : args) cmd += " " + quote(a);
+            const CommandResult refused = runCli("-q" + cmd + " --memory-budget 0.001");
+            ASSERT_EQ(refused.exitCode, 5) << refused.output;
+            std::smatch m;
+            ASSERT_TRUE(std::regex_search(refused.output, m, std::regex("needs ([0-9.e+]+) GiB")))
+                << refused.output;
+            stated[k] = std::stod(m[1]) * 1024.0 * 1024.0 * 1024.0;
+            int rc = 0;
+            peak[k] = double(peakBytesOf(args, rc));
+            ASSERT_EQ(rc, 0);
+        }
+        const double pixels = 2048.0 * 2048 - 1024.0 * 1024;
+        std::printf("[memory] flythrough%s: %.1f bytes a pixel, %.1f counted\n", line.c_str(),
+                    (peak[1] - peak[0]) / pixels, (stated[1] - stated[0]) / pixels);
+        EXPECT_LE(peak[1] - peak[0], stated[1] - stated[0]);
+    }
+}
+
 TEST(MemoryBudget, ConversionPeakStaysWithinWhatTheBudgetCounts)
 {
     // 256 x 256 x 192 voxels (12.6 M): the arrays dominate the process's own 140-odd MB. A

@@ -335,8 +335,8 @@ def test_bench_report(asset):
     with pytest.raises(vdbslab.ResourceError, match="memory_budget_gib"):
         vdbslab.bench(asset, frames=2, width=24, height=24, memory_budget_gib=0.01)
     # Frames that do not fit side by side run in passes: 256 MiB for the process, 128 bytes a pixel
-    # for the reference's frames and 80 for one slab row's hold one row at a time, not two.
-    least = (256 * 2**20 + 64 * 64 * (128 + 80) + 1000) / 2**30
+    # for the reference's frames and 84 for one slab row's hold one row at a time, not two.
+    least = (256 * 2**20 + 64 * 64 * (128 + 84) + 1000) / 2**30
     split = vdbslab.bench(asset, frames=2, width=64, height=64, sweep="tolerance", memory_budget_gib=least)
     assert [c["pass"] for c in split["configs"]] == [0, 1, 2]
     assert split["frame_budget_bytes"] == int(least * 2**30)
@@ -352,18 +352,23 @@ def test_renderers_refuse_frames_over_their_memory_budget(asset):
         return vdbslab.Camera(eye=view["eye"], direction=view["direction"], up=view["up"], width=n, height=n)
 
     # 0.3 GiB (307 MiB) holds 256 MiB for the process, the 64^3 asset's grids and a 512^2 slab
-    # frame (58 bytes a pixel: 14.5 MiB), not a 1024^2 one (58 MiB).
+    # frame (66 bytes a pixel: 16.5 MiB), not a 1024^2 one (66 MiB).
     slab = vdbslab.SlabRenderer(asset, compositor="cpu", memory_budget_gib=0.3)
     assert slab.render(camera(512)).shape == (512, 512, 4)
     with pytest.raises(vdbslab.ResourceError, match=r"1024x1024 frame of the slab renderer .*memory_budget_gib"):
         slab.render(camera(1024))
     reference = vdbslab.ReferenceRenderer(asset, memory_budget_gib=0.3)
-    assert reference.render(camera(1024)).shape == (1024, 1024, 4)  # 38 bytes a pixel: 38 MiB
+    assert reference.render(camera(1024)).shape == (1024, 1024, 4)  # 42 bytes a pixel: 42 MiB
     with pytest.raises(vdbslab.ResourceError, match="2048x2048 frame of the reference renderer"):
         reference.render(camera(2048))
-    # The default budget (8 GiB) refuses the largest camera at once (65536^2: 148 GiB).
+    # The default budget (8 GiB) refuses the largest camera at once (65536^2: 168 GiB).
     with pytest.raises(vdbslab.ResourceError, match="65536x65536"):
         vdbslab.ReferenceRenderer(asset).render(camera(65536))
+    # Exact layers add a frame of their own (20 bytes a pixel): 86 at 512^2 is 21.5 MiB, still held.
+    exact = vdbslab.SlabRenderer(asset, compositor="cpu", exact_layers=1, memory_budget_gib=0.3)
+    assert exact.render(camera(512)).shape == (512, 512, 4)
+    with pytest.raises(vdbslab.ResourceError, match="86 bytes a pixel"):
+        exact.render(camera(1024))
     for bad in (0, -1, float("nan")):
         with pytest.raises(ValueError, match="memory_budget_gib"):
             vdbslab.ReferenceRenderer(asset, memory_budget_gib=bad)

@@ -6,14 +6,18 @@
 #include <vdbslab/asset/Asset.h>
 #include <vdbslab/bench/FlythroughBench.h>
 #include <vdbslab/phantom/Phantom.h>
+#include <vdbslab/render/FrameMemory.h>
 #include <vdbslab/render/Image.h>
 #include <vdbslab/segment/Centerline.h>
 #include <vdbslab/segment/LumenSegmentation.h>
+#include <vdbslab/util/Error.h>
 
 #include <gtest/gtest.h>
 #include <openvdb/openvdb.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <set>
 #include <unistd.h>
@@ -368,6 +372,36 @@ TEST(FlythroughBench, SweepFamilies)
     EXPECT_GT(all.size(), defaultBenchConfigs().size() + 10);
     EXPECT_THROW(benchSweep("thickness,warp"), Error);
     EXPECT_THROW(benchSweep(" , "), Error);
+}
+
+TEST(FlythroughBench, FrameCountsFollowEachRowsSettings)
+{
+    // Per pixel: 40 for a reference row, 84 for a slab row of the default settings, 20 more with
+    // exact layers, 6 more with a fade (FrameMemory.h); the reference's own frames 128.
+    const int w = 100, h = 10;
+    const std::vector<BenchConfig> rows = benchSweep("default,switch");
+    std::uint64_t sum = 0, most = 0;
+    for (const BenchConfig& c : rows) {
+        const std::uint64_t perPixel = benchRowFrameBytes(c, w, h) / 1000;
+        const std::uint64_t expected =
+            c.reference ? 40 : 84 + (c.slab.exactLayers > 0 ? 20 : 0) + (c.slab.switchFadeFrames > 0 ? 6 : 0);
+        EXPECT_EQ(perPixel, expected) << c.name;
+        sum += perPixel, most = std::max(most, perPixel);
+    }
+    EXPECT_EQ(most, 104u); // an exact-layer row
+    EXPECT_EQ(benchReferenceFrameBytes(w, h), 128000u);
+    EXPECT_EQ(benchFrameBytes(rows, w, h), (128 + sum) * 1000 + kProcessBytes);
+    EXPECT_EQ(benchLeastFrameBytes(rows, w, h), (128 + most) * 1000 + kProcessBytes);
+    for (const char* sweep : {"default", "switch", "tolerance", "all"}) {
+        const std::vector<BenchConfig> r = benchSweep(sweep);
+        std::printf(
+            "[frames] --sweep %s: %zu rows, %llu bytes a pixel side by side, %llu one row at a time\n", sweep,
+            r.size(), (unsigned long long)((benchFrameBytes(r, w, h) - kProcessBytes) / 1000),
+            (unsigned long long)((benchLeastFrameBytes(r, w, h) - kProcessBytes) / 1000));
+    }
+    EXPECT_THROW(checkBenchFrameMemory(rows, 4096, 4096, benchLeastFrameBytes(rows, 4096, 4096) - 1, "hint"),
+                 ResourceError);
+    EXPECT_NO_THROW(checkBenchFrameMemory(rows, 4096, 4096, benchLeastFrameBytes(rows, 4096, 4096), "hint"));
 }
 
 TEST(FlythroughBench, RejectsBadInput)

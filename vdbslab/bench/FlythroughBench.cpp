@@ -618,7 +618,11 @@ std::uint64_t benchReferenceFrameBytes(int width, int height)
 
 std::uint64_t benchRowFrameBytes(const BenchConfig& row, int width, int height)
 {
-    return pixels(width, height) * (row.reference ? 40 : 80);
+    // The renderer's own buffers and frame, the frame before (temporal stability) and, for a slab
+    // row, a spare beside them (FrameMemory.h).
+    const std::uint64_t perPixel =
+        row.reference ? referenceRenderBytesPerPixel() + 20 : slabRenderBytesPerPixel(row.slab) + 40;
+    return pixels(width, height) * perPixel;
 }
 
 std::uint64_t benchFrameBytes(const std::vector<BenchConfig>& rows, int width, int height)

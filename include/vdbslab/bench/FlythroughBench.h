@@ -175,13 +175,15 @@ BenchReport runFlythroughBench(const Asset& asset, const BenchOptions& options);
 
 /// The bench's frames at width x height, in bytes: those of the reference that every pass
 /// renders, 128 a pixel (its frame, the one before, a spare, the error measures' scratch), and a
-/// row's, 40 a pixel for a reference row and 80 for a slab row (its frame, the one before, its
-/// renderer's composited, hole-fill, blended and exact-layer frames).
+/// row's: its renderer's own buffers and frame (FrameMemory.h: 20 a pixel for the reference, 44
+/// for the slab renderer, 20 more with exact layers, 6 with a fade), the frame before, and for a
+/// slab row a spare: 40 for a reference row, 84 for a slab row of the default settings.
 std::uint64_t benchReferenceFrameBytes(int width, int height);
 std::uint64_t benchRowFrameBytes(const BenchConfig& row, int width, int height);
 /// What the frames of `rows` hold side by side in one pass, with kProcessBytes (FrameMemory.h).
-/// Measured: 620 bytes a pixel for the default sweep (counted 888), 356 for `switch` (608), 236
-/// for `tolerance` (368), the slope of the peak between 1024^2 and 2048^2 (2026-12-24).
+/// Measured: 621 bytes a pixel for the default sweep (counted 964), 356 for `switch` (644), 236
+/// for `tolerance` (380), the slope of the bench's own peak_rss_bytes between 1024^2 and 2048^2
+/// (2026-12-24).
 std::uint64_t benchFrameBytes(const std::vector<BenchConfig>& rows, int width, int height);
 /// The least they need: the reference's frames, the largest row's alone and kProcessBytes; under
 /// a frame budget between the two, the rows run in as many passes as it takes.

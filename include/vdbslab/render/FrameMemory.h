@@ -4,33 +4,51 @@
 #pragma once
 
 #include <vdbslab/asset/Asset.h>
+#include <vdbslab/render/SlabRenderer.h>
 
 #include <cstdint>
 #include <string>
 
 namespace vdbslab {
 
-/// Which renderer draws the frame.
-enum class RendererKind { Reference, Slab };
-
 /// Bytes the process holds besides its frames and the asset's grids (libraries, thread pools,
 /// GL), counted by every frame budget (the bench's too).
 constexpr std::uint64_t kProcessBytes = std::uint64_t(256) << 20;
 
-/// Bytes a pixel at the peak of one frame: the slope of the peak resident set between 2048^2 and
-/// 4096^2 on the 128^3 phantom (2026-12-23), with a few bytes to spare: the reference 35.2 with a
-/// PNG written (counted 38), the slab renderer 54.9 (its composited and hole-fill frames, deferred
-/// normals; counted 58). Writing an EXR adds 4 (`exr`). The slab caches have their own budgets.
-std::uint64_t frameBytesPerPixel(RendererKind renderer, bool exr = false);
+/// Bytes a pixel a renderer's own buffers hold at the peak of one frame, the frame it returns
+/// (RGBA and depth floats, 20 bytes) included: the reference 20, the slab renderer 44 (its
+/// composited frame, the other set's where two are blended, and 4 to spare for the hole fill's and
+/// the deferred lighting's scratch), 20 more with exact layers (their frame), 6 more with a
+/// set-switch fade. Measured from Python, one frame returned and nothing else held, as the slope
+/// of the peak between 2048^2 and 4096^2 on the 128^3 phantom (2026-12-24): 20.0, 40.2, 60.2 with
+/// 2 exact layers and 45 with a 4-frame fade at a switch.
+std::uint64_t referenceRenderBytesPerPixel();
+std::uint64_t slabRenderBytesPerPixel(const SlabRenderOptions& options);
 
-/// The most one width x height frame of `renderer` needs, in bytes, with the asset's grids
-/// (`asset`'s density and lumen) and kProcessBytes. At 12000^2 the measured peaks were 7.73 GiB
-/// (slab) against 8.03 counted and 5.54 GiB (reference, EXR) against 5.88.
-std::uint64_t frameBytes(RendererKind renderer, int width, int height, const Asset& asset, bool exr = false);
+/// What a frame of a renderer costs a caller that also holds or writes one more frame (its
+/// previous frame, or the PNG or EXR it writes): a name for messages and bytes a pixel, the
+/// renderer's own (above) and 20, with 2 to spare and 4 more for an EXR. Measured, as above:
+/// Python rendering in a loop, the previous frame held, 40.1 (reference), 60.4 (slab), 79.5 (2
+/// exact layers), 65.2 (fade); `vdbslab render` 35.2 (reference), 39.3 (with an EXR), 56.3 (slab,
+/// two sets blended), 60.2 (2 exact layers); `vdbslab flythrough` 55-59 (slab), 60-65 (2 exact
+/// layers), 61 (fade): MemoryBudget.FramePeaksGrowNoFasterThanTheCountsPerPixel.
+struct FrameCost
+{
+    std::string renderer; ///< "reference" or "slab"
+    std::uint64_t bytesPerPixel = 0;
+};
+FrameCost referenceFrameCost(bool exr = false);
+FrameCost slabFrameCost(const SlabRenderOptions& options, bool exr = false);
+
+/// The most a width x height frame costs, in bytes, with the asset's grids (`asset`'s density
+/// and lumen) and kProcessBytes. Measured peaks against it: `vdbslab render` at 12000^2, 7.73
+/// GiB (slab; counted 9.1) and 5.54 GiB (reference, EXR; 6.4);
+/// `MemoryBudget.FramePeaksStayWithinWhatTheBudgetsCount`.
+std::uint64_t frameBytes(const FrameCost& cost, int width, int height, const Asset& asset);
 
 /// Throws ResourceError when frameBytes exceeds `budgetBytes`, naming the size, the renderer, what
 /// it needs and the budget; `hint` ends the message in parentheses (how to raise the budget).
-void checkFrameMemory(RendererKind renderer, int width, int height, const Asset& asset,
-                      std::uint64_t budgetBytes, const std::string& hint, bool exr = false);
+void checkFrameMemory(const FrameCost& cost, int width, int height, const Asset& asset,
+                      std::uint64_t budgetBytes, const std::string& hint);
 
 } // namespace vdbslab
