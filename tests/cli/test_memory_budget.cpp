@@ -80,6 +80,31 @@ int statedBytesPerVoxel(const std::string& input, const std::string& extra)
     return std::stoi(m[1]);
 }
 
+/// A 64^3 phantom converted to an asset with its centerline stored: what the frame runs render.
+std::string phantomAssetWithPath(const std::string& stem)
+{
+    const std::string nii = outputPath(stem + ".nii.gz"), vdb = outputPath(stem + ".vdb");
+    EXPECT_EQ(runCli("-q phantom " + quote(nii) + " --size 64").exitCode, 0);
+    EXPECT_EQ(runCli("-q convert " + quote(nii) + " " + quote(vdb)).exitCode, 0);
+    EXPECT_EQ(runCli("-q centerline " + quote(vdb) + " --store").exitCode, 0);
+    return vdb;
+}
+
+/// The bytes a run says it needs, from its refusal under a budget too small for it (0 on none).
+double statedNeedBytes(const std::vector<std::string>& args)
+{
+    std::string cmd;
+    for (const std::string& a : args) cmd += " " + quote(a);
+    const CommandResult refused = runCli("-q" + cmd + " --memory-budget 0.001");
+    EXPECT_EQ(refused.exitCode, 5) << refused.output;
+    std::smatch m;
+    if (!std::regex_search(refused.output, m, std::regex("needs ([0-9.e+]+) GiB"))) {
+        ADD_FAILURE() << "no need stated in: " << refused.output;
+        return 0.0;
+    }
+    return std::stod(m[1]) * 1024.0 * 1024.0 * 1024.0;
+}
+
 } // namespace
 
 TEST(MemoryBudget, FramePeaksStayWithinWhatTheBudgetsCount)
@@ -88,10 +113,7 @@ TEST(MemoryBudget, FramePeaksStayWithinWhatTheBudgetsCount)
     // a run needs, under a budget too small for it, holds the run's measured peak, the process's
     // own memory included, and is not far above it.
     if (!kMeasuresPeaks) GTEST_SKIP() << "a sanitizer build measures no peaks of ours";
-    const std::string nii = outputPath("frames.nii.gz"), vdb = outputPath("frames.vdb");
-    ASSERT_EQ(runCli("-q phantom " + quote(nii) + " --size 64").exitCode, 0);
-    ASSERT_EQ(runCli("-q convert " + quote(nii) + " " + quote(vdb)).exitCode, 0);
-    ASSERT_EQ(runCli("-q centerline " + quote(vdb) + " --store").exitCode, 0);
+    const std::string vdb = phantomAssetWithPath("frames");
     const std::vector<std::vector<std::string>> runs = {
         {"render", vdb, "-o", outputPath("frames.png"), "--res", "2048x2048"},
         {"render", vdb, "-o", outputPath("frames.exr"), "--res", "2048x2048", "--renderer", "slab"},
@@ -103,17 +125,15 @@ TEST(MemoryBudget, FramePeaksStayWithinWhatTheBudgetsCount)
         std::string line;
         for (const std::string& a : args) line += " " + quote(a);
         SCOPED_TRACE(line);
-        const CommandResult refused = runCli("-q" + line + " --memory-budget 0.001");
-        ASSERT_EQ(refused.exitCode, 5) << refused.output;
-        std::smatch m;
-        ASSERT_TRUE(std::regex_search(refused.output, m, std::regex("needs ([0-9.e+]+) GiB")))
-            << refused.output;
-        const double stated = std::stod(m[1]) * 1024.0 * 1024.0 * 1024.0;
+        const double stated = statedNeedBytes(args);
+        ASSERT_GT(stated, 0.0);
         // The bench states the least its frames need, one row at a time: under a budget of that
         // (and the rounding of the figure) its three rows run in three passes and keep within it.
         std::vector<std::string> run = args;
         const bool bench = args[0] == "bench";
-        if (bench) run.insert(run.end(), {"--memory-budget", std::to_string(std::stod(m[1]) * 1.001)});
+        if (bench)
+            run.insert(run.end(),
+                       {"--memory-budget", std::to_string(stated * 1.001 / (1024.0 * 1024.0 * 1024.0))});
         int rc = 0;
         double peak = double(peakBytesOf(run, rc));
         ASSERT_EQ(rc, 0);
@@ -146,10 +166,7 @@ TEST(MemoryBudget, FramePeaksGrowNoFasterThanTheCountsPerPixel)
     // 1024^2 and 2048^2, what each run's peak grows by against what its stated need grows by.
     // Exact layers add a frame of their own (a count of 58 bytes a pixel, without it, fell short).
     if (!kMeasuresPeaks) GTEST_SKIP() << "a sanitizer build measures no peaks of ours";
-    const std::string nii = outputPath("slopes.nii.gz"), vdb = outputPath("slopes.vdb");
-    ASSERT_EQ(runCli("-q phantom " + quote(nii) + " --size 64").exitCode, 0);
-    ASSERT_EQ(runCli("-q convert " + quote(nii) + " " + quote(vdb)).exitCode, 0);
-    ASSERT_EQ(runCli("-q centerline " + quote(vdb) + " --store").exitCode, 0);
+    const std::string vdb = phantomAssetWithPath("slopes");
     for (const std::vector<std::string>& options :
          {std::vector<std::string>{"--renderer", "slab", "--compositor", "cpu"},
           std::vector<std::string>{"--renderer", "slab", "--compositor", "cpu", "--exact-layers", "2"},
@@ -163,14 +180,8 @@ TEST(MemoryBudget, FramePeaksGrowNoFasterThanTheCountsPerPixel)
             std::vector<std::string> args = {"flythrough", vdb, "-o",    outputPath("slopes-fly"),
                                              "--frames",   "8", "--res", res};
             args.insert(args.end(), options.begin(), options.end());
-            std::string cmd;
-            for (const std::string& a : args) cmd += " " + quote(a);
-            const CommandResult refused = runCli("-q" + cmd + " --memory-budget 0.001");
-            ASSERT_EQ(refused.exitCode, 5) << refused.output;
-            std::smatch m;
-            ASSERT_TRUE(std::regex_search(refused.output, m, std::regex("needs ([0-9.e+]+) GiB")))
-                << refused.output;
-            stated[k] = std::stod(m[1]) * 1024.0 * 1024.0 * 1024.0;
+            stated[k] = statedNeedBytes(args);
+            ASSERT_GT(stated[k], 0.0);
             int rc = 0;
             peak[k] = double(peakBytesOf(args, rc));
             ASSERT_EQ(rc, 0);
