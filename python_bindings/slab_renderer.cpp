@@ -80,8 +80,7 @@ exact_pixel_pitch=1, shading=True, exact_refine_threshold=0, disk_cache='', disk
 mesh_merge=1.0, switch_blend_degrees=None, switch_fade_frames=0, deferred_shading=True,
 hole_fill=0.5, thickness=0, mesh_grid=4, pixel_spacing=0.5, margin=2, termination_alpha=0.99,
 mipmesh_error_px=1.0, host_cache_bytes=512 MiB, texture_cache_bytes=256 MiB, memory_budget_gib=8).
-warp: 'plane',
-'portal', 'mesh', 'mipmesh'; cache: 'none', 'host', 'host+texture'; compositor: 'auto' (GL on a
+warp: 'plane', 'portal', 'mesh', 'mipmesh'; cache: 'none', 'host', 'host+texture'; compositor: 'auto' (GL on a
 hardware driver, else cpu), 'cpu', 'gl'; tolerance: slab image reuse, degrees; exact_layers: layers
 nearest the eye ray cast exactly in perspective, with one ray per exact_pixel_pitch^2 pixels
 (upsampled), refined adaptively with exact_refine_threshold (as ReferenceRenderer's
