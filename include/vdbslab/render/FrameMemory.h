@@ -19,19 +19,20 @@ constexpr std::uint64_t kProcessBytes = std::uint64_t(256) << 20;
 /// (RGBA and depth floats, 20 bytes) included: the reference 20, the slab renderer 44 (its
 /// composited frame, the other set's where two are blended, and 4 to spare for the hole fill's and
 /// the deferred lighting's scratch), 20 more with exact layers (their frame), 6 more with a
-/// set-switch fade. Measured from Python, one frame returned and nothing else held, as the slope
-/// of the peak between 2048^2 and 4096^2 on the 128^3 phantom (2026-12-24): 20.0, 40.2, 60.2 with
-/// 2 exact layers and 45 with a 4-frame fade at a switch.
+/// set-switch fade. Measured (2026-12-24) as the slope of the peak between 2048^2 and 4096^2 on
+/// the 128^3 phantom, less the 20 of the frame a caller holds (below): 20.1, 40.3, 59.6 with 2
+/// exact layers and 45.2 with a 4-frame fade.
 std::uint64_t referenceRenderBytesPerPixel();
 std::uint64_t slabRenderBytesPerPixel(const SlabRenderOptions& options);
 
 /// What a frame of a renderer costs a caller that also holds or writes one more frame (its
 /// previous frame, or the PNG or EXR it writes): a name for messages and bytes a pixel, the
 /// renderer's own (above) and 20, with 2 to spare and 4 more for an EXR. Measured, as above:
-/// Python rendering in a loop, the previous frame held, 40.1 (reference), 60.4 (slab), 79.5 (2
-/// exact layers), 65.2 (fade); `vdbslab render` 35.2 (reference), 39.3 (with an EXR), 56.3 (slab,
-/// two sets blended), 60.2 (2 exact layers); `vdbslab flythrough` 55-59 (slab), 60-65 (2 exact
-/// layers), 61 (fade): MemoryBudget.FramePeaksGrowNoFasterThanTheCountsPerPixel.
+/// Python rendering in a loop, the previous frame held, 40.1 (reference), 60.3 (slab), 79.6 (2
+/// exact layers), 65.2 (fade) (benchmarks/frame_memory.py); `vdbslab render` 35.2 (reference),
+/// 39.3 (with an EXR), 56.3 (slab, two sets blended), 60.2 (2 exact layers); `vdbslab flythrough`
+/// 55-59 (slab), 60-65 (2 exact layers), 61 (fade) (the commands: docs/reliability.md, "Limits
+/// and failure modes"; MemoryBudget.FramePeaksGrowNoFasterThanTheCountsPerPixel).
 struct FrameCost
 {
     std::string renderer; ///< "reference" or "slab"
