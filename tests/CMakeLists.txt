@@ -50,7 +50,7 @@ vdbslab_unit_test(test_slab_renderer unit/test_SlabRenderer.cpp)
 vdbslab_unit_test(test_warp_mesh unit/test_WarpMesh.cpp)
 # Internal headers include each other from the library's source root ("render/WarpMesh.h").
 target_include_directories(test_warp_mesh PRIVATE ${PROJECT_SOURCE_DIR}/vdbslab)
-vdbslab_unit_test(test_slab_image unit/test_SlabImage.cpp unit/test_HoleFill.cpp)
+vdbslab_unit_test(test_slab_image unit/test_SlabImage.cpp unit/test_HoleFill.cpp unit/test_NearField.cpp)
 target_include_directories(test_slab_image PRIVATE ${PROJECT_SOURCE_DIR}/vdbslab)
 vdbslab_unit_test(test_slab_image_store unit/test_SlabImageStore.cpp)
 vdbslab_unit_test(test_slab_renderer_stability unit/test_SlabRendererStability.cpp)

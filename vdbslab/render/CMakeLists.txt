@@ -3,7 +3,7 @@ find_package(OpenMesh REQUIRED)
 find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
 target_sources(vdbslab PRIVATE Camera.cpp DefaultView.cpp Image.cpp ReferenceRenderer.cpp SkipStructure.cpp
   TransferFunction.cpp TransferFunctionFile.cpp ImageMetrics.cpp Upsample.cpp SlabImage.cpp WarpMesh.cpp QuadtreeMesh.cpp MipMesh.cpp CpuCompositor.cpp GlCompositor.cpp
-  SlabRenderer.cpp SlabImageStore.cpp HoleFill.cpp FrameMemory.cpp)
+  SlabRenderer.cpp SlabImageStore.cpp HoleFill.cpp NearField.cpp FrameMemory.cpp)
 target_link_libraries(vdbslab PRIVATE OpenImageIO::OpenImageIO OpenMeshTools OpenMeshCore OpenGL::OpenGL OpenGL::EGL)
 # The block store and the tree path of the reference ray caster must round identically (skipping
 # bit-identical to exhaustive): no fused multiply-add contraction in these files.

@@ -108,30 +108,86 @@ std::vector<char> cellsToRefine(const Image& g, float threshold)
 
 } // namespace
 
-Image upsample(const Image& low, int width, int height, bool threaded)
+namespace {
+
+/// Calls store(x, y, rgba, depth) with every pixel of `low` resampled to width x height over the
+/// same image rectangle (upsample()'s values), rows in parallel where `threaded`.
+template <class Store>
+void forEachUpsampled(const Image& low, int width, int height, bool threaded, const Store& store)
 {
-    Image out(width, height);
     const double sx = double(low.width) / width, sy = double(low.height) / height;
+    std::vector<Footprint> columns(std::size_t(width), Footprint{0, 0, 0.0f});
+    std::vector<int> nearestColumn(std::size_t(width), 0);
+    for (int x = 0; x < width; ++x) {
+        columns[std::size_t(x)] = footprint(x, sx, low.width);
+        nearestColumn[std::size_t(x)] = std::min(int((x + 0.5) * sx), low.width - 1);
+    }
     auto row = [&](int y) {
         const Footprint fy = footprint(y, sy, low.height);
         const int yn = std::min(int((y + 0.5) * sy), low.height - 1);
         for (int x = 0; x < width; ++x) {
-            const Footprint fx = footprint(x, sx, low.width);
+            const Footprint& fx = columns[std::size_t(x)];
             const float wx = fx.w, wy = fy.w;
             const float *a = low.pixel(fx.c0, fy.c0), *b = low.pixel(fx.c1, fy.c0),
                         *c = low.pixel(fx.c0, fy.c1), *d = low.pixel(fx.c1, fy.c1);
-            float* o = out.pixel(x, y);
+            float o[4];
             for (int k = 0; k < 4; ++k)
                 o[k] = (1.0f - wy) * ((1.0f - wx) * a[k] + wx * b[k]) + wy * ((1.0f - wx) * c[k] + wx * d[k]);
-            out.depth[out.index(x, y)] =
-                low.depth[low.index(std::min(int((x + 0.5) * sx), low.width - 1), yn)];
+            store(x, y, o, low.depth[low.index(nearestColumn[std::size_t(x)], yn)]);
         }
     };
     if (threaded)
         tbb::parallel_for(0, height, row);
     else
         for (int y = 0; y < height; ++y) row(y);
+}
+
+/// Premultiplied `src` (at depth srcDepth) in front of `dst`: the over operator; dst takes the
+/// source's depth where the source hit anything.
+inline void over(const float* src, float srcDepth, float* dst, float& dstDepth)
+{
+    const float behind = 1.0f - src[3];
+    for (int k = 0; k < 4; ++k) dst[k] = src[k] + behind * dst[k];
+    if (srcDepth != Image::kNoHit) dstDepth = srcDepth;
+}
+
+} // namespace
+
+Image upsample(const Image& low, int width, int height, bool threaded)
+{
+    Image out(width, height);
+    forEachUpsampled(low, width, height, threaded, [&out](int x, int y, const float* rgba, float depth) {
+        std::copy_n(rgba, 4, out.pixel(x, y));
+        out.depth[out.index(x, y)] = depth;
+    });
     return out;
+}
+
+void renderPitchedOver(const ReferenceRenderer& caster, int pitch, const ImageRayFn& rayAt,
+                       const ReferenceRenderOptions& options, Image& frame, ReferenceRenderStats* stats)
+{
+    const int width = frame.width, height = frame.height;
+    if (pitch > 1 && !(options.refineThreshold > 0.0f)) {
+        // The coarse grid straight into the frame: no full-size image to allocate and fill.
+        const int w = coarseSize(width, pitch), h = coarseSize(height, pitch);
+        const Image grid = caster.renderRays(w, h, FunctionRays(rayAt, double(width) / w, double(height) / h),
+                                             options, stats);
+        forEachUpsampled(grid, width, height, options.threaded,
+                         [&frame](int x, int y, const float* rgba, float depth) {
+                             over(rgba, depth, frame.pixel(x, y), frame.depth[frame.index(x, y)]);
+                         });
+        return;
+    }
+    const Image cast = renderPitched(caster, width, height, pitch, rayAt, options, stats);
+    auto row = [&](int y) {
+        for (int x = 0; x < width; ++x)
+            over(cast.pixel(x, y), cast.depth[cast.index(x, y)], frame.pixel(x, y),
+                 frame.depth[frame.index(x, y)]);
+    };
+    if (options.threaded)
+        tbb::parallel_for(0, height, row);
+    else
+        for (int y = 0; y < height; ++y) row(y);
 }
 
 Image castListedPoints(const ReferenceRenderer& caster, const ImageRayFn& rayAt,

@@ -47,4 +47,12 @@ Image renderPitched(const ReferenceRenderer& caster, int width, int height, int 
                     const ImageRayFn& rayAt, const ReferenceRenderOptions& options,
                     ReferenceRenderStats* stats = nullptr);
 
+/// renderPitched()'s frame of `frame`'s size composited in front of `frame`: frame = cast + (1 -
+/// cast alpha) * frame (premultiplied), and the cast's depth where it hit anything. Without
+/// refinement a coarse grid is upsampled straight into `frame`, with upsample()'s values (no
+/// full-size image is made: what it costs is then its rays). `stats` as renderPitched's.
+void renderPitchedOver(const ReferenceRenderer& caster, int pitch, const ImageRayFn& rayAt,
+                       const ReferenceRenderOptions& options, Image& frame,
+                       ReferenceRenderStats* stats = nullptr);
+
 } // namespace vdbslab::render_detail
