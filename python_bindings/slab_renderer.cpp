@@ -40,6 +40,8 @@ py::dict statsDict(const PySlabRenderer& r)
     d["slabs_exact"] = s.slabsExact;
     d["hole_pixels"] = s.holePixels;
     d["ms_holes"] = s.msHoles;
+    d["near_field_rays"] = s.nearFieldRays;
+    d["ms_near_field"] = s.msNearField;
     d["slabs_rendered"] = s.slabsRendered;
     d["slabs_reused"] = s.slabsReused;
     d["prefetch_hits"] = s.prefetchHits;
@@ -79,7 +81,8 @@ exact_layers=0, step=0.5, preset='ctc', per_slab_direction=False, threaded=True,
 exact_pixel_pitch=1, shading=True, exact_refine_threshold=0, disk_cache='', disk_cache_bytes=4 GiB,
 mesh_merge=1.0, switch_blend_degrees=None, switch_fade_frames=0, deferred_shading=True,
 hole_fill=0.5, thickness=0, mesh_grid=4, pixel_spacing=0.5, margin=2, termination_alpha=0.99,
-mipmesh_error_px=1.0, host_cache_bytes=512 MiB, texture_cache_bytes=256 MiB, memory_budget_gib=8).
+mipmesh_error_px=1.0, host_cache_bytes=512 MiB, texture_cache_bytes=256 MiB, memory_budget_gib=8,
+near_field_mm=50, near_field_pitch=8).
 warp: 'plane', 'portal', 'mesh', 'mipmesh'; cache: 'none', 'host', 'host+texture'; compositor: 'auto' (GL on a
 hardware driver, else cpu), 'cpu', 'gl'; tolerance: slab image reuse, degrees; exact_layers: layers
 nearest the eye ray cast exactly in perspective, with one ray per exact_pixel_pitch^2 pixels
@@ -105,7 +108,10 @@ beyond the lumen); termination_alpha: where the slab casts and the CPU composito
 mipmesh_error_px: the mipmesh's largest projected geometric error; host_cache_bytes,
 texture_cache_bytes: the L2 and GL texture cache budgets; memory_budget_gib: render() raises
 ResourceError, before any work, for a camera whose frame with the asset would need more (the
-count of `vdbslab render --memory-budget`; the caches' budgets are apart). Keeps caches between
+count of `vdbslab render --memory-budget`; the caches' budgets are apart); near_field_mm: ray cast
+exactly, in front of the slabs, what lies within this many mm of the eye, one ray per
+near_field_pitch^2 pixels (0: off; it moves with the eye, so plane crossings and set switches do
+not pop; docs/slab-renderer.md, "Exact near field"). Keeps caches between
 frames: calls from several threads take turns (one renderer per thread renders in parallel; any
 thread may use a renderer, a GL one too).)")
         .def(py::init([](std::shared_ptr<PyAsset> asset, const std::string& warp, const std::string& cache,
@@ -116,7 +122,7 @@ thread may use a renderer, a GL one too).)")
                          int switchFadeFrames, bool deferredShading, float holeFill, int thickness,
                          int meshGrid, double pixelSpacing, int margin, float terminationAlpha,
                          double mipmeshError, std::uint64_t hostCacheBytes, std::uint64_t textureCacheBytes,
-                         double budgetGiB) {
+                         double budgetGiB, double nearFieldMm, int nearFieldPitch) {
                  if (!asset) throw py::type_error("SlabRenderer: asset must be a vdbslab.Asset");
                  SlabRenderOptions o;
                  o.warp = parseWarpMode(warp);
@@ -143,6 +149,8 @@ thread may use a renderer, a GL one too).)")
                  }
                  o.deferredShading = deferredShading;
                  o.holeFillAlpha = holeFill;
+                 o.nearFieldMm = nearFieldMm;
+                 o.nearFieldPixelPitch = nearFieldPitch;
                  o.meshGridPixels = meshGrid;
                  o.mipmeshBaseGridPixels = meshGrid;
                  o.pixelSpacingVoxels = pixelSpacing;
@@ -181,7 +189,8 @@ thread may use a renderer, a GL one too).)")
              py::arg("mipmesh_error_px") = SlabRenderOptions{}.mipmeshScreenErrorPx,
              py::arg("host_cache_bytes") = std::uint64_t(SlabRenderOptions{}.hostCacheBytes),
              py::arg("texture_cache_bytes") = std::uint64_t(SlabRenderOptions{}.textureCacheBytes),
-             py::arg("memory_budget_gib") = 8.0)
+             py::arg("memory_budget_gib") = 8.0, py::arg("near_field_mm") = SlabRenderOptions{}.nearFieldMm,
+             py::arg("near_field_pitch") = SlabRenderOptions{}.nearFieldPixelPitch)
         .def(
             "render",
             [](PySlabRenderer& self, const Camera& camera, bool withDepth) -> py::object {

@@ -46,7 +46,7 @@ vdbslab_unit_test(test_reference_renderer unit/test_ReferenceRenderer.cpp unit/t
   unit/test_SkipStructure.cpp unit/test_RayBeam.cpp unit/test_RayPacket.cpp unit/test_LightingBatch.cpp)
 # Its scalar definition must round as the library's lighting does (no fused multiply-add).
 set_source_files_properties(unit/test_LightingBatch.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno")
-vdbslab_unit_test(test_slab_renderer unit/test_SlabRenderer.cpp)
+vdbslab_unit_test(test_slab_renderer unit/test_SlabRenderer.cpp unit/test_SlabRendererExactCasts.cpp)
 vdbslab_unit_test(test_warp_mesh unit/test_WarpMesh.cpp)
 # Internal headers include each other from the library's source root ("render/WarpMesh.h").
 target_include_directories(test_warp_mesh PRIVATE ${PROJECT_SOURCE_DIR}/vdbslab)

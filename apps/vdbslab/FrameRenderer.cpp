@@ -38,6 +38,8 @@ SlabRenderOptions slabRenderOptions(const RenderArgs& a, Interrupter* interrupte
     o = o.withSwitchFade(a.switchFade);   // gives way to the fade
     o.deferredShading = a.deferredShading;
     o.holeFillAlpha = a.holeFill;
+    o.nearFieldMm = a.nearFieldMm;
+    o.nearFieldPixelPitch = a.nearFieldPitch;
     o.stepVoxels = a.step;
     o.exactLayers = a.exactLayers;
     o.exactPixelPitch = a.pitch;
@@ -87,6 +89,9 @@ std::string FrameRenderer::describe() const
     }
     if (o.deferredShading) extra << ", deferred shading";
     if (o.holeFillAlpha > 0.0f) extra << ", holes below opacity " << o.holeFillAlpha << " cast exactly";
+    if (o.nearFieldMm > 0.0)
+        extra << ", exact near field " << o.nearFieldMm << " mm (1 ray per " << o.nearFieldPixelPitch << "x"
+              << o.nearFieldPixelPitch << " px)";
     if (o.switchBlendDegrees > 0.0)
         extra << ", sets blended within " << o.switchBlendDegrees << " deg of a set boundary";
     else if (o.switchFadeFrames > 0)

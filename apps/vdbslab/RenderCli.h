@@ -42,7 +42,9 @@ struct RenderArgs
     int switchFade = 0; ///< slab renderer: cross-fade a set switch over this many frames
     /// Slab renderer: light fragments with their own rays (false: baked, the paper's).
     bool deferredShading = SlabRenderOptions{}.deferredShading;
-    float holeFill = SlabRenderOptions{}.holeFillAlpha; ///< slab renderer: cast pixels below this opacity
+    float holeFill = SlabRenderOptions{}.holeFillAlpha;   ///< slab renderer: cast pixels below this opacity
+    double nearFieldMm = SlabRenderOptions{}.nearFieldMm; ///< slab renderer: exact near field, mm
+    int nearFieldPitch = SlabRenderOptions{}.nearFieldPixelPitch;
     int thickness = 0;            ///< slab thickness; 0 = the asset's stored sets (or the default)
     int exactLayers = 0;          ///< slab layers nearest the eye cast exactly
     int pitch = 1;                ///< one ray per pitch x pitch pixels (reference; slab: exact layers)

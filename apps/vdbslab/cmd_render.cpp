@@ -87,6 +87,15 @@ void addRenderOptions(CLI::App* sub, RenderArgs& a)
            "the eye; 0 = off)")
         ->check(finiteRange(0.0, 1.0))
         ->capture_default_str();
+    sub->add_option("--near-field", a.nearFieldMm,
+                    "Slab renderer: ray cast exactly, in front of the slabs, what lies within MM of the "
+                    "eye (0 = off; it moves with the eye, so plane crossings and set switches do not pop)")
+        ->check(finiteRange(0.0, 1e6))
+        ->capture_default_str();
+    sub->add_option("--near-field-pitch", a.nearFieldPitch,
+                    "Slab renderer: one near-field ray per NxN pixels, upsampled")
+        ->check(CLI::Range(1, 16))
+        ->capture_default_str();
     sub->add_option("--disk-cache", a.diskCache,
                     "Slab renderer: folder of an on-disk slab image database (L3), read before casting "
                     "and filled by every cast; keyed by the asset and settings, so never stale");

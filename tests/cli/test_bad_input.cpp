@@ -376,9 +376,9 @@ TEST(BadInput, PhantomAndBenchPhantomOverTheMemoryBudget)
 
 TEST(BadInput, FramesOverTheMemoryBudget)
 {
-    // The largest --res (16384^2) needs about 10.5 GiB on the reference renderer, 16.5 on the slab
+    // The largest --res (16384^2) needs about 10.5 GiB on the reference renderer, 17 on the slab
     // renderer: over the default 8 GiB, refused before a frame is allocated: one line, exit 5,
-    // no image, no frames folder. Exact layers add a frame (10500^2: 7.0 GiB without, 9.1 with).
+    // no image, no frames folder. Exact layers add a frame (10500^2: 7.2 GiB without, 9.1 with).
     // --memory-budget moves the bound both ways.
     const std::string nii = outputPath("budget-phantom.nii.gz"), vdb = outputPath("budget-phantom.vdb");
     ASSERT_EQ(runCli("-q phantom " + quote(nii) + " --size 48").exitCode, 0);

@@ -197,16 +197,19 @@ TEST(Cli, SlabRenderFlythroughAndBench)
     };
     slabFly("", "fps");
     slabFly("--prefetch 3", "slab images cast ahead");
-    // The defaults (deferred shading, holes cast, sets blended), and the paper's method.
-    slabFly("", ", deferred shading, holes below opacity 0.5 cast exactly, sets blended within 10 deg");
+    // The defaults (deferred shading, holes cast, the exact near field, sets blended), and the
+    // paper's method.
+    slabFly("", ", deferred shading, holes below opacity 0.5 cast exactly, exact near field 50 mm (1 ray per "
+                "8x8 px), sets blended within 10 deg");
+    slabFly("--near-field 20 --near-field-pitch 2", ", exact near field 20 mm (1 ray per 2x2 px)");
     slabFly("--deferred-shading", ", deferred shading");
     {
         const CommandResult f = runCli("flythrough " + quote(vdb) + " -o " + quote(outputPath("slab-fly")) +
                                        " --frames 5 --res 32x32 --renderer slab --no-write --baked-shading "
-                                       "--hole-fill 0 --switch-blend 0");
+                                       "--hole-fill 0 --switch-blend 0 --near-field 0");
         EXPECT_EQ(f.exitCode, 0) << f.output;
         EXPECT_NE(f.output.find("fps"), std::string::npos) << f.output;
-        for (const char* feature : {"deferred", "holes", "blended"})
+        for (const char* feature : {"deferred", "holes", "blended", "near field"})
             EXPECT_EQ(f.output.find(feature), std::string::npos) << feature << ": " << f.output;
     }
     // Smooth set switching and the paper's regular mesh grid, from the command line.
@@ -217,7 +220,8 @@ TEST(Cli, SlabRenderFlythroughAndBench)
     slabFly("--switch-fade 3", "set switches faded over 3 frames");
     CommandResult r;
     for (const char* bad :
-         {"--switch-blend 46", "--switch-fade -1", "--mesh-merge -1", "--switch-fade 3 --switch-blend 5"}) {
+         {"--switch-blend 46", "--switch-fade -1", "--mesh-merge -1", "--switch-fade 3 --switch-blend 5",
+          "--near-field -1", "--near-field nan", "--near-field-pitch 0", "--near-field-pitch 17"}) {
         const std::string png = outputPath("switch-bad.png");
         r = runCli("render " + quote(vdb) + " -o " + quote(png) + " --res 32x32 --renderer slab " + bad);
         EXPECT_EQ(r.exitCode, 2) << bad << ": " << r.output;

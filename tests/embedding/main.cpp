@@ -99,11 +99,12 @@ openvdb::BoolGrid::Ptr lumenOf(const openvdb::FloatGrid& density)
 
 /// Slab frame into the program's own framebuffer, read back and compared with the same frame
 /// rendered into memory and put over the same background. Returns the mean |difference|.
-/// `holeFill`, `blendDegrees`: SlabRenderOptions::holeFillAlpha and switchBlendDegrees of both;
+/// `holeFill`, `blendDegrees`, `nearFieldMm`: SlabRenderOptions::holeFillAlpha, switchBlendDegrees
+/// and nearFieldMm of both (a near field, like a blend, is composited in memory and drawn over);
 /// `holes` and `blended` get the framebuffer frame's hole count and whether it drew two sets.
 double renderIntoOwnFramebuffer(const openvdb::FloatGrid::Ptr& tube, const vdbslab::Camera& camera,
-                                float holeFill, double blendDegrees, int& covered, std::uint64_t& holes,
-                                bool& blended)
+                                float holeFill, double blendDegrees, double nearFieldMm, int& covered,
+                                std::uint64_t& holes, bool& blended)
 {
     if (eglGetCurrentContext() == EGL_NO_CONTEXT) makeHostContext();
     GLuint fbo = 0, tex = 0;
@@ -125,6 +126,7 @@ double renderIntoOwnFramebuffer(const openvdb::FloatGrid::Ptr& tube, const vdbsl
     o.useCurrentGlContext = true;
     o.holeFillAlpha = holeFill;
     o.switchBlendDegrees = blendDegrees;
+    o.nearFieldMm = nearFieldMm;
     vdbslab::SlabRenderer inGl(tube, lumen, sets, tf, o);
     vdbslab::SlabFrameStats st;
     inGl.renderToFramebuffer(camera, fbo, &st);
@@ -183,8 +185,9 @@ int main()
 
         bool glOk = true;
 #ifdef EMBEDDING_WITH_GL
-        // Plain; with the holes (and, at 0.99, the walls' translucent rims) cast exactly; and, from
-        // a view 39 degrees off the tube's axis (near the x-z set boundary), with two sets blended.
+        // Plain; with the holes (and, at 0.99, the walls' translucent rims) cast exactly; from a
+        // view 39 degrees off the tube's axis (near the x-z set boundary), with two sets blended;
+        // and the defaults' exact near field. The first two composite straight into the framebuffer.
         vdbslab::Camera aside = camera;
         aside.direction = openvdb::Vec3d(0.8, 0.0, 1.0);
         struct Case
@@ -192,21 +195,23 @@ int main()
             float holeFill;
             double blend;
             const vdbslab::Camera* cam;
+            double nearField = 0.0;
         };
-        for (const Case& c :
-             {Case{0.0f, 0.0, &camera}, Case{0.99f, 0.0, &camera}, Case{0.99f, 30.0, &aside}}) {
+        for (const Case& c : {Case{0.0f, 0.0, &camera}, Case{0.99f, 0.0, &camera}, Case{0.99f, 30.0, &aside},
+                              Case{0.99f, 0.0, &camera, vdbslab::SlabRenderOptions{}.nearFieldMm}}) {
             int covered = 0;
             std::uint64_t holes = 0;
             bool blended = false;
-            const double glDiff =
-                renderIntoOwnFramebuffer(tube, *c.cam, c.holeFill, c.blend, covered, holes, blended);
+            const double glDiff = renderIntoOwnFramebuffer(tube, *c.cam, c.holeFill, c.blend, c.nearField,
+                                                           covered, holes, blended);
             const bool ok = covered > 0 && glDiff <= 3.0 / 255.0 && (c.holeFill > 0.0f) == (holes > 0) &&
                             blended == (c.blend > 0.0);
             glOk = glOk && ok;
-            std::printf("slab renderer into the program's GL framebuffer, hole fill %.2f, blend %.0f deg: %d "
-                        "pixels covered, %llu cast, %s, mean |GL - memory| %.5f: %s\n",
-                        c.holeFill, c.blend, covered, static_cast<unsigned long long>(holes),
-                        blended ? "two sets" : "one set", glDiff, ok ? "ok" : "FAILED");
+            std::printf(
+                "slab renderer into the program's GL framebuffer, hole fill %.2f, blend %.0f deg, near "
+                "field %.0f mm: %d pixels covered, %llu cast, %s, mean |GL - memory| %.5f: %s\n",
+                c.holeFill, c.blend, c.nearField, covered, static_cast<unsigned long long>(holes),
+                blended ? "two sets" : "one set", glDiff, ok ? "ok" : "FAILED");
         }
 #endif
 

@@ -328,15 +328,15 @@ def test_bench_report(asset):
     with pytest.raises(vdbslab.Error, match="unknown sweep"):
         vdbslab.bench(asset, frames=2, sweep="warp")
     # Frames the budget cannot hold (the default sweep at 4096^2: 14 GiB) are refused before any work.
-    # Frames the budget cannot hold even one row at a time (at 16384^2: 208 bytes a pixel, 52 GiB)
+    # Frames the budget cannot hold even one row at a time (at 16384^2: 232 bytes a pixel, 58 GiB)
     # are refused before any work.
     with pytest.raises(vdbslab.ResourceError, match="for its frames, one row at a time"):
         vdbslab.bench(asset, frames=2, width=16384, height=16384)
     with pytest.raises(vdbslab.ResourceError, match="memory_budget_gib"):
         vdbslab.bench(asset, frames=2, width=24, height=24, memory_budget_gib=0.01)
     # Frames that do not fit side by side run in passes: 256 MiB for the process, 128 bytes a pixel
-    # for the reference's frames and 84 for one slab row's hold one row at a time, not two.
-    least = (256 * 2**20 + 64 * 64 * (128 + 84) + 1000) / 2**30
+    # for the reference's frames and 85 for one slab row's hold one row at a time, not two.
+    least = (256 * 2**20 + 64 * 64 * (128 + 85) + 1000) / 2**30
     split = vdbslab.bench(asset, frames=2, width=64, height=64, sweep="tolerance", memory_budget_gib=least)
     assert [c["pass"] for c in split["configs"]] == [0, 1, 2]
     assert split["frame_budget_bytes"] == int(least * 2**30)
@@ -352,7 +352,7 @@ def test_renderers_refuse_frames_over_their_memory_budget(asset):
         return vdbslab.Camera(eye=view["eye"], direction=view["direction"], up=view["up"], width=n, height=n)
 
     # 0.3 GiB (307 MiB) holds 256 MiB for the process, the 64^3 asset's grids and a 512^2 slab
-    # frame (66 bytes a pixel: 16.5 MiB), not a 1024^2 one (66 MiB).
+    # frame (67 bytes a pixel: 16.75 MiB), not a 1024^2 one (67 MiB).
     slab = vdbslab.SlabRenderer(asset, compositor="cpu", memory_budget_gib=0.3)
     assert slab.render(camera(512)).shape == (512, 512, 4)
     with pytest.raises(vdbslab.ResourceError, match=r"1024x1024 frame of the slab renderer .*memory_budget_gib"):

@@ -369,6 +369,18 @@ TEST(FlythroughBench, SweepFamilies)
     ASSERT_EQ(disk.size(), 2u);
     EXPECT_FALSE(disk[0].diskCache.empty());
     EXPECT_EQ(disk[0].diskCache, disk[1].diskCache) << "the second row reads the first row's database";
+    const std::vector<BenchConfig> near = benchSweep("near");
+    ASSERT_EQ(near.size(), 8u);
+    EXPECT_EQ(near[0].slab.nearFieldMm, SlabRenderOptions{}.nearFieldMm) << "the defaults' row";
+    EXPECT_EQ(near[1].slab.nearFieldMm, 0.0);
+    EXPECT_EQ(near[4].slab.nearFieldMm, 40.0);
+    EXPECT_EQ(near[6].slab.nearFieldPixelPitch, 2);
+    EXPECT_EQ(benchSweep("default,near").size(), defaultBenchConfigs().size() + 7)
+        << "the defaults' row once";
+    const std::vector<BenchConfig> shading = benchSweep("shading");
+    EXPECT_EQ(shading.back().slab.nearFieldMm, SlabRenderOptions{}.nearFieldMm)
+        << "the last row: the defaults";
+    EXPECT_EQ(shading.front().slab.nearFieldMm, 0.0) << "the first: the paper's method";
     EXPECT_GT(all.size(), defaultBenchConfigs().size() + 10);
     EXPECT_THROW(benchSweep("thickness,warp"), Error);
     EXPECT_THROW(benchSweep(" , "), Error);
@@ -376,15 +388,22 @@ TEST(FlythroughBench, SweepFamilies)
 
 TEST(FlythroughBench, FrameCountsFollowEachRowsSettings)
 {
-    // Per pixel: 40 for a reference row, 84 for a slab row of the default settings, 20 more with
-    // exact layers, 6 more with a fade (FrameMemory.h); the reference's own frames 128.
+    // Per pixel: 40 for a reference row, 84 for a slab row without a near field, 20 more with exact
+    // layers (no near field then), 6 more with a fade, 1, 2 or 5 with a near field at pitch 8 (the
+    // default), 4 or 2 (FrameMemory.h); the reference's own frames 128.
     const int w = 100, h = 10;
-    const std::vector<BenchConfig> rows = benchSweep("default,switch");
+    const std::vector<BenchConfig> rows = benchSweep("default,switch,near");
     std::uint64_t sum = 0, most = 0;
     for (const BenchConfig& c : rows) {
         const std::uint64_t perPixel = benchRowFrameBytes(c, w, h) / 1000;
-        const std::uint64_t expected =
-            c.reference ? 40 : 84 + (c.slab.exactLayers > 0 ? 20 : 0) + (c.slab.switchFadeFrames > 0 ? 6 : 0);
+        const std::uint64_t expected = c.reference ? 40
+                                                   : 84 + (c.slab.exactLayers > 0 ? 20 : 0) +
+                                                         (c.slab.switchFadeFrames > 0 ? 6 : 0) +
+                                                         (c.slab.nearFieldMm > 0.0 && c.slab.exactLayers == 0
+                                                              ? (c.slab.nearFieldPixelPitch == 4   ? 2
+                                                                 : c.slab.nearFieldPixelPitch == 2 ? 5
+                                                                                                   : 1)
+                                                              : 0);
         EXPECT_EQ(perPixel, expected) << c.name;
         sum += perPixel, most = std::max(most, perPixel);
     }

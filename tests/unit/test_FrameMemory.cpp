@@ -52,20 +52,27 @@ TEST(FrameMemory, CountsPixelsTheAssetsGridsAndTheProcess)
 TEST(FrameMemory, EachBufferASettingAddsIsCounted)
 {
     // The renderer's own buffers, its frame included: the reference's frame alone; the slab
-    // renderer's composited frame beside it; an exact layers' frame; a fade's old frame share.
+    // renderer's composited frame beside it and the near field's coarse grid; an exact layers'
+    // frame (no near field then); a fade's old frame share.
     EXPECT_EQ(referenceRenderBytesPerPixel(), 20u);
     SlabRenderOptions o;
-    EXPECT_EQ(slabRenderBytesPerPixel(o), 44u);
+    EXPECT_EQ(slabRenderBytesPerPixel(o), 45u);
+    for (const auto& [pitch, bytes] : {std::pair{1, 64u}, std::pair{2, 49u}, std::pair{4, 46u}}) {
+        SlabRenderOptions p;
+        p.nearFieldPixelPitch = pitch;
+        EXPECT_EQ(slabRenderBytesPerPixel(p), bytes) << pitch;
+    }
+    EXPECT_EQ(slabRenderBytesPerPixel(o.paperMethod()), 44u);
     o.exactLayers = 1;
     EXPECT_EQ(slabRenderBytesPerPixel(o), 64u);
     o.exactLayers = 0, o = o.withSwitchFade(4);
-    EXPECT_EQ(slabRenderBytesPerPixel(o), 50u);
+    EXPECT_EQ(slabRenderBytesPerPixel(o), 51u);
     o.exactLayers = 2;
     EXPECT_EQ(slabRenderBytesPerPixel(o), 70u);
     // A caller holds or writes one more frame, and an EXR its float channels.
     EXPECT_EQ(referenceFrameCost().bytesPerPixel, 42u);
     EXPECT_EQ(referenceFrameCost(true).bytesPerPixel, 46u);
-    EXPECT_EQ(slabFrameCost(SlabRenderOptions{}).bytesPerPixel, 66u);
+    EXPECT_EQ(slabFrameCost(SlabRenderOptions{}).bytesPerPixel, 67u);
     EXPECT_EQ(slabFrameCost(o, true).bytesPerPixel, 96u);
 }
 
@@ -82,7 +89,7 @@ TEST(FrameMemory, RefusesOverTheBudgetWithOneMessage)
         const std::string m = e.what();
         EXPECT_NE(m.find("4096x2048"), std::string::npos) << m;
         EXPECT_NE(m.find("slab renderer"), std::string::npos) << m;
-        EXPECT_NE(m.find("66 bytes a pixel"), std::string::npos) << m;
+        EXPECT_NE(m.find("67 bytes a pixel"), std::string::npos) << m;
         EXPECT_NE(m.find("memory budget of 0.7"), std::string::npos) << m; // 0.7 GiB
         EXPECT_NE(m.find("(raise it with --memory-budget GiB)"), std::string::npos) << m;
         EXPECT_EQ(m.find('\n'), std::string::npos) << m;

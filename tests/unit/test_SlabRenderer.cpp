@@ -3,6 +3,7 @@
 // numerical-stability cases on synthetic tubes are in test_SlabRendererStability.cpp).
 // Thresholds are the values measured when the test was written (printed by each test) minus a
 // small margin; docs/slab-renderer.md lists them. Never loosen one to make a change pass.
+#include "SlabRendererScene.h"
 #include "TestSupport.h"
 
 #include <vdbslab/asset/Asset.h>
@@ -27,122 +28,7 @@
 
 using namespace vdbslab;
 
-namespace {
-
-struct Scene
-{
-    Asset asset;
-    std::shared_ptr<const SlabSets> sets;
-    std::vector<Camera> cameras;
-    std::vector<Image> reference;
-};
-
-/// The 128^3 phantom, its slab sets, six cameras along its centerline and their exact frames.
-const Scene& scene()
-{
-    static const std::unique_ptr<Scene> s = [] {
-        openvdb::initialize();
-        auto sc = std::make_unique<Scene>();
-        PhantomOptions po;
-        po.dims = openvdb::Coord(128);
-        const Phantom ph = makePhantom(po);
-        sc->asset = buildAsset(ph.volume, segmentLumen(ph.volume));
-        SlabOptions so;
-        so.thickness = 8;
-        sc->sets = std::make_shared<const SlabSets>(buildSlabSets(*sc->asset.lumen, so));
-        const Centerline cl = computeCenterline(*sc->asset.lumen);
-        const std::vector<CameraPathPoint> path = cl.paths.at(0);
-        // Skip the path's very ends (the camera would face the closing wall from 1 mm).
-        std::vector<CameraPathPoint> inner(path.begin() + std::ptrdiff_t(path.size() / 10),
-                                           path.end() - std::ptrdiff_t(path.size() / 10));
-        for (const CameraPathPoint& p : resamplePath(inner, 6))
-            sc->cameras.push_back(Camera::lookAt(p.position, p.position + p.direction, p.up, 60.0, 128, 128));
-        ReferenceRenderer ref(sc->asset.density, TransferFunction::preset("ctc"));
-        for (const Camera& c : sc->cameras) sc->reference.push_back(ref.render(c));
-        return sc;
-    }();
-    return *s;
-}
-
-/// The paper's method on the CPU compositor: what the tests of one feature start from.
-SlabRenderOptions cpuOptions(WarpMode warp)
-{
-    SlabRenderOptions o = SlabRenderOptions{}.paperMethod();
-    o.warp = warp;
-    o.compositor = CompositorKind::Cpu;
-    return o;
-}
-
-std::unique_ptr<SlabRenderer> makeRenderer(const SlabRenderOptions& o)
-{
-    const Scene& s = scene();
-    return std::make_unique<SlabRenderer>(s.asset.density, s.asset.lumen, s.sets,
-                                          TransferFunction::preset("ctc"), o);
-}
-
-/// The renderer of `o` on the GL compositor, or null where no OpenGL 3.3 context opens (`why`
-/// then says so, for the test's skip message).
-std::unique_ptr<SlabRenderer> makeGlRenderer(SlabRenderOptions o, std::string& why)
-{
-    o.compositor = CompositorKind::Gl;
-    try {
-        return makeRenderer(o);
-    } catch (const Error& e) {
-        why = std::string("no OpenGL 3.3 context here: ") + e.what();
-        return nullptr;
-    }
-}
-
-/// Worst PSNR and SSIM over the scene's cameras.
-ImageError worstError(SlabRenderer& r, const char* name)
-{
-    const Scene& s = scene();
-    ImageError worst{INFINITY, 1.0, 0.0, 0.0};
-    for (std::size_t i = 0; i < s.cameras.size(); ++i) {
-        const Image img = r.render(s.cameras[i]);
-        EXPECT_FALSE(hasNaN(img));
-        const ImageError e = compareImages(img, s.reference[i]);
-        worst.psnrDb = std::min(worst.psnrDb, e.psnrDb);
-        worst.ssim = std::min(worst.ssim, e.ssim);
-        worst.maxAbs = std::max(worst.maxAbs, e.maxAbs);
-        worst.fractionOff4 = std::max(worst.fractionOff4, e.fractionOff4);
-    }
-    std::printf("[ measured ] %-8s worst PSNR %.2f dB, worst SSIM %.4f, max |d| %.3f, off>4/255 %.1f %%\n",
-                name, worst.psnrDb, worst.ssim, worst.maxAbs, 100.0 * worst.fractionOff4);
-    return worst;
-}
-
-/// 48^2 cameras at `eye` turning from +z to +x in 5 degree steps: the slab set switches once,
-/// past 45 + 8 degrees.
-std::vector<Camera> turnInPlace(const openvdb::Vec3d& eye)
-{
-    std::vector<Camera> turn;
-    for (int deg = 0; deg <= 90; deg += 5) {
-        const double a = deg * M_PI / 180.0;
-        turn.push_back(
-            Camera::lookAt(eye, eye + openvdb::Vec3d(std::sin(a), 0, std::cos(a)), {0, 1, 0}, 60, 48, 48));
-    }
-    return turn;
-}
-
-/// The in-place turn at the third scene camera, a plain CPU mesh renderer and one whose options
-/// `change` alters.
-struct TurnComparison
-{
-    std::vector<Camera> turn;
-    std::unique_ptr<SlabRenderer> plain, changed;
-};
-
-template <class Change> TurnComparison turnComparison(Change change)
-{
-    SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
-    TurnComparison c{turnInPlace(scene().cameras[2].eye), makeRenderer(o), nullptr};
-    change(o);
-    c.changed = makeRenderer(o);
-    return c;
-}
-
-} // namespace
+using namespace vdbslab::test_slab;
 
 TEST(SlabRenderer, EveryWarpModeApproximatesTheReference)
 {
@@ -243,6 +129,8 @@ TEST(SlabRenderer, DefaultsBeatThePapersMethod)
     EXPECT_TRUE(defaults.deferredShading);
     EXPECT_GT(defaults.holeFillAlpha, 0.0f);
     EXPECT_GT(defaults.switchBlendDegrees, 0.0);
+    EXPECT_GT(defaults.nearFieldMm, 0.0);
+    EXPECT_EQ(defaults.paperMethod().nearFieldMm, 0.0);
     auto ours = makeRenderer(defaults), paper = makeRenderer(defaults.paperMethod());
     double oursSum = 0.0, paperSum = 0.0, oursWorst = INFINITY, paperWorst = INFINITY;
     for (std::size_t i = 0; i < s.cameras.size(); ++i) {
@@ -674,6 +562,16 @@ TEST(SlabRenderer, RejectsBadOptions)
         o.terminationAlpha = alpha;
         EXPECT_THROW(makeRenderer(o), Error) << alpha;
     }
+    for (double mm : {-1.0, double(NAN), 2e6}) {
+        o = cpuOptions(WarpMode::Mesh);
+        o.nearFieldMm = mm;
+        EXPECT_THROW(makeRenderer(o), Error) << mm;
+    }
+    for (int pitch : {0, 17}) {
+        o = cpuOptions(WarpMode::Mesh);
+        o.nearFieldPixelPitch = pitch;
+        EXPECT_THROW(makeRenderer(o), Error) << pitch;
+    }
     for (double step : {0.0, double(NAN), 2e3}) { // at construction, not at the first cast
         o = cpuOptions(WarpMode::Mesh);
         o.stepVoxels = step;
@@ -681,109 +579,4 @@ TEST(SlabRenderer, RejectsBadOptions)
     }
     EXPECT_THROW(parseWarpMode("warp"), Error);
     EXPECT_THROW(parseCacheMode("l3"), Error);
-}
-
-TEST(SlabRenderer, HolesAreCastExactlyAndNothingElseChanges)
-{
-    const Scene& s = scene();
-    SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
-    o.deferredShading = true;
-    const auto plain = makeRenderer(o);
-    o.holeFillAlpha = 0.5f;
-    const auto filled = makeRenderer(o);
-    std::uint64_t holes = 0;
-    for (std::size_t i = 0; i < s.cameras.size(); ++i) {
-        const Image a = plain->render(s.cameras[i]);
-        SlabFrameStats st;
-        const Image b = filled->render(s.cameras[i], &st);
-        std::uint64_t below = 0;
-        for (std::size_t p = 0; p < a.depth.size(); ++p) {
-            if (a.rgba[4 * p + 3] < 0.5f) {
-                ++below;
-                EXPECT_GE(b.rgba[4 * p + 3], s.reference[i].rgba[4 * p + 3] - 1e-6f) << i << " " << p;
-            } else {
-                EXPECT_EQ(std::memcmp(a.rgba.data() + 4 * p, b.rgba.data() + 4 * p, 16), 0) << i << " " << p;
-                EXPECT_EQ(a.depth[p], b.depth[p]);
-            }
-        }
-        EXPECT_EQ(st.holePixels, below) << i;
-        EXPECT_GE(compareImages(b, s.reference[i]).psnrDb, compareImages(a, s.reference[i]).psnrDb) << i;
-        holes += below;
-    }
-    std::printf("[ measured ] %llu hole pixels over %zu frames of 128^2\n", (unsigned long long)holes,
-                s.cameras.size());
-}
-
-TEST(SlabRenderer, BlendedFramesFillBothSetsHolesInOneCast)
-{
-    // In the blend band a frame draws two sets. Each set's holes are filled before the blend (in
-    // one cast), so no pixel ends below the smaller of the threshold and the exact opacity, every
-    // pixel the unfilled blend left below the threshold is cast, and threads change nothing.
-    // The turn leaves few holes proper; a threshold near 1 also casts the walls' translucent rims.
-    constexpr float kAlpha = 0.99f;
-    const Scene& s = scene();
-    const ReferenceRenderer ref(s.asset.density, TransferFunction::preset("ctc"));
-    SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
-    o.deferredShading = true;
-    o.switchBlendDegrees = 18.0;
-    const auto plain = makeRenderer(o);
-    o.holeFillAlpha = kAlpha;
-    const auto filled = makeRenderer(o);
-    o.threaded = false;
-    const auto serial = makeRenderer(o);
-    std::size_t blended = 0, frames = 0;
-    std::uint64_t cast = 0;
-    for (const Camera& at : s.cameras) { // a turn in place at each scene camera
-        const std::vector<Camera> turn = turnInPlace(at.eye);
-        for (std::size_t f = 0; f < turn.size(); ++f, ++frames) {
-            SlabFrameStats sa, sb;
-            const Image a = plain->render(turn[f], &sa), b = filled->render(turn[f], &sb);
-            EXPECT_EQ(sa.fadeAxis, sb.fadeAxis) << f;
-            EXPECT_EQ(maxRgbaDifference(serial->render(turn[f]), b), 0.0f) << f;
-            if (sb.fadeAxis < 0) continue;
-            ++blended;
-            const Image exact = ref.render(turn[f]);
-            std::uint64_t below = 0;
-            for (std::size_t p = 0; p < b.depth.size(); ++p) {
-                EXPECT_GE(b.rgba[4 * p + 3], std::min(kAlpha, exact.rgba[4 * p + 3]) - 1e-6f)
-                    << f << " " << p;
-                below += a.rgba[4 * p + 3] < kAlpha ? 1 : 0;
-            }
-            EXPECT_GE(sb.holePixels, below) << f;
-            EXPECT_LE(sb.holePixels, b.depth.size()) << f << ": a pixel is cast once";
-            cast += sb.holePixels;
-        }
-    }
-    std::printf("[ measured ] %zu blended frames of %zu, %llu pixels cast\n", blended, frames,
-                (unsigned long long)cast);
-    EXPECT_GT(blended, 0u);
-    EXPECT_GT(cast, 0u);
-}
-
-TEST(SlabRenderer, CoarseExactLayersStayCloseToTheExactImage)
-{
-    // Every layer exact at one ray per pitch^2 pixels: the reference's own rays on a coarser grid
-    // of the same image plane, upsampled. Pitch 1 is the reference bit for bit (stability suite);
-    // coarser pitches lose only detail finer than the grid. Thresholds: measured worst PSNR over
-    // the six views minus 0.3 dB (measured when written, 128x128 frames: 40.46 and 36.42 dB).
-    const Scene& s = scene();
-    const double threshold[] = {0.0, 0.0, 40.1, 36.1};
-    for (int pitch : {2, 3}) {
-        SlabRenderOptions o = cpuOptions(WarpMode::Mesh);
-        o.exactLayers = 1 << 20;
-        o.exactPixelPitch = pitch;
-        auto r = makeRenderer(o);
-        double worst = INFINITY;
-        for (std::size_t i = 0; i < s.cameras.size(); ++i) {
-            const Image img = r->render(s.cameras[i]);
-            ASSERT_TRUE(isValidFrame(img));
-            worst = std::min(worst, compareImages(img, s.reference[i]).psnrDb);
-        }
-        std::printf("[ measured ] every layer exact at pitch %d: worst PSNR %.2f dB\n", pitch, worst);
-        EXPECT_GE(worst, threshold[pitch]) << pitch;
-        o.threaded = false;
-        auto single = makeRenderer(o);
-        EXPECT_EQ(maxRgbaDifference(single->render(s.cameras[2]), r->render(s.cameras[2])), 0.0f)
-            << "pitch " << pitch << ": deterministic across thread counts";
-    }
 }

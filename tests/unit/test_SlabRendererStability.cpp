@@ -71,25 +71,32 @@ void checkStable(const Asset& asset, int thickness, const Camera& cam, const cha
     };
     // Every warp with the paper's method (lighting baked into the slab images), the mesh with
     // deferred shading, also with its holes cast exactly (hard cameras leave many: outside the
-    // lumen, all of them), and the renderer's defaults (those, the sets blended near a boundary).
+    // lumen, all of them), the renderer's defaults (those, the sets blended near a boundary), and
+    // the defaults with an exact near field in front (at a coarse pitch: upsampled).
     struct Mode
     {
         WarpMode warp;
         bool deferred;
         float holes;
         double blend;
+        double near = 0.0;
     };
     const double blend = SlabRenderOptions{}.switchBlendDegrees;
-    const Mode modes[] = {{WarpMode::Plane, false, 0.0f, 0.0}, {WarpMode::Portal, false, 0.0f, 0.0},
-                          {WarpMode::Mesh, false, 0.0f, 0.0},  {WarpMode::MipMesh, false, 0.0f, 0.0},
-                          {WarpMode::Mesh, true, 0.0f, 0.0},   {WarpMode::Mesh, true, 0.5f, 0.0},
-                          {WarpMode::Mesh, true, 0.5f, blend}};
-    for (const auto& [mode, deferred, holes, band] : modes) {
+    const Mode modes[] = {{WarpMode::Plane, false, 0.0f, 0.0},
+                          {WarpMode::Portal, false, 0.0f, 0.0},
+                          {WarpMode::Mesh, false, 0.0f, 0.0},
+                          {WarpMode::MipMesh, false, 0.0f, 0.0},
+                          {WarpMode::Mesh, true, 0.0f, 0.0},
+                          {WarpMode::Mesh, true, 0.5f, 0.0},
+                          {WarpMode::Mesh, true, 0.5f, blend},
+                          {WarpMode::Mesh, true, 0.5f, blend, SlabRenderOptions{}.nearFieldMm}};
+    for (const auto& [mode, deferred, holes, band, near] : modes) {
         SlabRenderOptions o = cpuOptions(mode);
         o.visibility = c.visibility;
         o.deferredShading = deferred;
         o.holeFillAlpha = holes;
         o.switchBlendDegrees = band;
+        o.nearFieldMm = near;
         SlabRenderer threaded(asset.density, asset.lumen, sets, tf, o);
         o.threaded = false;
         SlabRenderer serial(asset.density, asset.lumen, sets, tf, o);
@@ -101,7 +108,8 @@ void checkStable(const Asset& asset, int thickness, const Camera& cam, const cha
             b = frame(serial);
         }
         const std::string name = std::string(what) + " " + toString(mode) + (deferred ? " deferred" : "") +
-                                 (holes > 0.0f ? " holes cast" : "") + (band > 0.0 ? " sets blended" : "");
+                                 (holes > 0.0f ? " holes cast" : "") + (band > 0.0 ? " sets blended" : "") +
+                                 (near > 0.0 ? " near field" : "");
         EXPECT_TRUE(isValidFrame(a)) << name;
         EXPECT_EQ(maxRgbaDifference(a, b), 0.0f) << name;
         // The set choice's hysteresis; blending by view angle has none, by design (the nearer

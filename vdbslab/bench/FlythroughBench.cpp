@@ -93,8 +93,8 @@ std::vector<BenchConfig> defaultBenchConfigs()
 
 std::vector<std::string> benchSweepFamilies()
 {
-    return {"default", "thickness", "tolerance", "step", "grid",   "switch",
-            "pitch",   "prefetch",  "disk",      "warm", "shading"};
+    return {"default", "thickness", "tolerance", "step", "grid",    "switch",
+            "pitch",   "prefetch",  "disk",      "warm", "shading", "near"};
 }
 
 namespace {
@@ -238,6 +238,26 @@ std::vector<BenchConfig> sweepFamily(const std::string& family)
         holes.name = deferred.name + holesName.str();
         holes.slab.switchBlendDegrees = defaults.switchBlendDegrees;
         c.push_back(holes);
+        holes.name += ", exact near field " + std::to_string(int(defaults.nearFieldMm)) + " mm";
+        holes.slab.nearFieldMm = defaults.nearFieldMm;
+        c.push_back(holes);
+    } else if (family == "near") { // the defaults' row first, so that the near field is weighed in one run
+        c.push_back(mesh("slab mesh, host + texture cache"));
+        BenchConfig none = mesh("slab mesh, no near field");
+        none.slab.nearFieldMm = 0.0;
+        c.push_back(none);
+        const SlabRenderOptions defaults;
+        const int p = defaults.nearFieldPixelPitch;
+        for (const auto& [mm, pitch] :
+             {std::pair{20.0, p}, std::pair{30.0, p}, std::pair{40.0, p}, std::pair{70.0, p},
+              std::pair{defaults.nearFieldMm, 2}, std::pair{defaults.nearFieldMm, 4}}) {
+            BenchConfig b =
+                mesh("slab mesh, exact near field " + std::to_string(int(mm)) + " mm at 1 ray per " +
+                     std::to_string(pitch) + "x" + std::to_string(pitch) + " px");
+            b.slab.nearFieldMm = mm;
+            b.slab.nearFieldPixelPitch = pitch;
+            c.push_back(b);
+        }
     } else {
         std::string known;
         for (const std::string& f : benchSweepFamilies()) known += (known.empty() ? "" : ", ") + f;

@@ -24,6 +24,16 @@ std::uint64_t withCaller(std::uint64_t own, bool exr)
 {
     return own + kFrameBytesPerPixel + 2 + (exr ? 4 : 0);
 }
+
+/// The near field's frame, or cast coarser its coarse grid alone (rounded up), which is upsampled
+/// straight into the slab frame.
+std::uint64_t nearFieldBytesPerPixel(const SlabRenderOptions& o)
+{
+    if (!(o.nearFieldMm > 0.0) || o.exactLayers > 0) return 0; // exact layers: not cast
+    const std::uint64_t p2 = std::uint64_t(o.nearFieldPixelPitch) * std::uint64_t(o.nearFieldPixelPitch);
+    return (kFrameBytesPerPixel + p2 - 1) / p2;
+}
+
 } // namespace
 
 std::uint64_t referenceRenderBytesPerPixel()
@@ -35,7 +45,7 @@ std::uint64_t slabRenderBytesPerPixel(const SlabRenderOptions& o)
 {
     // 4 to spare: the hole fill's and the deferred lighting's scratch vary with the view.
     return 2 * kFrameBytesPerPixel + 4 + (o.exactLayers > 0 ? kFrameBytesPerPixel : 0) +
-           (o.switchFadeFrames > 0 ? 6 : 0);
+           (o.switchFadeFrames > 0 ? 6 : 0) + nearFieldBytesPerPixel(o);
 }
 
 FrameCost referenceFrameCost(bool exr)

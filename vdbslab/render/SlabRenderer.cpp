@@ -12,6 +12,7 @@
 #include "render/FrameCheck.h"
 #include "render/HoleFill.h"
 #include "render/LruCache.h"
+#include "render/NearField.h"
 #include "render/SlabImage.h"
 #include "render/SlabImageStore.h"
 #include "render/WarpMesh.h"
@@ -126,6 +127,12 @@ ReferenceRenderOptions castOptions(const SlabRenderOptions& o, Interrupter* poll
     ro.terminationAlpha = o.terminationAlpha;
     ro.refineThreshold = o.exactRefineThreshold; // renderClipped's coarse grid only
     return ro;
+}
+
+/// Whether render() puts an exact near field in front of its frames: exact layers start at the eye.
+bool castsNearField(const SlabRenderOptions& o)
+{
+    return o.nearFieldMm > 0.0 && o.exactLayers == 0;
 }
 
 /// Step 5 of a frame: the holes of `frame` (and of `second`, blended with it) cast exactly
@@ -246,6 +253,10 @@ SlabRenderer::SlabRenderer(openvdb::FloatGrid::ConstPtr density, openvdb::BoolGr
             "alternatives");
     if (!(o.holeFillAlpha >= 0.0f && o.holeFillAlpha <= 1.0f))
         throw Error("slab renderer: hole fill opacity must be in [0, 1]");
+    if (!(o.nearFieldMm >= 0.0 && o.nearFieldMm <= 1e6))
+        throw Error("slab renderer: near field must be in [0, 1e6] mm");
+    if (o.nearFieldPixelPitch < 1 || o.nearFieldPixelPitch > 16)
+        throw Error("slab renderer: near field's pixel pitch must be in [1, 16]");
     for (int a = 0; a < 3; ++a)
         if ((*mSets)[a].slabs.size() >= (std::size_t(1) << 26))
             throw ResourceError("slab renderer: more than 2^26 slabs in one set (cache keys hold 26 bits)");
@@ -532,6 +543,15 @@ void SlabRenderer::render(const Camera& camera, Image& out, SlabFrameStats* stat
     const FrameSets sets = nextFrameSets(*im.visibility, mOptions, toViewFrustum(camera), im.schedule);
     frame(camera, &out, 0, &st, sets.first, sets.second < 0);
     if (sets.second >= 0) blendIn(sets.second, sets.weight);
+    if (castsNearField(mOptions)) { // once, over the blended frame: it is no set's
+        const auto t = Clock::now();
+        ReferenceRenderOptions ro = castOptions(mOptions, mImpl->polls());
+        ro.refineThreshold = 0.0f;
+        st.nearFieldRays = render_detail::castNearField(*im.caster, camera, ro, mOptions.nearFieldMm,
+                                                        mOptions.nearFieldPixelPitch, out);
+        st.msNearField = msSince(t);
+        st.msTotal += st.msNearField;
+    }
     if (stats) *stats = st;
     render_detail::checkFrame(out, "slab renderer");
 }
@@ -546,10 +566,11 @@ void SlabRenderer::renderToFramebuffer(const Camera& camera, unsigned int fbo, S
                     "its context (SlabRenderOptions::useCurrentGlContext)");
     camera.validate();
     // The sets render() would draw. One: composite straight into the framebuffer. Two (a blend
-    // or a fade): the frame is render()'s, composited in memory, then drawn over `fbo`.
+    // or a fade), or a near field in front: the frame is render()'s, composited in memory, then
+    // drawn over `fbo`.
     Impl::SetSchedule next = im.schedule;
     const FrameSets sets = nextFrameSets(*im.visibility, mOptions, toViewFrustum(camera), next);
-    if (sets.second < 0) {
+    if (sets.second < 0 && !castsNearField(mOptions)) {
         im.schedule = next;
         frame(camera, nullptr, fbo, stats, sets.first);
         return;

@@ -48,7 +48,8 @@ struct BenchConfig
 
 /// The default sweep: reference exhaustive / skipping; slab renderer Table 1 (none, host,
 /// host+texture caches) and Table 2 (plane, portal, mesh, mipmesh), exact layers 0 / 1 / 2, all
-/// with the renderer's defaults (deferred shading, holes cast, sets blended near a boundary), and
+/// with the renderer's defaults (deferred shading, holes cast, sets blended near a boundary, an
+/// exact near field), and
 /// the slab mesh with the paper's method (lighting baked, holes left, one set at a time).
 std::vector<BenchConfig> defaultBenchConfigs();
 
@@ -67,7 +68,9 @@ std::vector<std::string> benchSweepFamilies();
 /// it: the images the row before wrote), "warm" (slab mesh on a second flight of the path with every image
 /// and mesh cached, CPU and GL compositor, the CPU one on the regular grid, and both with the paper's
 /// method), "shading" (CPU compositor, from the paper's method to the defaults: deferred shading, then sets
-/// blended or holes cast, then both), or "all". Configurations repeated across families appear once. Throws
+/// blended or holes cast, then both, then the exact near field), "near" (the defaults, without a near
+/// field, with one of 20, 30, 40 and 70 mm at the default 1 ray per 8x8 px, and the default 50 mm at 2x2
+/// and 4x4), or "all". Configurations repeated across families appear once. Throws
 /// Error on an unknown family.
 std::vector<BenchConfig> benchSweep(const std::string& families);
 

@@ -16,12 +16,14 @@ namespace vdbslab {
 constexpr std::uint64_t kProcessBytes = std::uint64_t(256) << 20;
 
 /// Bytes a pixel a renderer's own buffers hold at the peak of one frame, the frame it returns
-/// (RGBA and depth floats, 20 bytes) included: the reference 20, the slab renderer 44 (its
-/// composited frame, the other set's where two are blended, and 4 to spare for the hole fill's and
-/// the deferred lighting's scratch), 20 more with exact layers (their frame), 6 more with a
-/// set-switch fade. Measured (2026-12-24) as the slope of the peak between 2048^2 and 4096^2 on
-/// the 128^3 phantom, less the 20 of the frame a caller holds (below): 20.1, 40.3, 59.6 with 2
-/// exact layers and 45.2 with a 4-frame fade.
+/// (RGBA and depth floats, 20 bytes) included: the reference 20, the slab renderer 45 with its
+/// defaults (its composited frame, the other set's where two are blended, 4 to spare for the hole
+/// fill's and the deferred lighting's scratch, and 1 for the near field's coarse grid at pitch 8:
+/// 2 at pitch 4, 5 at 2, 20 at 1, none without a near field), 20 more with exact layers (their
+/// frame; no near field then), 6 more with a set-switch fade. Measured (2026-12-24, before the
+/// near field) as the slope of the peak between 2048^2 and 4096^2 on the 128^3 phantom, less the
+/// 20 of the frame a caller holds (below): 20.1, 40.3, 59.6 with 2 exact layers and 45.2 with a
+/// 4-frame fade.
 std::uint64_t referenceRenderBytesPerPixel();
 std::uint64_t slabRenderBytesPerPixel(const SlabRenderOptions& options);
 

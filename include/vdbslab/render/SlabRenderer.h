@@ -144,6 +144,19 @@ struct SlabRenderOptions
     /// 0: off (the paper's). renderToFramebuffer fills them too (reading its own framebuffer back
     /// first).
     float holeFillAlpha = 0.5f;
+    /// An exact near field (0: none): after compositing, the camera's own rays are cast by the
+    /// reference caster up to this many millimetres along each ray from the eye, one ray per
+    /// `nearFieldPixelPitch` x `nearFieldPixelPitch` pixels (upsampled bilinearly), and the slab
+    /// frame is composited behind them. Unlike the exact layers it is bounded by distance, not by
+    /// slab planes, so it moves with the eye: a plane crossing or a set switch changes nothing in
+    /// it, and the warp's largest errors (walls near the eye, seen edge-on by the parallel rays)
+    /// leave the frame. The default 50 mm keeps the real colon's crossings and switches within the
+    /// 4/255 margin, which no setting without it does, for 7-16 % more time a frame
+    /// (docs/slab-renderer.md, "Exact near field"). Not cast with exactLayers > 0: their rays
+    /// already start at the eye. renderToFramebuffer composites such frames in memory and draws
+    /// the result over its framebuffer.
+    double nearFieldMm = 50.0;
+    int nearFieldPixelPitch = 8;
     bool threaded = true;
     /// Polled while a frame (or prefetch) casts: its slab images, exact layers and holes, one
     /// thread at a time; InterruptedError, and the caches keep only what a finished frame put
@@ -154,14 +167,15 @@ struct SlabRenderOptions
     /// whose grown boxes hold the wall beyond a plane).
     VisibilityOptions visibility;
 
-    /// These options with the paper's method in place of the three defaults that go beyond it:
-    /// lighting baked into the slab images, holes left, one slab set at a time.
+    /// These options with the paper's method in place of the four defaults that go beyond it:
+    /// lighting baked into the slab images, holes left, one slab set at a time, no near field.
     SlabRenderOptions paperMethod() const
     {
         SlabRenderOptions o = *this;
         o.deferredShading = false;
         o.holeFillAlpha = 0.0f;
         o.switchBlendDegrees = 0.0;
+        o.nearFieldMm = 0.0;
         return o;
     }
 
@@ -183,10 +197,12 @@ struct SlabFrameStats
     int axis = -1;
     double msVisibility = 0, msEyeLayer = 0, msSlabRender = 0, msWarp = 0, msComposite = 0, msTotal = 0;
     std::uint32_t slabsVisible = 0, slabsRendered = 0, slabsReused = 0;
-    std::uint32_t slabsExact = 0;   ///< slabs of the eye's layer cast in perspective (exactEyeLayer)
-    std::uint64_t holePixels = 0;   ///< pixels cast exactly as holes (holeFillAlpha; blended: either set's)
-    double msHoles = 0;             ///< their ray casting and blending
-    std::uint32_t prefetchHits = 0; ///< L2 hits on images that prefetch() cast and no frame had used
+    std::uint32_t slabsExact = 0;    ///< slabs of the eye's layer cast in perspective (exactEyeLayer)
+    std::uint64_t holePixels = 0;    ///< pixels cast exactly as holes (holeFillAlpha; blended: either set's)
+    double msHoles = 0;              ///< their ray casting and blending
+    std::uint64_t nearFieldRays = 0; ///< rays of the exact near field (nearFieldMm; blended: once)
+    double msNearField = 0;          ///< their casting and compositing
+    std::uint32_t prefetchHits = 0;  ///< L2 hits on images that prefetch() cast and no frame had used
     std::uint64_t hostHits = 0, hostMisses = 0, hostEvictions = 0;
     std::uint64_t textureHits = 0, textureMisses = 0, textureEvictions = 0;
     std::uint64_t diskHits = 0, diskWrites = 0; ///< L3: images read from / written to the database
