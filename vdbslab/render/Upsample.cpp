@@ -1,7 +1,7 @@
 // Coarse ray grids, upsampling and adaptive refinement (Upsample.h).
 #include "render/Upsample.h"
 
-#include <tbb/parallel_for.h>
+#include "util/ParallelFor.h"
 
 #include <algorithm>
 #include <cmath>
@@ -136,10 +136,7 @@ void forEachUpsampled(const Image& low, int width, int height, bool threaded, co
             store(x, y, o, low.depth[low.index(nearestColumn[std::size_t(x)], yn)]);
         }
     };
-    if (threaded)
-        tbb::parallel_for(0, height, row);
-    else
-        for (int y = 0; y < height; ++y) row(y);
+    util_detail::forEachIndex(threaded, std::size_t(height), [&](std::size_t y) { row(int(y)); });
 }
 
 /// Premultiplied `src` (at depth srcDepth) in front of `dst`: the over operator; dst takes the
@@ -184,10 +181,7 @@ void renderPitchedOver(const ReferenceRenderer& caster, int pitch, const ImageRa
             over(cast.pixel(x, y), cast.depth[cast.index(x, y)], frame.pixel(x, y),
                  frame.depth[frame.index(x, y)]);
     };
-    if (options.threaded)
-        tbb::parallel_for(0, height, row);
-    else
-        for (int y = 0; y < height; ++y) row(y);
+    util_detail::forEachIndex(options.threaded, std::size_t(height), [&](std::size_t y) { row(int(y)); });
 }
 
 Image castListedPoints(const ReferenceRenderer& caster, const ImageRayFn& rayAt,
