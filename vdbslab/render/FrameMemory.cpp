@@ -29,7 +29,7 @@ std::uint64_t withCaller(std::uint64_t own, bool exr)
 /// straight into the slab frame.
 std::uint64_t nearFieldBytesPerPixel(const SlabRenderOptions& o)
 {
-    if (!(o.nearFieldMm > 0.0) || o.exactLayers > 0) return 0; // exact layers: not cast
+    if (!o.castsNearField()) return 0;
     const std::uint64_t p2 = std::uint64_t(o.nearFieldPixelPitch) * std::uint64_t(o.nearFieldPixelPitch);
     return (kFrameBytesPerPixel + p2 - 1) / p2;
 }

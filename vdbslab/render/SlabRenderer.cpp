@@ -129,12 +129,6 @@ ReferenceRenderOptions castOptions(const SlabRenderOptions& o, Interrupter* poll
     return ro;
 }
 
-/// Whether render() puts an exact near field in front of its frames: exact layers start at the eye.
-bool castsNearField(const SlabRenderOptions& o)
-{
-    return o.nearFieldMm > 0.0 && o.exactLayers == 0;
-}
-
 /// Step 5 of a frame: the holes of `frame` (and of `second`, blended with it) cast exactly
 /// (HoleFill.h), counted and timed in `st`. False when there were none (the frame is unchanged).
 bool castHoles(const ReferenceRenderer& caster, const Camera& camera, const SlabRenderOptions& o,
@@ -543,7 +537,7 @@ void SlabRenderer::render(const Camera& camera, Image& out, SlabFrameStats* stat
     const FrameSets sets = nextFrameSets(*im.visibility, mOptions, toViewFrustum(camera), im.schedule);
     frame(camera, &out, 0, &st, sets.first, sets.second < 0);
     if (sets.second >= 0) blendIn(sets.second, sets.weight);
-    if (castsNearField(mOptions)) { // once, over the blended frame: it is no set's
+    if (mOptions.castsNearField()) { // once, over the blended frame: it is no set's
         const auto t = Clock::now();
         ReferenceRenderOptions ro = castOptions(mOptions, mImpl->polls());
         ro.refineThreshold = 0.0f;
@@ -570,7 +564,7 @@ void SlabRenderer::renderToFramebuffer(const Camera& camera, unsigned int fbo, S
     // drawn over `fbo`.
     Impl::SetSchedule next = im.schedule;
     const FrameSets sets = nextFrameSets(*im.visibility, mOptions, toViewFrustum(camera), next);
-    if (sets.second < 0 && !castsNearField(mOptions)) {
+    if (sets.second < 0 && !mOptions.castsNearField()) {
         im.schedule = next;
         frame(camera, nullptr, fbo, stats, sets.first);
         return;

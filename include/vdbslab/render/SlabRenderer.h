@@ -167,6 +167,10 @@ struct SlabRenderOptions
     /// whose grown boxes hold the wall beyond a plane).
     VisibilityOptions visibility;
 
+    /// Whether render() casts the near field: nearFieldMm > 0 and no exact layers (the rule the
+    /// renderer and the frame count, FrameMemory.h, share).
+    bool castsNearField() const { return nearFieldMm > 0.0 && exactLayers == 0; }
+
     /// These options with the paper's method in place of the four defaults that go beyond it:
     /// lighting baked into the slab images, holes left, one slab set at a time, no near field.
     SlabRenderOptions paperMethod() const
