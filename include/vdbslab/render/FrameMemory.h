@@ -31,12 +31,12 @@ std::uint64_t slabRenderBytesPerPixel(const SlabRenderOptions& options);
 /// previous frame, or the PNG or EXR it writes): a name for messages and bytes a pixel, the
 /// renderer's own (above) and 20, with 2 to spare and 4 more for an EXR. Measured, as above:
 /// Python rendering in a loop, the previous frame held, 40.1 (reference), 60.3 (slab; 60.6 with the
-/// near field, 2026-12-24), 79.6 (2 exact layers), 65.2 (fade) (benchmarks/frame_memory.py); `vdbslab render` 35.2 (reference),
-/// 39.3 (with an EXR), 56.3 (slab, two sets blended), 60.2 (2 exact layers); `vdbslab flythrough`
-/// 55-59 (slab), 60-65 (2 exact layers), 61 (fade) (the commands: docs/reliability.md, "Limits
-/// and failure modes"; MemoryBudget.FramePeaksGrowNoFasterThanTheCountsPerPixel). Re-measured
-/// with the near field (2026-12-24): `render` slab 56.3 and 60.2 again, `flythrough` slab 57.0
-/// (6 frames, `--renderer slab --compositor cpu`): its coarse grid is 0.3 bytes a pixel.
+/// near field, 2026-12-24), 79.6 (2 exact layers), 65.2 (fade) (benchmarks/frame_memory.py); `vdbslab
+/// render` 35.2 (reference), 39.3 (with an EXR), 56.3 (slab, two sets blended), 60.2 (2 exact layers);
+/// `vdbslab flythrough` 55-59 (slab), 60-65 (2 exact layers), 61 (fade) (the commands: docs/reliability.md,
+/// "Limits and failure modes"; MemoryBudget.FramePeaksGrowNoFasterThanTheCountsPerPixel). Re-measured with
+/// the near field (2026-12-24): `render` slab 56.3 and 60.2 again, `flythrough` slab 57.0 (6 frames,
+/// `--renderer slab --compositor cpu`): its coarse grid is 0.3 bytes a pixel.
 struct FrameCost
 {
     std::string renderer; ///< "reference" or "slab"
