@@ -16,7 +16,8 @@ line, the atlas line's mean distance to it, and its mean wall clearance (Euclide
 nearest non-lumen voxel centre, at the path's voxels).
 
 With --cli PATH the colon is also converted and given to `vdbslab centerline --truth` at each
-rotation (our automatic end points): our own line's figures beside the emulation's.
+rotation (our automatic end points): our own line's figures beside the emulation's, and the
+emulation again between our line's end points.
 
 Needs python3-scipy (`apt-get install python3-scipy`); the project does not.
 
@@ -42,7 +43,8 @@ try:
 except ImportError:
     sys.exit("centerline_metric.py: needs scipy (apt-get install python3-scipy)")
 
-OFFSETS = [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1) if (i, j, k) != (0, 0, 0)]
+OFFSETS = [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
+           if (i, j, k) != (0, 0, 0)]
 
 
 def read_nifti(path):
@@ -134,12 +136,24 @@ def woolz_like_lines(lumen, origin, spacing, source_mm, destination_mm):
     return lines
 
 
+def report(lines, truth, ends):
+    for name, (line, clearance) in lines.items():
+        o = distance_to_polyline(line, truth)
+        t = distance_to_polyline(truth, line)
+        print(f"  atlas construction{ends}, cost {name:17s}: line -> atlas mean {o.mean():.2f} "
+              f"median {np.median(o):.2f} max {o.max():.1f} mm, atlas -> line {t.mean():.2f} mm, "
+              f"clearance {clearance:.2f} mm")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("folder", help="the colon-gca60 folder (colon-gca60.nii.gz, colon-gca60.json)")
     parser.add_argument("--rotate", default="0,30", help="rotations about z, degrees, comma-separated")
     parser.add_argument("--cli", help="the vdbslab executable: also measure our own line")
     args = parser.parse_args()
+    for name in ("colon-gca60.nii.gz", "colon-gca60.json"):
+        if not os.path.isfile(os.path.join(args.folder, name)):
+            sys.exit(f"centerline_metric.py: {os.path.join(args.folder, name)}: no such file")
     header, volume, origin, spacing = read_nifti(os.path.join(args.folder, "colon-gca60.nii.gz"))
     truth_json = json.load(open(os.path.join(args.folder, "colon-gca60.json")))
     truth0 = np.array(truth_json["centerline_world_mm"])
@@ -151,15 +165,11 @@ def main():
         middle = tuple(np.round((truth[len(truth) // 2] - org) / spacing).astype(int))
         lumen = labels == labels[middle]
         print(f"rotated {degrees:g} deg about z: lumen {int(lumen.sum())} voxels")
-        for name, (line, clearance) in woolz_like_lines(lumen, org, spacing, truth[-1], truth[0]).items():
-            o = distance_to_polyline(line, truth)
-            t = distance_to_polyline(truth, line)
-            print(f"  atlas construction, cost {name:17s}: line -> atlas mean {o.mean():.2f} median "
-                  f"{np.median(o):.2f} max {o.max():.1f} mm, atlas -> line {t.mean():.2f} mm, "
-                  f"clearance {clearance:.2f} mm")
+        report(woolz_like_lines(lumen, org, spacing, truth[-1], truth[0]), truth, "")
         if args.cli:
             with tempfile.TemporaryDirectory() as tmp:
-                nii, vdb, tj = (os.path.join(tmp, f) for f in ("c.nii.gz", "c.vdb", "t.json"))
+                nii, vdb, tj, cj = (os.path.join(tmp, f)
+                                    for f in ("c.nii.gz", "c.vdb", "t.json", "c.json"))
                 h = bytearray(header)
                 struct.pack_into("<3h", h, 42, *vol.shape)
                 struct.pack_into("<3f", h, 268, *org)
@@ -168,11 +178,16 @@ def main():
                 with gzip.open(nii, "wb") as f:
                     f.write(bytes(h) + np.ascontiguousarray(vol.transpose(2, 1, 0)).tobytes())
                 json.dump(dict(truth_json, centerline_world_mm=truth.tolist()), open(tj, "w"))
-                subprocess.run([args.cli, "-q", "convert", nii, vdb], check=True, stdout=subprocess.DEVNULL)
-                out = subprocess.run([args.cli, "centerline", vdb, "--truth", tj], check=True,
-                                     capture_output=True, text=True).stdout
+                subprocess.run([args.cli, "-q", "convert", nii, vdb], check=True,
+                               stdout=subprocess.DEVNULL)
+                out = subprocess.run([args.cli, "centerline", vdb, "--truth", tj, "--json", cj],
+                                     check=True, capture_output=True, text=True).stdout
                 print("  vdbslab centerline (automatic ends): " +
                       "; ".join(l.strip() for l in out.splitlines() if "->" in l))
+                ours = np.array(json.load(open(cj))["paths"][0]["position_mm"])
+            # The atlas construction between our automatic ends (the farthest pair, trimmed to the
+            # last inscribed sphere), in the direction the atlas runs: from the caecal end.
+            report(woolz_like_lines(lumen, org, spacing, ours[-1], ours[0]), truth, ", our ends")
 
 
 if __name__ == "__main__":
