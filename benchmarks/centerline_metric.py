@@ -118,6 +118,8 @@ def woolz_like_lines(lumen, origin, spacing, source_mm, destination_mm):
         return int((((nodes - (np.asarray(world) - origin) / spacing) ** 2).sum(1)).argmin())
 
     start, end = snap(source_mm), snap(destination_mm)
+    # Woolz takes both distances in its octagonal metric, as integers; here the Euclidean distance
+    # to the boundary and the 26-neighbour geodesic one to the end, floored: close, not the same.
     edt = ndimage.distance_transform_edt(lumen)
     boundary = np.floor(edt - 1 + 1e-9).clip(0)[tuple(nodes[cols].T)]  # boundary voxels 0
     to_end = np.floor(dijkstra(csr_matrix((lengths, (rows, cols)), shape=(n, n)), indices=end))[cols]
